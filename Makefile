@@ -1,0 +1,29 @@
+# The two commands of the README: `make demo` (the main job, end to end) and
+# `make test` (the test suite). Both create or reuse the virtual environment .venv.
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+EXTRAS ?= dev,plot,dask,rl,cpsat
+
+.PHONY: demo test test-all bench lint clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || python3 -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e ".[$(EXTRAS)]"
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(PY) examples/demo.py
+
+test: $(STAMP)
+	$(PY) -m pytest -q -m "not slow" --doctest-modules coverage_opt solvers problems tests
+
+test-all: $(STAMP)
+	$(PY) -m pytest -q --doctest-modules coverage_opt solvers problems tests
+
+lint: $(STAMP)
+	$(PY) -m ruff check coverage_opt solvers problems tests examples
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -1,0 +1,104 @@
+"""Argument helpers shared by the commands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from coverage_opt.errors import InvalidFileError, InvalidParameterError
+
+__all__ = ["add_scene_arg", "scene_from_args", "poses_from_arg", "emit_json",
+           "parse_vector", "positive_float", "nonneg_int"]
+
+
+def positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not np.isfinite(v) or v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
+    return v
+
+
+def nonneg_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not np.isfinite(v) or v < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}")
+    return v
+
+
+def nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return v
+
+
+def parse_vector(text: str, n: int, what: str) -> np.ndarray:
+    try:
+        v = np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        raise InvalidParameterError(f"{what} must be {n} comma-separated numbers, "
+                                    f"got {text!r}") from None
+    if v.shape != (n,) or not np.all(np.isfinite(v)):
+        raise InvalidParameterError(f"{what} must be {n} finite comma-separated numbers, "
+                                    f"got {text!r}")
+    return v
+
+
+def add_scene_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scene", metavar="SCENE.npz",
+                   help="scene file (default: the built-in deforming-abdomen-v0, seed 0)")
+    p.add_argument("--scene-seed", type=nonneg_int, default=0,
+                   help="seed of the built-in scene when --scene is not given (default 0)")
+
+
+def scene_from_args(args):
+    from problems.scene import load_scene, make_scene
+
+    if getattr(args, "scene", None):
+        return load_scene(args.scene)
+    return make_scene(seed=getattr(args, "scene_seed", 0))
+
+
+def poses_from_arg(path, default, bound: float = 200.0):
+    """Poses from a pose file, or ``default()`` when no path is given."""
+    from coverage_opt.io import load_poses
+
+    if path is None:
+        return default()
+    return load_poses(path, bound)
+
+
+def emit_json(data: dict, out, writer=None) -> None:
+    """Write ``data`` to ``out`` (atomically) or print it to stdout."""
+    from coverage_opt.io import jsonable, write_json
+
+    if out:
+        (writer or write_json)(out, data)
+    else:
+        json.dump(jsonable(data), sys.stdout, indent=1)
+        sys.stdout.write("\n")
+
+
+def require_output_folder(path) -> None:
+    """Fail early (before long work) when the output folder does not exist."""
+    from pathlib import Path
+
+    if path is None:
+        return
+    folder = Path(path).parent
+    if str(folder) and not folder.is_dir():
+        raise InvalidFileError(path, f"folder {str(folder)!r} does not exist")
+
+

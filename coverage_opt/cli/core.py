@@ -1,0 +1,154 @@
+"""Commands ``solvers``, ``solve``, ``scene`` and ``instance``."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coverage_opt.cli.common import (
+    add_scene_arg,
+    emit_json,
+    nonneg_float,
+    nonneg_int,
+    parse_vector,
+    poses_from_arg,
+    positive_float,
+    require_output_folder,
+    scene_from_args,
+)
+from coverage_opt.errors import InfeasibleError, InvalidParameterError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("solvers", help="list solvers: exact or not, available or why not")
+    p.set_defaults(func=cmd_solvers)
+
+    p = sub.add_parser("solve", help="solve an instance file with one solver")
+    p.add_argument("instance", metavar="INSTANCE.json")
+    p.add_argument("--solver", required=True, metavar="NAME")
+    p.add_argument("--time-limit", type=positive_float, metavar="S")
+    p.add_argument("--seed", type=nonneg_int)
+    p.add_argument("-o", "--output", metavar="OUT.json")
+    p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("scene", help="write the built-in synthetic scene to a .npz file")
+    p.add_argument("--name", default="deforming-abdomen-v0", help="scene id")
+    p.add_argument("--seed", type=nonneg_int, default=0)
+    p.add_argument("--frames", type=nonneg_int)
+    p.add_argument("--points", type=nonneg_int)
+    p.add_argument("-o", "--output", required=True, metavar="SCENE.npz")
+    p.set_defaults(func=cmd_scene)
+
+    p = sub.add_parser("instance", help="build the coverage instance of one frame")
+    add_scene_arg(p)
+    p.add_argument("--frame", type=nonneg_int, required=True, metavar="F")
+    p.add_argument("--poses", metavar="POSES.json", help="default: Table 1 initial poses")
+    p.add_argument("--points", metavar="FILE",
+                   help="a point cloud of your own (.npz, .npy, .ply, .csv) instead of a scene")
+    p.add_argument("--tool-tip", metavar="X,Y,Z", help="tool tip for --points (mm)")
+    p.add_argument("--semantics", choices=["binary", "soft"], default="binary")
+    p.add_argument("--budget", type=nonneg_float, help="motion budget T_M (default 40)")
+    p.add_argument("--no-budget", action="store_true", help="no motion budget")
+    p.add_argument("--fov-deg", type=positive_float, default=35.0, help="half field of view")
+    p.add_argument("--step", type=positive_float, default=10.0, help="lattice step (mm)")
+    p.add_argument("--rot-step", type=positive_float, default=float(np.pi / 100),
+                   help="lattice rotation step (rad)")
+    p.add_argument("--occlusion", action="store_true", help="depth-buffer occlusion test")
+    p.add_argument("-o", "--output", metavar="OUT.json")
+    p.set_defaults(func=cmd_instance)
+
+
+def cmd_solvers(args) -> int:
+    from solvers.registry import solver_info
+
+    rows = solver_info()
+    print(f"{'name':<12} {'exact':<6} {'bound':<6} available")
+    for r in rows:
+        exact = "-" if r["exact"] is None else ("yes" if r["exact"] else "no")
+        bound = "-" if r["provides_bound"] is None else ("yes" if r["provides_bound"] else "no")
+        avail = "yes" if r["available"] else f"no: {r['why']}"
+        print(f"{r['name']:<12} {exact:<6} {bound:<6} {avail}")
+    return 0
+
+
+def cmd_solve(args) -> int:
+    from coverage_opt.io import load_instance, save_solution, solution_to_dict
+    from solvers.registry import make_solver
+
+    require_output_folder(args.output)
+    solver = make_solver(args.solver)
+    inst = load_instance(args.instance)
+    inst.check_feasible()  # a clear error, and no output file, for an infeasible budget
+    sol = solver.solve(inst, time_limit=args.time_limit, seed=args.seed)
+    if sol.selection is None and sol.status.value == "infeasible":
+        raise InfeasibleError(f"{args.instance}: {sol.stats.get('reason', 'infeasible')}")
+    if args.output:
+        save_solution(sol, args.output)
+        bound = "none" if sol.bound is None else f"{sol.bound:.6g}"
+        obj = "none" if sol.objective is None else f"{sol.objective:.6g}"
+        print(f"{sol.solver}: {sol.status.value}, objective {obj}, bound {bound}, "
+              f"selection {None if sol.selection is None else sol.selection.tolist()}, "
+              f"{sol.wall_time_s:.3f} s -> {args.output}")
+    else:
+        emit_json(solution_to_dict(sol), None)
+    return 0
+
+
+def cmd_scene(args) -> int:
+    from problems.scene import make_scene, save_scene
+
+    require_output_folder(args.output)
+    if args.frames is not None and args.frames < 1:
+        raise InvalidParameterError("--frames must be >= 1")
+    if args.points is not None and args.points < 1:
+        raise InvalidParameterError("--points must be >= 1")
+    scene = make_scene(args.name, seed=args.seed, frames=args.frames, points=args.points)
+    save_scene(scene, args.output)
+    print(f"scene {scene.name} seed {args.seed}: {scene.n_frames} frames x {scene.n_points} "
+          f"points, d_M {scene.d_m:.1f} mm -> {args.output}")
+    return 0
+
+
+def _instance_config(args):
+    from dataclasses import replace
+
+    from coverage_opt.geometry import CameraModel
+    from problems.instances import InstanceConfig
+
+    cfg = InstanceConfig(step=args.step, rot_step=args.rot_step, semantics=args.semantics,
+                         occlusion=args.occlusion,
+                         camera=CameraModel(fov_half=float(np.deg2rad(args.fov_deg))))
+    if args.no_budget:
+        cfg = replace(cfg, motion=replace(cfg.motion, budget=None))
+    elif args.budget is not None:
+        cfg = replace(cfg, motion=replace(cfg.motion, budget=args.budget))
+    return cfg
+
+
+def cmd_instance(args) -> int:
+    from coverage_opt.io import instance_to_dict, save_instance
+    from problems.instances import build_instance
+    from problems.table1 import initial_poses
+
+    require_output_folder(args.output)
+    if args.points:
+        from problems.clouds import cloud_scene
+
+        if args.scene:
+            raise InvalidParameterError("give either --scene or --points, not both")
+        if args.tool_tip is None:
+            raise InvalidParameterError("--points needs --tool-tip X,Y,Z")
+        scene = cloud_scene(args.points, parse_vector(args.tool_tip, 3, "--tool-tip"))
+    else:
+        if args.tool_tip is not None:
+            raise InvalidParameterError("--tool-tip goes with --points")
+        scene = scene_from_args(args)
+    scene.check_frame(args.frame)
+    poses = poses_from_arg(args.poses, lambda: initial_poses(scene.wall), scene.wall.bound)
+    inst = build_instance(scene, args.frame, poses, config=_instance_config(args))
+    if args.output:
+        save_instance(inst, args.output)
+        print(f"instance frame {args.frame}: {inst.n_cameras} cameras x {inst.n_candidates} "
+              f"candidates x {inst.n_points} points, budget {inst.budget} -> {args.output}")
+    else:
+        emit_json(instance_to_dict(inst), None)
+    return 0

@@ -1,0 +1,61 @@
+"""The error hierarchy of coverage-opt.
+
+Every error the library raises on purpose derives from :class:`CoverageOptError`; the
+command line turns each into a one-line message and a non-zero exit.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "CoverageOptError",
+    "InvalidInstanceError",
+    "InvalidParameterError",
+    "InvalidFileError",
+    "InfeasibleError",
+    "SolverUnavailableError",
+    "UnknownNameError",
+    "ProblemTooLargeError",
+]
+
+
+class CoverageOptError(Exception):
+    """Base class of every error raised on purpose by coverage-opt."""
+
+
+class InvalidInstanceError(CoverageOptError, ValueError):
+    """An instance (arrays, budget, semantics) breaks the model of SPEC section 5."""
+
+
+class InvalidParameterError(CoverageOptError, ValueError):
+    """A function or solver parameter has a wrong type or value."""
+
+
+class InvalidFileError(CoverageOptError, ValueError):
+    """A file is missing, malformed, truncated, of an unknown schema, or inconsistent.
+
+    The message names the file.
+    """
+
+    def __init__(self, path, problem: str):
+        self.path = str(path)
+        self.problem = problem
+        super().__init__(f"{self.path}: {problem}")
+
+
+class InfeasibleError(CoverageOptError, ValueError):
+    """No selection keeps the motion budget."""
+
+
+class SolverUnavailableError(CoverageOptError, ImportError):
+    """A solver or interpolator exists but its back-end cannot be imported here."""
+
+
+class UnknownNameError(CoverageOptError, KeyError):
+    """A solver, interpolator or scene name that is not registered."""
+
+    def __str__(self) -> str:  # KeyError quotes its message; keep it plain
+        return str(self.args[0]) if self.args else ""
+
+
+class ProblemTooLargeError(CoverageOptError, ValueError):
+    """The instance exceeds a solver's documented size limit."""

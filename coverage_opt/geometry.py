@@ -1,0 +1,200 @@
+"""Poses, rotations, quaternions, the breathing abdominal wall and the camera cone.
+
+Conventions (SPEC section 2): millimetres and radians; world Z points up out of the
+patient. A pose is the 5-vector ``(x, y, z, Q_X, Q_Y)``; ``z`` is not free but the
+wall's height above ``(x, y)`` at the current frame. Arrays of poses have shape
+``(..., 5)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from coverage_opt.errors import InvalidParameterError
+
+__all__ = [
+    "WALL_RADIUS",
+    "WALL_CENTER_Z",
+    "XY_BOUND",
+    "FRAME_RATE_HZ",
+    "Wall",
+    "CameraModel",
+    "rotation_matrix",
+    "optical_axis",
+    "quaternion",
+    "quaternion_dot",
+    "camera_to_world",
+    "positions",
+    "in_bounds",
+]
+
+WALL_RADIUS = 281.6
+WALL_CENTER_Z = 3.05
+XY_BOUND = 200.0
+FRAME_RATE_HZ = 33.0
+
+
+@dataclass(frozen=True)
+class Wall:
+    """The abdominal wall: a sphere that breathes by translating along Z.
+
+    Parameters
+    ----------
+    radius, center_z : float
+        Sphere radius and rest height of its centre, in mm.
+    amplitude : float
+        Breathing amplitude ``A_b`` in mm.
+    period : float
+        Breathing period ``T_b`` in frames.
+    bound : float
+        Cameras stay within ``|x|, |y| <= bound``.
+
+    Examples
+    --------
+    >>> wall = Wall()
+    >>> round(float(wall.height(0.0, 40.0, wall.offset(0))), 2)
+    281.79
+    """
+
+    radius: float = WALL_RADIUS
+    center_z: float = WALL_CENTER_Z
+    amplitude: float = 5.0
+    period: float = 132.0
+    bound: float = XY_BOUND
+
+    def offset(self, frame) -> np.ndarray | float:
+        """Breathing offset ``b(t) = A_b sin(2 pi t / T_b)`` at frame ``t``."""
+        return self.amplitude * np.sin(2.0 * np.pi * np.asarray(frame, dtype=float) / self.period)
+
+    def phase(self, frame) -> np.ndarray | float:
+        """Breathing phase ``t_b`` in [0, 1) at frame ``t``."""
+        return np.mod(np.asarray(frame, dtype=float), self.period) / self.period
+
+    def height(self, x, y, offset=0.0) -> np.ndarray:
+        """Wall height above ``(x, y)`` for a given breathing offset."""
+        x = np.asarray(x, dtype=float)
+        y = np.asarray(y, dtype=float)
+        r2 = self.radius**2 - x * x - y * y
+        if np.any(r2 < 0):
+            raise InvalidParameterError("position lies outside the wall sphere's footprint")
+        return self.center_z + offset + np.sqrt(r2)
+
+    def place(self, poses, offset=0.0) -> np.ndarray:
+        """Return a copy of ``poses`` (..., 5) with z recomputed on the wall."""
+        out = np.array(poses, dtype=float, copy=True)
+        out[..., 2] = self.height(out[..., 0], out[..., 1], offset)
+        return out
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """A camera's view cone: half-angle ``fov_half`` and depth range [near, far].
+
+    ``d_col`` is the distance below which two cameras collide.
+    """
+
+    fov_half: float = np.deg2rad(35.0)
+    near: float = 10.0
+    far: float = 600.0
+    d_col: float = 15.0
+
+    def __post_init__(self):
+        if not (0 < self.fov_half < np.pi / 2):
+            raise InvalidParameterError(
+                f"fov_half must be in (0, pi/2) radians, got {self.fov_half!r}"
+            )
+        if not (0 <= self.near < self.far):
+            raise InvalidParameterError(
+                f"need 0 <= near < far, got near={self.near!r}, far={self.far!r}"
+            )
+        if self.d_col < 0:
+            raise InvalidParameterError(f"d_col must be >= 0, got {self.d_col!r}")
+
+
+def rotation_matrix(qx, qy) -> np.ndarray:
+    """Camera rotation ``R = R_x(-Q_Y) @ R_y(Q_X)``; shape ``(..., 3, 3)``.
+
+    Examples
+    --------
+    >>> R = rotation_matrix(0.0, 0.0)
+    >>> (R @ [0, 0, -1]).tolist()
+    [0.0, 0.0, -1.0]
+    """
+    qx = np.asarray(qx, dtype=float)
+    qy = np.asarray(qy, dtype=float)
+    cx, sx = np.cos(qx), np.sin(qx)
+    cy, sy = np.cos(qy), np.sin(qy)
+    # R_x(-qy) = [[1,0,0],[0,cy,sy],[0,-sy,cy]]; R_y(qx) = [[cx,0,sx],[0,1,0],[-sx,0,cx]]
+    zero = np.zeros_like(cx)
+    rows = [
+        [cx, zero, sx],
+        [-sy * sx, cy, sy * cx],
+        [-cy * sx, -sy, cy * cx],
+    ]
+    return np.stack([np.stack(r, axis=-1) for r in rows], axis=-2)
+
+
+def optical_axis(qx, qy) -> np.ndarray:
+    """Unit viewing direction ``d = R @ (0, 0, -1)``; shape ``(..., 3)``.
+
+    Examples
+    --------
+    >>> optical_axis(0.1, 0.0).round(4).tolist()
+    [-0.0998, -0.0, -0.995]
+    """
+    qx = np.asarray(qx, dtype=float)
+    qy = np.asarray(qy, dtype=float)
+    cx = np.cos(qx)
+    return np.stack([-np.sin(qx), -np.sin(qy) * cx, -np.cos(qy) * cx], axis=-1)
+
+
+def quaternion(qx, qy) -> np.ndarray:
+    """Unit quaternion of the pose rotation, scalar first, ``w >= 0``; shape ``(..., 4)``.
+
+    The product of the half-angle quaternions of ``R_x(-Q_Y)`` and ``R_y(Q_X)``.
+
+    Examples
+    --------
+    >>> quaternion(0.0, 0.0).tolist()
+    [1.0, 0.0, 0.0, 0.0]
+    """
+    qx = np.asarray(qx, dtype=float)
+    qy = np.asarray(qy, dtype=float)
+    # a = R_x(-qy) = (cos(-qy/2), sin(-qy/2), 0, 0); b = R_y(qx) = (cos(qx/2), 0, sin(qx/2), 0)
+    aw, ax = np.cos(-qy / 2), np.sin(-qy / 2)
+    bw, by = np.cos(qx / 2), np.sin(qx / 2)
+    w = aw * bw
+    x = ax * bw
+    y = aw * by
+    z = ax * by
+    q = np.stack([w, x, y, z], axis=-1)
+    sign = np.where(q[..., :1] < 0, -1.0, 1.0)
+    return q * sign
+
+
+def quaternion_dot(q1, q2) -> np.ndarray:
+    """``|Q1 . Q2|`` along the last axis, clipped to [0, 1]."""
+    return np.clip(np.abs(np.sum(np.asarray(q1) * np.asarray(q2), axis=-1)), 0.0, 1.0)
+
+
+def camera_to_world(pose) -> np.ndarray:
+    """4 x 4 camera-to-world matrix of a pose (x, y, z, Q_X, Q_Y)."""
+    pose = np.asarray(pose, dtype=float)
+    m = np.zeros(pose.shape[:-1] + (4, 4))
+    m[..., :3, :3] = rotation_matrix(pose[..., 3], pose[..., 4])
+    m[..., :3, 3] = pose[..., :3]
+    m[..., 3, 3] = 1.0
+    return m
+
+
+def positions(poses) -> np.ndarray:
+    """The (x, y, z) part of poses ``(..., 5)``."""
+    return np.asarray(poses, dtype=float)[..., :3]
+
+
+def in_bounds(poses, bound: float = XY_BOUND) -> np.ndarray:
+    """Whether each pose's x and y lie in ``[-bound, bound]``."""
+    p = np.asarray(poses, dtype=float)
+    return (np.abs(p[..., 0]) <= bound + 1e-9) & (np.abs(p[..., 1]) <= bound + 1e-9)

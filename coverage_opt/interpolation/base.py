@@ -1,0 +1,238 @@
+"""Actions, legality, the interpolator protocol and the run loop (SPEC sections 6, 7).
+
+An action moves one camera by one step: index ``camera * 8 + move`` with moves in the
+order +x, -x, +y, -y, +Q_X, -Q_X, +Q_Y, -Q_Y; -1 is no action. Translation steps are
+``d_M / 100`` mm, rotation steps ``pi / 100`` rad. An action that leaves the bounds
+or brings the moved camera closer than ``d_col`` to another is illegal and leaves
+the poses unchanged.
+
+Interpolators only choose actions; :func:`run_interpolation` applies them, keeps z
+on the breathing wall, measures the metrics of SPEC section 7 on every frame and
+times each decision.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from coverage_opt.errors import InvalidParameterError
+from coverage_opt.geometry import CameraModel, quaternion, quaternion_dot
+from coverage_opt.scoring import frame_metrics
+
+__all__ = [
+    "MOVE_NAMES", "N_MOVES", "Steps", "move_delta", "apply_action", "is_legal",
+    "at_goal", "steps_to_goal", "pose_error", "Interpolator", "run_interpolation",
+    "InterpolationContext",
+]
+
+MOVE_NAMES = ("+x", "-x", "+y", "-y", "+QX", "-QX", "+QY", "-QY")
+N_MOVES = 8
+# (pose column, sign) of each move; pose columns are x=0, y=1, Q_X=3, Q_Y=4
+_MOVE_COL = np.array([0, 0, 1, 1, 3, 3, 4, 4])
+_MOVE_SIGN = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+_DOF_COLS = np.array([0, 1, 3, 4])
+
+
+@dataclass(frozen=True)
+class Steps:
+    """Unit step sizes: translation (mm) and rotation (rad)."""
+
+    trans: float
+    rot: float = float(np.pi / 100)
+
+    @classmethod
+    def for_scene(cls, scene) -> Steps:
+        return cls(trans=scene.d_m / 100.0)
+
+    def per_dof(self) -> np.ndarray:
+        """Step of each free coordinate (x, y, Q_X, Q_Y)."""
+        return np.array([self.trans, self.trans, self.rot, self.rot])
+
+
+def move_delta(move: int, steps: Steps) -> tuple[int, float]:
+    """Pose column and signed change of a move index in [0, 8)."""
+    size = steps.trans if move < 4 else steps.rot
+    return int(_MOVE_COL[move]), float(_MOVE_SIGN[move] * size)
+
+
+def is_legal(poses, camera: int, new_pose, *, bound: float, d_col: float) -> bool:
+    """Whether moving ``camera`` to ``new_pose`` keeps bounds and avoids collisions."""
+    if abs(new_pose[0]) > bound + 1e-9 or abs(new_pose[1]) > bound + 1e-9:
+        return False
+    others = np.delete(np.asarray(poses)[:, :3], camera, axis=0)
+    if others.size and np.min(np.linalg.norm(others - new_pose[:3], axis=1)) < d_col:
+        return False
+    return True
+
+
+def apply_action(poses, action: int, steps: Steps, wall, offset: float,
+                 d_col: float = 15.0) -> tuple[np.ndarray, bool]:
+    """Poses after ``action`` (z on the wall at ``offset``) and whether it was legal.
+
+    Poses (N_C, 5) are returned as a new array; an illegal action or -1 leaves x, y,
+    Q_X, Q_Y unchanged (z still follows the wall).
+    """
+    cur = wall.place(poses, offset)
+    n_c = cur.shape[0]
+    if action is None or action < 0:
+        return cur, True
+    if action >= n_c * N_MOVES:
+        raise InvalidParameterError(f"action {action} out of range [0, {n_c * N_MOVES - 1}]")
+    cam, move = divmod(int(action), N_MOVES)
+    col, delta = move_delta(move, steps)
+    new = cur[cam].copy()
+    new[col] += delta
+    if abs(new[0]) > wall.bound + 1e-9 or abs(new[1]) > wall.bound + 1e-9:
+        return cur, False
+    new = wall.place(new[None, :], offset)[0]
+    if not is_legal(cur, cam, new, bound=wall.bound, d_col=d_col):
+        return cur, False
+    cur[cam] = new
+    return cur, True
+
+
+def steps_to_goal(poses, goal, steps: Steps) -> np.ndarray:
+    """Signed number of unit steps from poses to goal per camera and free coordinate,
+    shape (N_C, 4) over (x, y, Q_X, Q_Y), rounded to the nearest step."""
+    diff = np.asarray(goal)[:, _DOF_COLS] - np.asarray(poses)[:, _DOF_COLS]
+    return np.rint(diff / steps.per_dof()).astype(np.int64)
+
+
+def at_goal(poses, goal, steps: Steps) -> np.ndarray:
+    """Per camera: every free coordinate within half a step of the goal."""
+    diff = np.abs(np.asarray(goal)[:, _DOF_COLS] - np.asarray(poses)[:, _DOF_COLS])
+    return np.all(diff <= 0.5 * steps.per_dof() + 1e-9, axis=1)
+
+
+def pose_error(poses, goal, d_m: float) -> np.ndarray:
+    """Per-camera goal distance ``O_G = |P - P_goal| / d_M + ||Q . Q_goal| - 1|`` (eq. 26)."""
+    p, g = np.asarray(poses), np.asarray(goal)
+    dq = quaternion_dot(quaternion(p[:, 3], p[:, 4]), quaternion(g[:, 3], g[:, 4]))
+    return np.linalg.norm(p[:, :3] - g[:, :3], axis=1) / d_m + np.abs(dq - 1.0)
+
+
+@dataclass
+class InterpolationContext:
+    """What an interpolator is told at reset."""
+
+    scene: object
+    start: np.ndarray
+    goal: np.ndarray
+    steps: Steps
+    camera: CameraModel
+    n_frames: int
+    eps: float = 10.0
+
+
+class Interpolator:
+    """Base class of interpolators (found through ``coverage_opt.interpolators``).
+
+    Subclasses set ``name`` and implement :meth:`act`; :meth:`reset` is called once
+    per run before the first frame.
+    """
+
+    name: ClassVar[str] = ""
+    #: The interpolator may leave the straight-line plans (rh, graph, rl).
+    free_moves: ClassVar[bool] = False
+
+    @classmethod
+    def available(cls) -> tuple[bool, str]:
+        return True, ""
+
+    def reset(self, ctx: InterpolationContext, seed=None) -> None:
+        self.ctx = ctx
+
+    def act(self, frame: int, poses: np.ndarray) -> int:  # pragma: no cover
+        """The action for ``frame`` given the poses before it (z at frame's wall)."""
+        raise NotImplementedError
+
+
+def run_interpolation(interpolator: Interpolator, scene, start, goal, *,
+                      n_frames: int | None = None, camera: CameraModel = CameraModel(),
+                      eps: float = 10.0, seed=None, progress: bool = False) -> dict:
+    """Run an interpolator over the scene's frames; return the ``run@1`` object.
+
+    Parameters
+    ----------
+    interpolator : Interpolator
+    scene : problems.scene.Scene
+    start, goal : array_like (N_C, 5)
+    n_frames : int, optional
+        Frames to run (default: all frames of the scene).
+    camera : CameraModel
+    eps : float
+        Weight cap distance of W.
+    seed : int, optional
+    progress : bool
+        Show a progress bar on stderr.
+    """
+    from coverage_opt.io import RUN_SCHEMA
+
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    if start.shape != goal.shape or start.ndim != 2 or start.shape[1] != 5:
+        raise InvalidParameterError(
+            f"start and goal poses must both have shape (N_C, 5), got {start.shape} and "
+            f"{goal.shape}"
+        )
+    n_f = scene.n_frames if n_frames is None else int(n_frames)
+    if not 1 <= n_f <= scene.n_frames:
+        raise InvalidParameterError(f"n_frames must be in [1, {scene.n_frames}], got {n_f}")
+    steps = Steps.for_scene(scene)
+    d_m = scene.d_m
+    ctx = InterpolationContext(scene, scene.wall.place(start, scene.wall_offset[0]),
+                               goal.copy(), steps, camera, n_f, eps)
+    interpolator.reset(ctx, seed=seed)
+    poses = ctx.start.copy()
+    series = {k: [] for k in ("vr", "v", "r", "w", "reconstructed", "step_time_s")}
+    all_poses, actions = [], []
+    goal_frame = None
+    legal_count = 0
+    frames = range(n_f)
+    if progress:
+        from tqdm import tqdm
+
+        frames = tqdm(frames, desc=f"interpolate {interpolator.name}", unit="frame")
+    for f in frames:
+        off = float(scene.wall_offset[f])
+        poses = scene.wall.place(poses, off)
+        t0 = time.perf_counter()
+        action = int(interpolator.act(f, poses))
+        dt = time.perf_counter() - t0
+        poses, legal = apply_action(poses, action, steps, scene.wall, off, camera.d_col)
+        legal_count += int(legal)
+        met = frame_metrics(poses, scene.points[f], scene.normals[f], scene.tool_tip[f], d_m,
+                            camera, eps)
+        for k in ("vr", "v", "r", "w", "reconstructed"):
+            series[k].append(met[k])
+        series["step_time_s"].append(dt)
+        all_poses.append(poses.copy())
+        actions.append(action)
+        if goal_frame is None and np.all(at_goal(poses, goal, steps)):
+            goal_frame = f
+    reached = bool(np.all(at_goal(poses, goal, steps)))
+    return {
+        "schema": RUN_SCHEMA,
+        "method": interpolator.name,
+        "n_frames": n_f,
+        "n_cameras": int(start.shape[0]),
+        "poses": np.array(all_poses).tolist(),
+        "actions": actions,
+        **series,
+        "summary": {
+            "mean_vr": float(np.mean(series["vr"])),
+            "aggregate_reconstructed": int(np.sum(series["reconstructed"])),
+            "goal_reached": reached,
+            "goal_frame": goal_frame if reached else None,
+            "final_pose_error": float(np.max(pose_error(poses, goal, d_m))),
+            "median_step_time_s": float(np.median(series["step_time_s"])),
+            "illegal_actions": int(n_f - legal_count),
+        },
+        "start": start.tolist(),
+        "goal": goal.tolist(),
+        "d_m": d_m,
+    }

@@ -1,0 +1,323 @@
+"""The coverage problem: :class:`Instance`, :class:`Solution` and :func:`evaluate`.
+
+An instance (SPEC section 5) is the coverage tensor ``a (N_C, N_K, N_P)`` in [0, 1],
+point weights ``w (N_P,) > 0``, motion costs ``M (N_C, N_K) >= 0``, a budget ``T_M``
+(or None) and a semantics, ``"binary"`` (a point counts when the selected cameras'
+values sum to at least 2) or ``"soft"`` (``min(1, 0.5 * sum)``). Exactly one
+candidate per camera is selected.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from coverage_opt.errors import InfeasibleError, InvalidInstanceError, InvalidParameterError
+
+__all__ = [
+    "BINARY_TOL",
+    "SEMANTICS",
+    "Instance",
+    "Solution",
+    "SolveStatus",
+    "Evaluation",
+    "evaluate",
+    "point_values",
+    "compare",
+]
+
+BINARY_TOL = 1e-9
+SEMANTICS = ("binary", "soft")
+
+
+class SolveStatus(str, enum.Enum):
+    """Outcome of a solve (SPEC section 8)."""
+
+    OPTIMAL = "optimal"
+    FEASIBLE = "feasible"
+    TIME_LIMIT = "time_limit"
+    INFEASIBLE = "infeasible"
+    ERROR = "error"
+
+    def __str__(self) -> str:
+        return self.value
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float, copy=True)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class Instance:
+    """A budgeted maximum-coverage instance with one-hot pose selection.
+
+    Parameters
+    ----------
+    coverage : array_like, shape (N_C, N_K, N_P)
+        ``a[i, k, j]`` in [0, 1]: value of candidate k of camera i for point j.
+    weights : array_like, shape (N_P,)
+        Point weights, all > 0.
+    motion_cost : array_like, shape (N_C, N_K)
+        Motion penalty of each candidate, all >= 0.
+    budget : float or None
+        Budget on the summed motion cost of the selection; None for none.
+    semantics : {"binary", "soft"}
+    metadata : dict, optional
+        Free information (frame, poses, parameters); carried into files.
+
+    Arrays are copied and made read-only, so an instance never changes.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a = np.zeros((2, 2, 3)); a[:, 1, :] = 1.0
+    >>> inst = Instance(a, np.ones(3), np.array([[0, 1], [0, 1]]), budget=2)
+    >>> inst.shape
+    (2, 2, 3)
+    >>> evaluate(inst, [1, 1]).objective
+    3.0
+    """
+
+    coverage: np.ndarray
+    weights: np.ndarray
+    motion_cost: np.ndarray
+    budget: float | None = None
+    semantics: str = "binary"
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        a = np.asarray(self.coverage)
+        w = np.asarray(self.weights)
+        m = np.asarray(self.motion_cost)
+        if a.ndim != 3:
+            raise InvalidInstanceError(f"coverage must have shape (N_C, N_K, N_P), got {a.shape}")
+        n_c, n_k, n_p = a.shape
+        if n_c < 2:
+            raise InvalidInstanceError(f"need at least 2 cameras, got {n_c}")
+        if n_k < 1 or n_p < 1:
+            raise InvalidInstanceError(f"need at least 1 candidate and 1 point, got {a.shape}")
+        if w.shape != (n_p,):
+            raise InvalidInstanceError(f"weights must have shape ({n_p},), got {w.shape}")
+        if m.shape != (n_c, n_k):
+            raise InvalidInstanceError(f"motion_cost must have shape ({n_c}, {n_k}), got {m.shape}")
+        for name, arr in (("coverage", a), ("weights", w), ("motion_cost", m)):
+            if not np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.complexfloating):
+                raise InvalidInstanceError(f"{name} must be real numbers, got dtype {arr.dtype}")
+            if not np.all(np.isfinite(arr)):
+                raise InvalidInstanceError(f"{name} contains NaN or infinite values")
+        if a.size and (a.min() < 0 or a.max() > 1):
+            raise InvalidInstanceError(
+                f"coverage values must lie in [0, 1], got range [{a.min():g}, {a.max():g}]"
+            )
+        if np.any(w <= 0):
+            raise InvalidInstanceError("weights must all be > 0")
+        if np.any(m < 0):
+            raise InvalidInstanceError("motion_cost must all be >= 0")
+        budget = self.budget
+        if budget is not None:
+            if isinstance(budget, bool) or not isinstance(budget, (int, float, np.number)):
+                raise InvalidInstanceError(f"budget must be a number or None, got {budget!r}")
+            budget = float(budget)
+            if not np.isfinite(budget):
+                raise InvalidInstanceError("budget must be finite (use None for no budget)")
+            if budget < 0:
+                raise InvalidInstanceError(f"budget must be >= 0, got {budget:g}")
+        if self.semantics not in SEMANTICS:
+            raise InvalidInstanceError(
+                f"semantics must be one of {', '.join(SEMANTICS)}, got {self.semantics!r}"
+            )
+        object.__setattr__(self, "coverage", _readonly(a))
+        object.__setattr__(self, "weights", _readonly(w))
+        object.__setattr__(self, "motion_cost", _readonly(m))
+        object.__setattr__(self, "budget", budget)
+        object.__setattr__(self, "metadata", dict(self.metadata or {}))
+
+    # -- shape -------------------------------------------------------------------------
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """``(N_C, N_K, N_P)``."""
+        return self.coverage.shape  # type: ignore[return-value]
+
+    @property
+    def n_cameras(self) -> int:
+        return self.coverage.shape[0]
+
+    @property
+    def n_candidates(self) -> int:
+        return self.coverage.shape[1]
+
+    @property
+    def n_points(self) -> int:
+        return self.coverage.shape[2]
+
+    @property
+    def n_selections(self) -> int:
+        """Number of one-hot selections, ``N_K ** N_C`` (a Python int, no overflow)."""
+        return self.n_candidates**self.n_cameras
+
+    # -- budget ------------------------------------------------------------------------
+    @property
+    def min_motion_cost(self) -> float:
+        """The smallest reachable total motion cost (every camera's cheapest candidate)."""
+        return float(self.motion_cost.min(axis=1).sum())
+
+    @property
+    def is_feasible(self) -> bool:
+        """Whether some selection keeps the budget."""
+        return self.budget is None or self.min_motion_cost <= self.budget + 1e-9
+
+    def check_feasible(self) -> None:
+        """Raise :class:`InfeasibleError` when no selection keeps the budget."""
+        if not self.is_feasible:
+            raise InfeasibleError(
+                f"infeasible budget: the cheapest selection costs {self.min_motion_cost:.6g} "
+                f"> budget {self.budget:.6g}"
+            )
+
+    def fits_budget(self, cost: float) -> bool:
+        return self.budget is None or cost <= self.budget + 1e-9
+
+    def cheapest_selection(self) -> np.ndarray:
+        """Each camera's cheapest candidate (ties: the lowest index, so stay first)."""
+        return np.argmin(self.motion_cost, axis=1)
+
+    def __repr__(self) -> str:
+        n_c, n_k, n_p = self.shape
+        return (f"Instance(n_cameras={n_c}, n_candidates={n_k}, n_points={n_p}, "
+                f"semantics={self.semantics!r}, budget={self.budget!r})")
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Objective and motion cost of a selection, recomputed from the instance."""
+
+    objective: float
+    motion_cost: float
+    feasible: bool
+
+
+def _check_selection(instance: Instance, selection) -> np.ndarray:
+    sel = np.asarray(selection)
+    if sel.shape != (instance.n_cameras,):
+        raise InvalidParameterError(
+            f"selection must have {instance.n_cameras} entries, got shape {sel.shape}"
+        )
+    if not np.issubdtype(sel.dtype, np.integer):
+        if not np.all(np.isfinite(sel.astype(float))) or np.any(sel != np.round(sel)):
+            raise InvalidParameterError("selection entries must be integers")
+        sel = sel.astype(np.int64)
+    if np.any(sel < 0) or np.any(sel >= instance.n_candidates):
+        raise InvalidParameterError(
+            f"selection entries must be in [0, {instance.n_candidates - 1}], got {sel.tolist()}"
+        )
+    return sel.astype(np.int64)
+
+
+def point_values(instance: Instance, sums) -> np.ndarray:
+    """Per-point value ``v_j`` from coverage sums ``sum_i a[i, k_i, j]`` (any leading shape)."""
+    sums = np.asarray(sums, dtype=float)
+    if instance.semantics == "binary":
+        return (sums >= 2.0 - BINARY_TOL).astype(float)
+    return np.minimum(1.0, 0.5 * sums)
+
+
+def evaluate(instance: Instance, selection) -> Evaluation:
+    """Objective and motion cost of a selection, independent of any solver.
+
+    Parameters
+    ----------
+    instance : Instance
+    selection : array_like of int, shape (N_C,)
+        Candidate index of each camera.
+
+    Returns
+    -------
+    Evaluation
+        ``objective = sum_j w_j v_j``, ``motion_cost = sum_i M[i, k_i]`` and whether
+        the budget holds.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a = np.zeros((2, 2, 1)); a[0, 1, 0] = a[1, 1, 0] = 0.6
+    >>> inst = Instance(a, [2.0], np.zeros((2, 2)), semantics="soft")
+    >>> round(evaluate(inst, [1, 1]).objective, 6)
+    1.2
+    """
+    sel = _check_selection(instance, selection)
+    sums = instance.coverage[np.arange(instance.n_cameras), sel, :].sum(axis=0)
+    objective = float(instance.weights @ point_values(instance, sums))
+    cost = float(instance.motion_cost[np.arange(instance.n_cameras), sel].sum())
+    return Evaluation(objective, cost, instance.fits_budget(cost))
+
+
+@dataclass
+class Solution:
+    """A solver's answer (SPEC section 8, ``coverage-opt/solution@1``).
+
+    ``selection`` is None when the solver has none (infeasible, error, or a time
+    limit before any feasible point); ``bound`` is a proven upper bound or None.
+    """
+
+    solver: str
+    status: SolveStatus
+    selection: np.ndarray | None
+    objective: float | None
+    bound: float | None
+    motion_cost: float | None
+    wall_time_s: float
+    stats: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        self.status = SolveStatus(self.status)
+        if self.selection is not None:
+            self.selection = np.asarray(self.selection, dtype=np.int64)
+
+    @property
+    def gap(self) -> float | None:
+        """Relative gap ``(bound - objective) / max(|bound|, 1e-12)``, or None."""
+        if self.bound is None or self.objective is None:
+            return None
+        return max(0.0, (self.bound - self.objective)) / max(abs(self.bound), 1e-12)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "solver": self.solver,
+            "status": self.status.value,
+            "selection": None if self.selection is None else [int(k) for k in self.selection],
+            "objective": self.objective,
+            "bound": self.bound,
+            "motion_cost": self.motion_cost,
+            "wall_time_s": self.wall_time_s,
+            "stats": self.stats,
+        }
+
+
+def compare(instance: Instance, first, second):
+    """The paper's B: of two selections, the one with the higher objective.
+
+    Ties go to the lower motion cost, then to ``first``. Selections that break the
+    budget lose to ones that keep it. Accepts selections or :class:`Solution` objects
+    and returns the winner as given.
+    """
+
+    def key(s):
+        sel = s.selection if isinstance(s, Solution) else s
+        if sel is None:
+            return (False, -np.inf, 0.0)
+        ev = evaluate(instance, sel)
+        return (ev.feasible, ev.objective, -ev.motion_cost)
+
+    k1, k2 = key(first), key(second)
+    if k2[0] != k1[0]:
+        return second if k2[0] else first
+    if k2[1] > k1[1] + 1e-12:
+        return second
+    if abs(k2[1] - k1[1]) <= 1e-12 and k2[2] > k1[2] + 1e-12:
+        return second
+    return first

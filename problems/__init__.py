@@ -1,0 +1,11 @@
+"""Scenes, scenarios, point-cloud loaders and instance builders."""
+
+from problems.instances import InstanceConfig, build_instance, check_poses, instance_candidates
+from problems.scene import DEFAULT_SCENE, Scene, load_scene, make_scene, save_scene
+from problems.table1 import goal_poses, initial_poses
+
+__all__ = [
+    "DEFAULT_SCENE", "Scene", "make_scene", "load_scene", "save_scene",
+    "initial_poses", "goal_poses", "InstanceConfig", "build_instance", "check_poses",
+    "instance_candidates",
+]

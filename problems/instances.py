@@ -1,0 +1,121 @@
+"""Instance builders: a scene frame and camera poses to a coverage :class:`Instance`."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from coverage_opt.errors import InvalidParameterError
+from coverage_opt.geometry import CameraModel, in_bounds
+from coverage_opt.model import Instance
+from coverage_opt.scoring import (
+    MotionParams,
+    candidate_lattice,
+    candidate_poses,
+    coverage_tensor,
+    motion_cost,
+    tool_weights,
+)
+from problems.scene import Scene
+
+__all__ = ["InstanceConfig", "build_instance", "check_poses", "instance_candidates"]
+
+
+@dataclass(frozen=True)
+class InstanceConfig:
+    """How an instance is built from a frame (SPEC sections 3 to 5).
+
+    Parameters
+    ----------
+    step, rot_step : float
+        Lattice steps (mm, rad) of the candidate moves.
+    scales : tuple of int
+        Lattice scales; ``(1,)`` is the default 9-candidate lattice.
+    camera : CameraModel
+    motion : MotionParams
+        Penalty weights and budget.
+    eps : float
+        Weight cap distance of ``W`` (mm).
+    semantics : {"binary", "soft"}
+    occlusion : bool
+        Depth-buffer occlusion test (off by default).
+    """
+
+    step: float = 10.0
+    rot_step: float = float(np.pi / 100)
+    scales: tuple = (1,)
+    camera: CameraModel = field(default_factory=CameraModel)
+    motion: MotionParams = field(default_factory=MotionParams)
+    eps: float = 10.0
+    semantics: str = "binary"
+    occlusion: bool = False
+
+    def moves(self) -> np.ndarray:
+        return candidate_lattice(self.step, self.rot_step, self.scales)
+
+
+def check_poses(poses, bound: float = 200.0, what: str = "poses") -> np.ndarray:
+    """Validate an (N_C, 5) pose array: finite, at least 2 cameras, within bounds."""
+    p = np.asarray(poses, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 5:
+        raise InvalidParameterError(f"{what} must have shape (N_C, 5), got {p.shape}")
+    if p.shape[0] < 2:
+        raise InvalidParameterError(f"{what}: need at least 2 cameras, got {p.shape[0]}")
+    if not np.all(np.isfinite(p)):
+        raise InvalidParameterError(f"{what} contain NaN or infinite values")
+    bad = np.flatnonzero(~in_bounds(p, bound))
+    if bad.size:
+        raise InvalidParameterError(
+            f"{what}: camera {int(bad[0])} at x={p[bad[0], 0]:g}, y={p[bad[0], 1]:g} is "
+            f"outside x, y in [-{bound:g}, {bound:g}]"
+        )
+    return p
+
+
+def instance_candidates(scene: Scene, frame: int, poses, config: InstanceConfig = InstanceConfig()):
+    """Current poses (z on the wall at ``frame``) and their candidates (N_C, N_K, 5)."""
+    t = scene.check_frame(frame)
+    p = check_poses(poses, scene.wall.bound)
+    off = float(scene.wall_offset[t])
+    current = scene.wall.place(p, off)
+    cand = candidate_poses(current, off, wall=scene.wall, moves=config.moves(),
+                           bound=scene.wall.bound)
+    return current, cand
+
+
+def build_instance(scene: Scene, frame: int, poses, *, prev_m1=None, prev_m2=None,
+                   config: InstanceConfig = InstanceConfig()) -> Instance:
+    """The coverage instance of ``frame`` around camera ``poses`` (N_C, 5).
+
+    Parameters
+    ----------
+    scene : Scene
+    frame : int
+    poses : array_like (N_C, 5)
+        Current poses; z is recomputed on the wall at ``frame``.
+    prev_m1, prev_m2 : array_like, optional
+        Each camera's motion terms of its previous step (default: the start).
+    config : InstanceConfig
+
+    Examples
+    --------
+    >>> from problems import make_scene, initial_poses
+    >>> inst = build_instance(make_scene(frames=1, points=200), 0, initial_poses())
+    >>> inst.shape
+    (6, 9, 200)
+    """
+    current, cand = instance_candidates(scene, frame, poses, config)
+    fr = scene.frame(frame)
+    a = coverage_tensor(cand, fr["points"], fr["normals"], config.camera,
+                        occlusion=config.occlusion)
+    w = tool_weights(fr["points"], fr["tool_tip"], config.eps)
+    m = motion_cost(current, cand, prev_m1, prev_m2, config.motion)
+    cfg = asdict(config)
+    cfg["scales"] = list(config.scales)
+    meta = {
+        "scene": scene.name, "scene_metadata": dict(scene.metadata), "frame": int(frame),
+        "poses": current.tolist(), "candidates": cand.tolist(), "config": cfg,
+    }
+    return Instance(np.clip(a, 0.0, 1.0), w, m, budget=config.motion.budget,
+                    semantics=config.semantics, metadata=meta)

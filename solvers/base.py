@@ -1,0 +1,153 @@
+"""The solver protocol shared by every back-end.
+
+A solver is a class with a ``name``, capability flags, :meth:`Solver.available`
+(which must not import heavy back-ends) and :meth:`Solver.solve`. Helpers here build
+:class:`~coverage_opt.model.Solution` objects whose objective and cost come from the
+independent :func:`~coverage_opt.model.evaluate`.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+from typing import Any, ClassVar
+
+import numpy as np
+
+from coverage_opt.errors import InvalidParameterError
+from coverage_opt.model import Instance, Solution, SolveStatus, evaluate
+
+__all__ = ["Solver", "finish", "infeasible_solution", "check_time_limit", "Deadline",
+           "module_available"]
+
+
+def module_available(*modules: str) -> tuple[bool, str]:
+    """Whether every module can be imported, without importing it."""
+    for mod in modules:
+        if importlib.util.find_spec(mod) is None:
+            return False, f"needs the Python package {mod!r} (not installed)"
+    return True, ""
+
+
+def check_time_limit(time_limit) -> float | None:
+    if time_limit is None:
+        return None
+    if isinstance(time_limit, bool) or not isinstance(time_limit, (int, float, np.number)):
+        raise InvalidParameterError(f"time_limit must be a number of seconds, got {time_limit!r}")
+    t = float(time_limit)
+    if not np.isfinite(t) or t <= 0:
+        raise InvalidParameterError(f"time_limit must be > 0 seconds, got {time_limit!r}")
+    return t
+
+
+class Deadline:
+    """Wall-clock deadline; ``expired()`` is cheap enough for inner loops."""
+
+    def __init__(self, time_limit: float | None):
+        self.start = time.perf_counter()
+        self.limit = time_limit
+        self.end = None if time_limit is None else self.start + time_limit
+
+    def expired(self) -> bool:
+        return self.end is not None and time.perf_counter() >= self.end
+
+    def remaining(self) -> float | None:
+        return None if self.end is None else max(0.0, self.end - time.perf_counter())
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+
+class Solver:
+    """Base class of coverage solvers.
+
+    Subclasses set the class attributes and implement :meth:`_solve`, which returns
+    ``(selection or None, status, bound or None, stats)``; :meth:`solve` validates,
+    handles infeasible budgets, times the call and evaluates the selection
+    independently.
+    """
+
+    name: ClassVar[str] = ""
+    exact: ClassVar[bool] = False
+    provides_bound: ClassVar[bool] = False
+    #: Largest number of selections ``N_K ** N_C`` the solver accepts (None: no limit).
+    max_selections: ClassVar[int | None] = None
+    #: Semantics the solver supports.
+    semantics: ClassVar[tuple[str, ...]] = ("binary", "soft")
+
+    @classmethod
+    def available(cls) -> tuple[bool, str]:
+        """``(True, "")`` or ``(False, why)``; never imports a heavy back-end."""
+        return True, ""
+
+    def get_params(self) -> dict[str, Any]:
+        return {k: v for k, v in vars(self).items() if not k.startswith("_")}
+
+    def __repr__(self) -> str:
+        params = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
+        return f"{type(self).__name__}({params})"
+
+    def solve(self, instance: Instance, *, time_limit: float | None = None,
+              seed: int | np.random.Generator | None = None) -> Solution:
+        """Solve ``instance`` and return a :class:`~coverage_opt.model.Solution`.
+
+        Parameters
+        ----------
+        instance : Instance
+        time_limit : float, optional
+            Seconds; on expiry the best selection found is returned with status
+            ``time_limit`` (or no selection, if none was found).
+        seed : int or numpy.random.Generator, optional
+            For solvers that use randomness; the same seed gives the same answer.
+        """
+        if not isinstance(instance, Instance):
+            raise InvalidParameterError(
+                f"solve() needs an Instance, got {type(instance).__name__}"
+            )
+        tl = check_time_limit(time_limit)
+        if instance.semantics not in self.semantics:
+            raise InvalidParameterError(
+                f"solver {self.name!r} supports semantics {self.semantics}, "
+                f"not {instance.semantics!r}"
+            )
+        deadline = Deadline(tl)
+        if not instance.is_feasible:
+            return infeasible_solution(self.name, instance, deadline.elapsed())
+        sel, status, bound, stats = self._solve(instance, deadline, seed)
+        return finish(self.name, instance, sel, status, bound, deadline.elapsed(), stats)
+
+    def _solve(self, instance: Instance, deadline: Deadline, seed):  # pragma: no cover
+        raise NotImplementedError
+
+
+def infeasible_solution(name: str, instance: Instance, wall_time: float) -> Solution:
+    return Solution(
+        solver=name, status=SolveStatus.INFEASIBLE, selection=None, objective=None, bound=None,
+        motion_cost=None, wall_time_s=wall_time,
+        stats={"reason": f"cheapest selection costs {instance.min_motion_cost:.6g} "
+                         f"> budget {instance.budget:.6g}"},
+    )
+
+
+def finish(name: str, instance: Instance, selection, status, bound, wall_time: float,
+           stats: dict | None = None) -> Solution:
+    """Build a Solution whose objective and cost come from :func:`evaluate`."""
+    stats = dict(stats or {})
+    status = SolveStatus(status)
+    if selection is None:
+        return Solution(name, status, None, None, bound, None, wall_time, stats)
+    ev = evaluate(instance, selection)
+    if not ev.feasible:
+        # A solver must never hand back a selection that breaks the budget.
+        raise RuntimeError(
+            f"solver {name!r} returned a selection that breaks the budget "
+            f"({ev.motion_cost:.6g} > {instance.budget:.6g})"
+        )
+    if bound is not None:
+        bound = float(bound)
+        # Round-off of a back-end may leave a valid bound a hair under the value; a
+        # larger shortfall is a real error and is left visible for the tests to catch.
+        if ev.objective - 1e-7 * max(1.0, abs(ev.objective)) <= bound < ev.objective:
+            bound = ev.objective
+    return Solution(name, status, np.asarray(selection, dtype=np.int64), ev.objective, bound,
+                    ev.motion_cost, wall_time, stats)

@@ -1,0 +1,162 @@
+"""The one contract every registered solver passes, and small random instances.
+
+:func:`check_solver` is public so that plugin authors run the same checks as the
+built-in solvers (after scikit-learn's ``check_estimator``).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from coverage_opt.model import Instance, SolveStatus, evaluate
+
+__all__ = ["random_instance", "check_solver", "small_instances"]
+
+
+def random_instance(n_cameras: int = 3, n_candidates: int = 4, n_points: int = 30, *,
+                    semantics: str = "binary", density: float = 0.5,
+                    budget: float | None | str = "auto",
+                    seed: int | np.random.Generator | None = None) -> Instance:
+    """A random instance with stay (k = 0) the cheapest candidate of every camera.
+
+    Coverage values are 0 with probability ``1 - density``, otherwise 1 with
+    probability 1/2 or uniform in (0, 1). ``budget="auto"`` picks a budget between
+    the cheapest selection and the dearest so that it binds.
+
+    Examples
+    --------
+    >>> inst = random_instance(2, 3, 5, seed=0)
+    >>> inst.shape
+    (2, 3, 5)
+    """
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(0.0, 1.0, (n_cameras, n_candidates, n_points))
+    a[rng.random(a.shape) < 0.5] = 1.0
+    a[rng.random(a.shape) >= density] = 0.0
+    w = rng.uniform(0.1, 1.0, n_points)
+    m = rng.uniform(1.0, 10.0, (n_cameras, n_candidates))
+    m[:, 0] = 0.0
+    if budget == "auto":
+        budget = float(rng.uniform(0.3, 0.8) * m.max(axis=1).sum())
+    return Instance(a, w, m, budget=budget, semantics=semantics)
+
+
+def small_instances(count: int = 12, seed: int = 0):
+    """A reproducible mix of small instances of both semantics."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for t in range(count):
+        out.append(random_instance(
+            int(rng.integers(2, 5)), int(rng.integers(2, 6)), int(rng.integers(1, 40)),
+            semantics=("binary", "soft")[t % 2], density=float(rng.uniform(0.2, 0.9)),
+            budget=(None if t % 5 == 4 else "auto"), seed=rng,
+        ))
+    return out
+
+
+def _assert(cond: bool, msg: str) -> None:
+    if not cond:
+        raise AssertionError(msg)
+
+
+def check_solver(solver, *, instances=None, exhaustive=None, time_limit_check: bool = True):
+    """Check that a solver keeps the contract of coverage-opt.
+
+    Parameters
+    ----------
+    solver : Solver class or instance
+        A class is built with no arguments (that must work).
+    instances : list of Instance, optional
+        Small instances to check on (default :func:`small_instances`).
+    exhaustive : Solver, optional
+        The reference for exact solvers (default: ``exhaustive``).
+    time_limit_check : bool
+        Also check that a short time limit is honoured.
+
+    Raises
+    ------
+    AssertionError
+        Naming the first broken rule.
+
+    Notes
+    -----
+    The checks: built with no arguments; the reported objective and motion cost equal
+    :func:`~coverage_opt.model.evaluate`; the budget holds; the same seed gives the
+    same answer; the instance is not modified; an exact solver's objective equals the
+    exhaustive optimum; a bound, where given, is at least the optimum; an approximate
+    objective never exceeds the optimum; an infeasible budget gets status
+    ``infeasible``; a time limit returns within a margin with a valid status.
+    """
+    from solvers.exhaustive import ExhaustiveSolver
+
+    if isinstance(solver, type):
+        solver = solver()
+    name = solver.name
+    ref = exhaustive or ExhaustiveSolver()
+    instances = small_instances() if instances is None else instances
+    for idx, inst in enumerate(instances):
+        before = (inst.coverage.copy(), inst.weights.copy(), inst.motion_cost.copy(),
+                  inst.budget, inst.semantics)
+        if inst.semantics not in solver.semantics:
+            continue
+        sol = solver.solve(inst, seed=7)
+        where = f"{name} on instance {idx} {inst!r}"
+        _assert(sol.solver == name, f"{where}: solution names solver {sol.solver!r}")
+        _assert(sol.selection is not None, f"{where}: no selection (status {sol.status})")
+        ev = evaluate(inst, sol.selection)
+        _assert(abs(ev.objective - sol.objective) <= 1e-9 * max(1.0, abs(ev.objective)),
+                f"{where}: reports objective {sol.objective}, evaluate gives {ev.objective}")
+        _assert(abs(ev.motion_cost - sol.motion_cost) <= 1e-9 * max(1.0, ev.motion_cost),
+                f"{where}: reports motion cost {sol.motion_cost}, evaluate gives "
+                f"{ev.motion_cost}")
+        _assert(ev.feasible, f"{where}: selection breaks the budget")
+        again = solver.solve(inst, seed=7)
+        _assert(again.selection is not None and np.array_equal(again.selection, sol.selection),
+                f"{where}: same seed gave a different selection")
+        after = (inst.coverage, inst.weights, inst.motion_cost, inst.budget, inst.semantics)
+        _assert(all(np.array_equal(x, y) for x, y in zip(before[:3], after[:3]))
+                and before[3:] == after[3:], f"{where}: the instance was modified")
+        opt = ref.solve(inst)
+        tol = 1e-7 * max(1.0, abs(opt.objective))
+        _assert(sol.objective <= opt.objective + tol,
+                f"{where}: objective {sol.objective} exceeds the optimum {opt.objective}")
+        if solver.exact:
+            _assert(sol.status == SolveStatus.OPTIMAL, f"{where}: exact solver status {sol.status}")
+            _assert(abs(sol.objective - opt.objective) <= tol,
+                    f"{where}: exact solver found {sol.objective}, optimum is {opt.objective}")
+        if sol.bound is not None:
+            _assert(sol.bound >= opt.objective - tol,
+                    f"{where}: bound {sol.bound} is below the optimum {opt.objective}")
+    # an infeasible budget
+    inst = instances[0]
+    bad = Instance(inst.coverage, inst.weights, inst.motion_cost + 1.0,
+                   budget=0.5, semantics=inst.semantics)
+    if bad.semantics in solver.semantics:
+        sol = solver.solve(bad)
+        _assert(sol.status == SolveStatus.INFEASIBLE and sol.selection is None,
+                f"{name}: infeasible budget gave status {sol.status}")
+    if time_limit_check:
+        big = random_instance(7, 9, 400, seed=3, density=0.6)
+        limit = 0.3
+        t0 = time.perf_counter()
+        try:
+            sol = solver.solve(big, time_limit=limit, seed=1)
+        except Exception as exc:  # a size refusal is a valid answer to a big instance
+            from coverage_opt.errors import ProblemTooLargeError
+            _assert(isinstance(exc, ProblemTooLargeError), f"{name}: time-limit run raised {exc!r}")
+            return
+        elapsed = time.perf_counter() - t0
+        _assert(elapsed <= limit + 2.0,
+                f"{name}: time limit {limit}s, returned after {elapsed:.2f}s")
+        _assert(sol.status in (SolveStatus.OPTIMAL, SolveStatus.FEASIBLE, SolveStatus.TIME_LIMIT),
+                f"{name}: time-limited run has status {sol.status}")
+        if sol.selection is not None:
+            ev = evaluate(big, sol.selection)
+            _assert(ev.feasible, f"{name}: time-limited selection breaks the budget")
+            _assert(abs(ev.objective - sol.objective) <= 1e-9 * max(1.0, ev.objective),
+                    f"{name}: time-limited run reports a wrong objective")
+        else:
+            _assert(sol.status == SolveStatus.TIME_LIMIT,
+                    f"{name}: no selection but status {sol.status}")
