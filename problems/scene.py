@@ -237,7 +237,7 @@ def load_scene(path) -> Scene:
         raise
     except FileNotFoundError:
         raise InvalidFileError(path, "no such file") from None
-    except (OSError, ValueError, EOFError, json.JSONDecodeError) as exc:
+    except Exception as exc:  # zipfile, pickle refusal, bad JSON header, short reads
         raise InvalidFileError(path, f"not a readable scene .npz ({exc})") from None
     if header.get("schema", SCENE_SCHEMA) != SCENE_SCHEMA:
         raise InvalidFileError(path, f"unknown schema {header.get('schema')!r}, "

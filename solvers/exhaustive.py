@@ -108,6 +108,8 @@ class ExhaustiveSolver(Solver):
                 "use an exact solver such as bnb or milp-highs"
             )
         a, w, constant = reduce_points(instance)
+        if a.shape[2] == 0:  # every point is constant: a zero-weight dummy keeps shapes simple
+            a, w = np.zeros(a.shape[:2] + (1,)), np.zeros(1)
         m = np.asarray(instance.motion_cost)
         n_c, n_k = instance.n_cameras, instance.n_candidates
         budget = np.inf if instance.budget is None else instance.budget + 1e-9
