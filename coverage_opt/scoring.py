@@ -7,6 +7,7 @@ and avoids ``arccos`` on the hot path.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,6 +121,7 @@ def coverage_matrix(
     camera: CameraModel = CameraModel(),
     *,
     occluded=None,
+    threads: int | None = None,
 ) -> np.ndarray:
     """Coverage values ``a = R * V`` of M camera poses for N_P points, shape (M, N_P).
 
@@ -133,6 +135,8 @@ def coverage_matrix(
     camera : CameraModel
     occluded : ndarray of bool, shape (M, N_P), optional
         Pairs hidden behind other points (see :func:`occlusion_mask`); they get 0.
+    threads : int, optional
+        Threads for large problems (default: up to 2, the cores of the target machine).
 
     Examples
     --------
@@ -146,20 +150,22 @@ def coverage_matrix(
     p, n = _as_points(points, normals)
     m, n_p = c.shape[0], p.shape[0]
     out = np.empty((m, n_p))
+    threads = min(2, os.cpu_count() or 1) if threads is None else int(threads)
     cos_fov = float(np.cos(camera.fov_half))
     near2, far2 = camera.near**2, camera.far**2
     pp = np.einsum("pk,pk->p", p, p)
     pn = np.einsum("pk,pk->p", p, n)
     rows = max(1, _BLOCK_ELEMS // max(n_p, 1))
-    for s in range(0, m, rows):
+
+    def block(s: int) -> None:
         cb, db = c[s : s + rows], d[s : s + rows]
         dist2 = cb @ p.T
         dist2 *= -2.0
         dist2 += pp[None, :]
         dist2 += np.einsum("mk,mk->m", cb, cb)[:, None]
         np.maximum(dist2, 0.0, out=dist2)
-        dist = np.sqrt(dist2)
-        inv = np.divide(1.0, dist, out=np.zeros_like(dist), where=dist > 0)
+        inv = np.sqrt(dist2)
+        np.divide(1.0, inv, out=inv, where=inv > 0)
         # cos gamma = (p - c).d / |p - c|
         cos_g = db @ p.T
         cos_g -= np.einsum("mk,mk->m", cb, db)[:, None]
@@ -168,10 +174,27 @@ def coverage_matrix(
         cos_b = cb @ n.T
         cos_b -= pn[None, :]
         cos_b *= inv
-        vis = (cos_g >= cos_fov) & (cos_b > 0.0) & (dist2 >= near2) & (dist2 <= far2)
-        blk = _r_score(cos_g, cos_b)
-        blk *= vis
-        out[s : s + rows] = blk
+        # keep = V and not specular (beta >= 0.1); R's middle case is 1
+        keep = cos_g >= cos_fov
+        keep &= cos_b > 0.0
+        keep &= cos_b <= _COS_01
+        keep &= dist2 >= near2
+        keep &= dist2 <= far2
+        blk = out[s : s + rows]
+        np.minimum(cos_b, cos_g, out=blk)
+        np.copyto(blk, 1.0, where=(cos_b >= _COS_1) & (cos_g >= _COS_1))
+        blk *= keep
+
+    starts = range(0, m, rows)
+    if len(starts) > 1 and threads > 1:
+        # numpy releases the GIL in these kernels: blocks run in parallel threads
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            list(pool.map(block, starts))
+    else:
+        for s in starts:
+            block(s)
     if occluded is not None:
         out[np.asarray(occluded, dtype=bool)] = 0.0
     return out
