@@ -1,0 +1,100 @@
+"""Command ``sweep``: solve many frames, solvers and settings, locally or on Dask."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from coverage_opt.cli.common import add_scene_arg, nonneg_int, poses_from_arg, positive_float
+from coverage_opt.errors import InvalidParameterError
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "sweep", help="solve every (frame, solver, cameras, budget, seed), one JSON line each",
+        description="Build the instance of each frame around the poses and solve it with "
+                    "each solver and setting; one JSON line per task in the output file. "
+                    "Rerunning with the same output file skips finished tasks. Without "
+                    "--workers or --scheduler a local Dask cluster with one worker process "
+                    "per core is started (serial for a single task).")
+    p.add_argument("--frames", required=True, metavar="A:B[:STEP]",
+                   help="frames as a Python slice, B exclusive (B empty: to the end), or F")
+    p.add_argument("--solver", required=True, metavar="NAME[,NAME...]")
+    p.add_argument("--cameras", metavar="N,...",
+                   help="camera counts (default: the pose set's); a count other than the "
+                        "pose set's uses a ring of cameras on the wall")
+    p.add_argument("--budgets", metavar="B,...",
+                   help="motion budgets T_M, 'none' for no budget (default 40)")
+    p.add_argument("--seeds", metavar="S,...", help="solver seeds (default 0)")
+    add_scene_arg(p)
+    p.add_argument("--poses", metavar="POSES.json", help="default: Table 1 initial poses")
+    p.add_argument("--time-limit", type=positive_float, metavar="S", help="seconds per solve")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--workers", type=nonneg_int, metavar="N",
+                   help="start a local cluster of N worker processes (0: serial, in process)")
+    g.add_argument("--scheduler", metavar="ADDRESS",
+                   help="use a running Dask scheduler, e.g. tcp://10.0.0.5:8786")
+    p.add_argument("--chunk-size", type=nonneg_int, metavar="K",
+                   help="tasks per worker call (default: about 4 calls per worker, <= 32)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("-o", "--output", required=True, metavar="FILE.jsonl")
+    p.set_defaults(func=cmd_sweep)
+
+
+def _list(text, what, conv):
+    if text is None:
+        return None
+    out = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            out.append(conv(part))
+        except ValueError:
+            raise InvalidParameterError(f"{what}: cannot read {part!r} in {text!r}") from None
+    return out
+
+
+def _budget(text: str):
+    if text.lower() == "none":
+        return None
+    v = float(text)
+    if not v >= 0 or v == float("inf"):
+        raise ValueError(text)
+    return v
+
+
+def cmd_sweep(args) -> int:
+    from coverage_opt.cli.common import require_output_folder
+    from coverage_opt.sweep import SceneSpec, _n_frames, _scene_for, build_tasks, parse_frames
+    from coverage_opt.sweep import solve_many
+
+    require_output_folder(args.output)
+    if args.chunk_size == 0:
+        raise InvalidParameterError("--chunk-size must be >= 1")
+    if args.scene:
+        ref = SceneSpec(path=str(Path(args.scene).resolve()))
+        scene = _scene_for(ref)  # a bad file fails here, in one line
+        n_frames, bound = scene.n_frames, scene.wall.bound
+    else:
+        ref = SceneSpec(seed=args.scene_seed)
+        n_frames, bound = _n_frames(ref, None), 200.0
+    frames = parse_frames(args.frames, n_frames)
+    poses = poses_from_arg(args.poses, lambda: None, bound)
+    n_pose = 6 if poses is None else len(poses)
+    tasks = build_tasks(
+        frames, args.solver,
+        cameras=_list(args.cameras, "--cameras", int) or [n_pose],
+        budgets=_list(args.budgets, "--budgets", _budget) or [40.0],
+        seeds=_list(args.seeds, "--seeds", int) or [0],
+    )
+    rows = solve_many(tasks, scene=ref, poses=poses,
+                      time_limit=args.time_limit, workers=args.workers,
+                      scheduler=args.scheduler, output=args.output,
+                      progress=not args.no_progress, chunk_size=args.chunk_size)
+    failed = sum(r["error"] is not None for r in rows)
+    print(f"sweep: {len(rows)} tasks, {failed} failed -> {args.output}")
+    if failed:
+        first = next(r for r in rows if r["error"] is not None)
+        print(f"sweep: first failure: frame {first['frame']} {first['solver']}: "
+              f"{first['error']}", file=sys.stderr)
+    return 0
