@@ -1,0 +1,476 @@
+"""Point-cloud loaders, PCA normals and the one-frame cloud scene."""
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
+
+from coverage_opt.cli import main
+from coverage_opt.errors import InvalidFileError, InvalidParameterError
+from problems.clouds import MIN_POINTS, cloud_scene, estimate_normals, load_cloud
+
+# ---------------------------------------------------------------------- helpers
+
+_FMT = {"ascii": None, "binary_little_endian": "<", "binary_big_endian": ">"}
+
+
+def write_ply(path, points, normals=None, fmt="ascii", extra=True, faces=True,
+              faces_first=False):
+    """A PLY file with optional normals, colour/confidence extras and a face element."""
+    n = len(points)
+    props = [("x", "f8", "double"), ("y", "f8", "double"),
+             ("z", "f8", "double")]
+    if extra:  # extras sit between the coordinates and the normals on purpose
+        props += [("red", "u1", "uchar"), ("confidence", "f4", "float")]
+    if normals is not None:
+        props += [("nx", "f8", "double"), ("ny", "f8", "double"),
+                  ("nz", "f8", "double")]
+    cols = {"x": points[:, 0], "y": points[:, 1], "z": points[:, 2]}
+    if extra:
+        cols["red"] = np.arange(n) % 256
+        cols["confidence"] = np.linspace(0, 1, n)
+    if normals is not None:
+        cols.update(nx=normals[:, 0], ny=normals[:, 1], nz=normals[:, 2])
+    tris = [(i, (i + 1) % n, (i + 2) % n) for i in range(max(n - 2, 1))]
+    quads = [(0, 1, 2, 3)] if n >= 4 else []
+    polys = tris + quads
+    vertex_head = [f"element vertex {n}"] + [f"property {t} {name}" for name, _, t in props]
+    face_head = [f"element face {len(polys)}", "property list uchar int vertex_indices",
+                 "property uchar flags"]
+    head = ["ply", f"format {fmt} 1.0", "comment written by the tests", "obj_info none"]
+    blocks = [vertex_head] + ([face_head] if faces else [])
+    if faces_first:
+        blocks.reverse()
+    for b in blocks:
+        head += b
+    head.append("end_header")
+    out = ("\n".join(head) + "\n").encode()
+    endian = _FMT[fmt]
+
+    def vertex_body():
+        if endian is None:
+            rows = [" ".join(repr(float(cols[name][i])) if t in ("double", "float")
+                             else str(int(cols[name][i])) for name, _, t in props)
+                    for i in range(n)]
+            return ("\n".join(rows) + "\n").encode() if rows else b""
+        rec = np.zeros(n, dtype=[(name, endian + dt) for name, dt, _ in props])
+        for name, _, _ in props:
+            rec[name] = cols[name]
+        return rec.tobytes()
+
+    def face_body():
+        if endian is None:
+            return "".join(f"{len(f)} {' '.join(map(str, f))} 7\n" for f in polys).encode()
+        parts = []
+        for f in polys:
+            parts.append(np.array([len(f)], dtype="u1").tobytes())
+            parts.append(np.array(f, dtype=endian + "i4").tobytes())
+            parts.append(np.array([7], dtype="u1").tobytes())
+        return b"".join(parts)
+
+    bodies = [vertex_body()] + ([face_body()] if faces else [])
+    if faces_first:
+        bodies.reverse()
+    path.write_bytes(out + b"".join(bodies))
+    return path
+
+
+def sample_cloud(n=60, seed=0):
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(-100, 100, (n, 3))
+    nrm = rng.normal(size=(n, 3))
+    return pts, nrm / np.linalg.norm(nrm, axis=1, keepdims=True)
+
+
+def problem_of(path):
+    with pytest.raises(InvalidFileError) as info:
+        load_cloud(path)
+    msg = str(info.value)
+    assert "\n" not in msg and msg.startswith(str(path)), msg
+    return info.value.problem
+
+
+# ----------------------------------------------------------------- round trips
+
+@pytest.mark.parametrize("fmt", list(_FMT))
+@pytest.mark.parametrize("with_normals", [False, True])
+@pytest.mark.parametrize("extra,faces,faces_first", [(False, False, False),
+                                                     (True, True, False),
+                                                     (True, True, True)])
+def test_ply_round_trip(tmp_path, fmt, with_normals, extra, faces, faces_first):
+    pts, nrm = sample_cloud()
+    f = write_ply(tmp_path / "c.ply", pts, nrm if with_normals else None, fmt=fmt,
+                  extra=extra, faces=faces, faces_first=faces_first)
+    p, n = load_cloud(f)
+    np.testing.assert_array_equal(p, pts)
+    if with_normals:
+        np.testing.assert_allclose(n, nrm, atol=1e-15)
+    else:
+        assert n is None
+
+
+def test_ply_float32_and_crlf_header(tmp_path):
+    pts = np.arange(12, dtype="f4").reshape(4, 3) / 3
+    head = ("ply\r\nformat binary_big_endian 1.0\r\nelement vertex 4\r\n"
+            "property float x\r\nproperty float y\r\nproperty float z\r\nend_header\r\n")
+    f = tmp_path / "c.PLY"
+    f.write_bytes(head.encode() + pts.astype(">f4").tobytes())
+    p, n = load_cloud(f)
+    np.testing.assert_array_equal(p, pts.astype(float))
+    assert p.dtype == np.float64 and n is None
+
+
+def test_ply_normal_x_names(tmp_path):
+    f = tmp_path / "c.ply"
+    f.write_text("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n"
+                 "property float y\nproperty float z\nproperty float normal_x\n"
+                 "property float normal_y\nproperty float normal_z\nend_header\n"
+                 "0 0 0 0 0 2\n1 0 0 0 0 2\n0 1 0 0 3 0\n")
+    _, n = load_cloud(f)
+    np.testing.assert_array_equal(n, [[0, 0, 1], [0, 0, 1], [0, 1, 0]])
+
+
+def test_npy_round_trip(tmp_path):
+    pts, nrm = sample_cloud()
+    np.save(tmp_path / "a.npy", pts)
+    np.save(tmp_path / "b.npy", np.hstack([pts, 3 * nrm]).astype("f4"))
+    p, n = load_cloud(tmp_path / "a.npy")
+    np.testing.assert_array_equal(p, pts)
+    assert n is None
+    p, n = load_cloud(tmp_path / "b.npy")
+    np.testing.assert_allclose(p, pts.astype("f4"))
+    np.testing.assert_allclose(n, nrm, atol=1e-6)  # scaled back to unit length
+
+
+def test_npz_round_trip(tmp_path):
+    pts, nrm = sample_cloud()
+    np.savez(tmp_path / "a.npz", points=pts)
+    np.savez_compressed(tmp_path / "b.npz", points=pts, normals=nrm, colour=np.ones(3))
+    assert load_cloud(tmp_path / "a.npz")[1] is None
+    p, n = load_cloud(tmp_path / "b.npz")
+    np.testing.assert_array_equal(p, pts)
+    np.testing.assert_allclose(n, nrm, atol=1e-15)
+
+
+@pytest.mark.parametrize("layout", ["plain3", "plain6", "named", "named_reordered",
+                                    "semicolon", "spaces"])
+def test_csv_round_trip(tmp_path, layout):
+    pts, nrm = sample_cloud(20)
+    rows6 = [list(map(repr, map(float, r))) for r in np.hstack([pts, nrm])]
+    if layout == "plain3":
+        text = "\n".join(",".join(r[:3]) for r in rows6)
+    elif layout == "plain6":
+        text = "# a comment\n\n" + "\n".join(", ".join(r) for r in rows6)
+    elif layout == "named":
+        text = "X,Y,Z,nx,ny,nz\n" + "\n".join(",".join(r) for r in rows6)
+    elif layout == "named_reordered":  # an unused column and columns out of order
+        text = "id,nz,z,y,x,ny,nx\n" + "\n".join(
+            ",".join([str(i), r[5], r[2], r[1], r[0], r[4], r[3]]) for i, r in enumerate(rows6))
+    elif layout == "semicolon":
+        text = '"x";"y";"z"\n' + "\n".join(";".join(r[:3]) for r in rows6)
+    else:
+        text = "x y z nx ny nz\n" + "\n".join("  ".join(r) for r in rows6)
+    (tmp_path / "c.csv").write_text(text + "\n")
+    p, n = load_cloud(tmp_path / "c.csv")
+    np.testing.assert_array_equal(p, pts)
+    if layout in ("plain3", "semicolon"):
+        assert n is None
+    else:
+        np.testing.assert_allclose(n, nrm, atol=1e-15)
+
+
+_finite = st.floats(-1e6, 1e6, allow_nan=False, allow_infinity=False, width=64)
+
+
+@settings(max_examples=25, deadline=None)
+@given(pts=arrays(np.float64, st.tuples(st.integers(3, 12), st.just(3)), elements=_finite),
+       fmt=st.sampled_from(list(_FMT) + ["csv"]))
+def test_round_trip_property(tmp_path_factory, pts, fmt):
+    d = tmp_path_factory.mktemp("prop")
+    if fmt == "csv":
+        f = d / "c.csv"
+        f.write_text("\n".join(",".join(map(repr, map(float, r))) for r in pts))
+    else:
+        f = write_ply(d / "c.ply", pts, fmt=fmt)
+    p, n = load_cloud(f)
+    np.testing.assert_array_equal(p, pts)
+    assert n is None
+
+
+# -------------------------------------------------------------------- normals
+
+def test_pca_normals_tilted_plane():
+    rng = np.random.default_rng(1)
+    xy = rng.uniform(-50, 50, (400, 2))
+    pts = np.column_stack([xy, 0.3 * xy[:, 0] - 0.2 * xy[:, 1] + 5])
+    n = estimate_normals(pts)
+    expect = np.array([-0.3, 0.2, 1.0]) / np.linalg.norm([-0.3, 0.2, 1.0])
+    np.testing.assert_allclose(n, np.broadcast_to(expect, n.shape), atol=1e-9)
+
+
+def test_pca_normals_sphere_cap_point_up():
+    rng = np.random.default_rng(2)
+    r = 80.0
+    th = np.arccos(rng.uniform(np.cos(np.deg2rad(50)), 1, 800))
+    ph = rng.uniform(0, 2 * np.pi, 800)
+    u = np.column_stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)])
+    # a cap below the origin too: the outward normals of its top face still point up
+    n = estimate_normals(r * u + [10, -20, 30], k=16)
+    assert np.all(n[:, 2] >= 0)
+    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-12)
+    assert np.min(np.sum(n * u, axis=1)) > 0.99
+
+
+def test_pca_normals_upside_down_bowl_flipped_to_plus_z():
+    g = np.mgrid[-5:6, -5:6].reshape(2, -1).T.astype(float) * 5
+    pts = np.column_stack([g, -0.01 * (g**2).sum(axis=1)])  # a dome; PCA sign is arbitrary
+    assert np.all(estimate_normals(pts, k=9)[:, 2] > 0)
+
+
+def test_pca_tie_vertical_plane_is_deterministic():
+    g = np.mgrid[0:6, 0:6].reshape(2, -1).T.astype(float)
+    wall_x = np.column_stack([np.full(len(g), 3.0), g])     # the plane x = 3
+    wall_y = np.column_stack([g[:, 0], np.zeros(len(g)), g[:, 1]])
+    np.testing.assert_array_equal(estimate_normals(wall_x, k=8),
+                                  np.tile([1.0, 0.0, 0.0], (len(g), 1)))
+    np.testing.assert_allclose(estimate_normals(wall_y, k=8),
+                               np.tile([0.0, 1.0, 0.0], (len(g), 1)), atol=1e-12)
+    assert np.all(estimate_normals(wall_y, k=8)[:, 2] == 0)
+
+
+def test_pca_small_cloud_and_bad_arguments():
+    n = estimate_normals([[0, 0, 0], [1, 0, 0], [0, 1, 0]], k=16)  # k capped at N
+    np.testing.assert_allclose(n, np.tile([0, 0, 1.0], (3, 1)), atol=1e-12)
+    with pytest.raises(InvalidParameterError, match="at least 3"):
+        estimate_normals([[0, 0, 0], [1, 0, 0]])
+    with pytest.raises(InvalidParameterError, match="k must be"):
+        estimate_normals(np.eye(3), k=2)
+    with pytest.raises(InvalidParameterError, match=r"shape \(N, 3\)"):
+        estimate_normals(np.zeros((5, 2)))
+    with pytest.raises(InvalidParameterError, match="NaN"):
+        estimate_normals([[0, 0, 0], [1, 0, 0], [0, np.nan, 0]])
+
+
+# ---------------------------------------------------------------------- scene
+
+def test_cloud_scene_estimated_and_given(tmp_path):
+    pts, nrm = sample_cloud(50)
+    pts[:, 2] = 20.0
+    np.save(tmp_path / "flat.npy", pts)
+    s = cloud_scene(tmp_path / "flat.npy", (1, 2, 3))
+    assert (s.n_frames, s.n_points, s.name) == (1, 50, "custom")
+    assert s.metadata == {"source": str(tmp_path / "flat.npy")}
+    np.testing.assert_allclose(s.normals[0], np.tile([0, 0, 1.0], (50, 1)), atol=1e-12)
+    np.testing.assert_array_equal(s.tool_tip, [[1, 2, 3]])
+    assert not s.tool_velocity.any() and not s.tool_rotation.any() and not s.wall_offset.any()
+    np.save(tmp_path / "given.npy", np.hstack([pts, 5 * nrm]))
+    np.testing.assert_allclose(cloud_scene(tmp_path / "given.npy", [0, 0, 0]).normals[0], nrm,
+                               atol=1e-12)
+    for tip in ([0, 0], [0, np.inf, 0], "abc"):
+        with pytest.raises(InvalidParameterError, match="tool_tip"):
+            cloud_scene(tmp_path / "flat.npy", tip)
+
+
+# ------------------------------------------------------------------ bad input
+
+def _ply(tmp_path, text, name="bad.ply"):
+    f = tmp_path / name
+    f.write_bytes(text.encode() if isinstance(text, str) else text)
+    return f
+
+
+_HEAD = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n" \
+        "property float z\nend_header\n"
+_BODY = "0 0 0\n1 0 0\n0 1 0\n"
+
+
+@pytest.mark.parametrize("text,expect", [
+    ("plyx\n" + _HEAD[4:] + _BODY, "first line must be 'ply'"),
+    (_HEAD.replace("end_header\n", ""), "truncated PLY header"),
+    (_HEAD.replace("ascii", "binary_middle_endian"), "unknown format"),
+    (_HEAD.replace("1.0", "2.0"), "unsupported PLY version"),
+    (_HEAD.replace("format ascii 1.0\n", "") + _BODY, "no 'format' line"),
+    (_HEAD.replace("vertex 3", "vertex three") + _BODY, "expected 'element NAME COUNT'"),
+    (_HEAD.replace("float y", "float128 y") + _BODY, "bad property"),
+    (_HEAD.replace("element vertex 3\n", "") + _BODY, "property before any element"),
+    (_HEAD.replace("comment", "").replace("end_header", "foo bar\nend_header") + _BODY,
+     "unknown keyword 'foo'"),
+    (_HEAD.replace("vertex", "point") + _BODY, "no 'vertex' element"),
+    (_HEAD.replace("property float z\n", "") + _BODY, "no property 'z'"),
+    (_HEAD.replace("end_header", "property float nx\nproperty float ny\nend_header")
+     + "0 0 0 0 0\n1 0 0 0 0\n0 1 0 0 0\n", "missing nz"),
+    (_HEAD + "0 0 0\n1 0 0\n", "3 vertices declared, 2 found"),
+    (_HEAD + "0 0 0\n1 0\n0 1 0\n", "line 9: expected 3 vertex values, got 2"),
+    (_HEAD + "0 0 0\n1 0 0\n0 one 0\n", "line 10: 'one' is not a number"),
+    (_HEAD + "0 0 0\n1 0 0\n0 nan 0\n", "point 2 has a NaN or infinite coordinate"),
+    (_HEAD.replace("vertex 3", "vertex 2") + "0 0 0\n1 0 0\n", "2 points; at least 3"),
+    (_HEAD.replace("end_header", "property list float int idx\nend_header") + _BODY,
+     "bad list property"),
+])
+def test_bad_ply_ascii(tmp_path, text, expect):
+    assert expect in problem_of(_ply(tmp_path, text))
+
+
+def test_bad_ply_binary(tmp_path):
+    pts, nrm = sample_cloud(10)
+    for faces_first in (False, True):
+        f = write_ply(tmp_path / "full.ply", pts, nrm, fmt="binary_little_endian",
+                      faces_first=faces_first)
+        data = f.read_bytes()
+        cut = data[:-150] if not faces_first else data[:data.index(b"end_header") + 30]
+        assert "truncated PLY body" in problem_of(_ply(tmp_path, cut))
+    head = _HEAD.replace("ascii", "binary_little_endian")
+    body = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], "<f4").tobytes()
+    assert "holds 2" in problem_of(_ply(tmp_path, head.encode() + body[:-12]))
+    neg = head.replace("element vertex", "element face 1\nproperty list char int v\n"
+                                         "element vertex")
+    assert "negative list length" in problem_of(
+        _ply(tmp_path, neg.encode() + b"\xff" + body))
+
+
+def test_bad_ply_zero_normal(tmp_path):
+    pts = np.eye(3)
+    nrm = np.array([[0, 0, 1.0], [0, 0, 0], [0, 0, 0]])
+    f = write_ply(tmp_path / "z.ply", pts, nrm, fmt="binary_big_endian")
+    assert problem_of(f) == "the normal of point 1 has zero length (2 such normals)"
+
+
+def test_bad_npy(tmp_path):
+    cases = {
+        "cols4.npy": (np.zeros((5, 4)), "shape (N, 3) or (N, 6), got (5, 4)"),
+        "flat.npy": (np.zeros(9), "got (9,)"),
+        "frames.npy": (np.zeros((2, 5, 3)), "got (2, 5, 3)"),
+        "text.npy": (np.array([["a", "b", "c"]] * 3), "real numbers"),
+        "inf.npy": (np.array([[0, 0, 0], [1, 0, np.inf], [0, 1, 0.0]]),
+                    "point 1 has a NaN or infinite"),
+        "nannormal.npy": (np.hstack([np.eye(3), [[0, 0, 1], [0, np.nan, 1], [0, 0, 1]]]),
+                          "normal of point 1 has a NaN"),
+        "two.npy": (np.zeros((2, 3)), "the cloud has 2 points; at least 3"),
+        "none.npy": (np.zeros((0, 3)), "the cloud has 0 points"),
+    }
+    for name, (arr, expect) in cases.items():
+        np.save(tmp_path / name, arr)
+        assert expect in problem_of(tmp_path / name), name
+    np.save(tmp_path / "obj.npy", np.array([None, 1], dtype=object))
+    assert "not a readable .npy" in problem_of(tmp_path / "obj.npy")
+    (tmp_path / "junk.npy").write_bytes(b"definitely not numpy")
+    assert "not a readable .npy" in problem_of(tmp_path / "junk.npy")
+
+
+def test_bad_npz(tmp_path, small_scene):
+    from problems.scene import save_scene
+
+    save_scene(small_scene, tmp_path / "scene.npz")
+    assert "--scene" in problem_of(tmp_path / "scene.npz")
+    np.savez(tmp_path / "nopoints.npz", xyz=np.zeros((4, 3)))
+    assert "no array 'points'" in problem_of(tmp_path / "nopoints.npz")
+    np.savez(tmp_path / "mismatch.npz", points=np.zeros((4, 3)), normals=np.ones((3, 3)))
+    assert "normals has shape (3, 3) but points has (4, 3)" in problem_of(
+        tmp_path / "mismatch.npz")
+    np.savez(tmp_path / "cols.npz", points=np.zeros((4, 6)))
+    assert "points must have shape (N, 3)" in problem_of(tmp_path / "cols.npz")
+    (tmp_path / "junk.npz").write_bytes(b"PK\x03\x04 broken")
+    assert "not a readable .npz" in problem_of(tmp_path / "junk.npz")
+
+
+@pytest.mark.parametrize("text,expect", [
+    ("1,2,3,4\n5,6,7,8\n9,10,11,12\n", "the first row has 4 columns; expected 3"),
+    ("a,b\n1,2\n", "the header has 2 columns"),
+    ("0,0,0\n1,0,0\n1,0\n", "line 3: expected 3 columns, got 2"),
+    ("x,y,z\n0,0,0\n1,0,0\n0,zero,0\n", "line 4: 'zero' is not a number"),
+    ("x,y,z\n0,0,0\n1,,0\n0,1,0\n", "line 3: '' is not a number"),
+    ("x,y,z\n0,0,0\n1,0,nan\n0,1,0\n", "point 1 has a NaN or infinite"),
+    ("x,y,z\n0,0,0\n1,0,inf\n0,1,0\n", "point 1 has a NaN or infinite"),
+    ("x,y,z,nx,ny,nz\n0,0,0,0,0,1\n1,0,0,0,0,0\n0,1,0,0,0,1\n",
+     "the normal of point 1 has zero length"),
+    ("x,y,z,nx,ny\n0,0,0,0,0\n1,0,0,0,0\n0,1,0,0,0\n", "missing nz"),
+    ("x,y,z\n", "a header but no data rows"),
+    ("# only a comment\n\n", "no data rows"),
+    ("0,0,0\n1,1,1\n", "the cloud has 2 points"),
+])
+def test_bad_csv(tmp_path, text, expect):
+    (tmp_path / "c.csv").write_text(text)
+    assert expect in problem_of(tmp_path / "c.csv")
+
+
+def test_bad_files_in_general(tmp_path):
+    assert problem_of(tmp_path / "missing.ply") == "no such file"
+    (tmp_path / "c.txt").write_text("0 0 0\n")
+    assert "unknown point-cloud extension '.txt'" in problem_of(tmp_path / "c.txt")
+    (tmp_path / "noext").write_text("0 0 0\n")
+    assert "'(none)'" in problem_of(tmp_path / "noext")
+    (tmp_path / "dir.csv").mkdir()
+    assert problem_of(tmp_path / "dir.csv") == "not a regular file"
+    for ext in (".npz", ".npy", ".ply", ".csv"):
+        (tmp_path / f"empty{ext}").write_bytes(b"")
+        assert problem_of(tmp_path / f"empty{ext}") == "empty file"
+    (tmp_path / "latin.csv").write_bytes(b"x,y,z\n\xff\xfe,0,0\n")
+    assert "not UTF-8" in problem_of(tmp_path / "latin.csv")
+    assert MIN_POINTS == 3
+
+
+# ------------------------------------------------------------------------ CLI
+
+def _abdomen_cloud(n_side=20):
+    g = np.linspace(-150, 150, n_side)
+    x, y = np.meshgrid(g, g)
+    z = 20 + 60 * np.exp(-(x**2 + y**2) / (2 * 50.0**2))
+    return np.column_stack([x.ravel(), y.ravel(), z.ravel()])
+
+
+def test_cli_instance_from_points(tmp_path, capsys):
+    from coverage_opt.io import load_instance
+    from coverage_opt.model import evaluate
+
+    f = write_ply(tmp_path / "abdomen.ply", _abdomen_cloud(), fmt="binary_little_endian")
+    out = tmp_path / "inst.json"
+    rc = main(["instance", "--points", str(f), "--tool-tip", "0,0,85", "--frame", "0",
+               "-o", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    inst = load_instance(out)
+    assert inst.shape == (6, 9, 400)
+    # the cloud lies where the Table 1 cameras look: many points seen twice at "stay"
+    assert evaluate(inst, np.zeros(6, dtype=int)).objective > 0
+    meta = json.loads(out.read_text())["metadata"]
+    assert meta["scene"] == "custom" and meta["scene_metadata"]["source"] == str(f)
+    assert "400 points" in capsys.readouterr().out
+
+
+def test_cli_instance_bad_cloud(tmp_path, capsys):
+    f = _ply(tmp_path, _HEAD + "0 0 0\n1 0 0\n")
+    out = tmp_path / "inst.json"
+    rc = main(["instance", "--points", str(f), "--tool-tip", "0,0,85", "--frame", "0",
+               "-o", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 1
+    assert err.count("\n") == 1 and str(f) in err and "truncated PLY body" in err
+    assert err.startswith("coverage-opt: error:")
+    assert not out.exists()
+    rc = main(["instance", "--points", str(f), "--frame", "0"])
+    assert rc == 1 and "--tool-tip" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("fmt", list(_FMT))
+def test_ply_vertex_with_list_property(tmp_path, fmt):
+    pts = np.array([[0, 0, 0], [1, 2, 3], [4, 5, 6.5]])
+    head = (f"ply\nformat {fmt} 1.0\nelement vertex 3\nproperty double x\n"
+            "property list uchar ushort tags\nproperty double y\nproperty double z\n"
+            "end_header\n").encode()
+    endian = _FMT[fmt]
+    rows = []
+    for i, (x, y, z) in enumerate(pts):
+        tags = list(range(i))
+        if endian is None:
+            rows.append(f"{x} {len(tags)} {' '.join(map(str, tags))} {y} {z}\n".encode())
+        else:
+            rows.append(np.array([x], endian + "f8").tobytes()
+                        + np.array([len(tags)], "u1").tobytes()
+                        + np.array(tags, endian + "u2").tobytes()
+                        + np.array([y, z], endian + "f8").tobytes())
+    f = _ply(tmp_path, head + b"".join(rows))
+    np.testing.assert_array_equal(load_cloud(f)[0], pts)
+    # ASCII loses a value ("does not match"); binary runs out of bytes ("truncated")
+    assert "PLY body" in problem_of(_ply(tmp_path, head + b"".join(rows)[:-5]))
