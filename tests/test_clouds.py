@@ -474,3 +474,10 @@ def test_ply_vertex_with_list_property(tmp_path, fmt):
     np.testing.assert_array_equal(load_cloud(f)[0], pts)
     # ASCII loses a value ("does not match"); binary runs out of bytes ("truncated")
     assert "PLY body" in problem_of(_ply(tmp_path, head + b"".join(rows)[:-5]))
+
+
+def test_exported_from_problems():
+    import problems
+
+    assert problems.load_cloud is load_cloud and problems.cloud_scene is cloud_scene
+    assert problems.estimate_normals is estimate_normals
