@@ -26,7 +26,7 @@ from coverage_opt.scoring import frame_metrics
 __all__ = [
     "MOVE_NAMES", "N_MOVES", "Steps", "move_delta", "apply_action", "is_legal",
     "at_goal", "steps_to_goal", "pose_error", "Interpolator", "run_interpolation",
-    "InterpolationContext",
+    "InterpolationContext", "action_poses", "legal_mask", "move_index",
 ]
 
 MOVE_NAMES = ("+x", "-x", "+y", "-y", "+QX", "-QX", "+QY", "-QY")
@@ -35,6 +35,7 @@ N_MOVES = 8
 _MOVE_COL = np.array([0, 0, 1, 1, 3, 3, 4, 4])
 _MOVE_SIGN = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
 _DOF_COLS = np.array([0, 1, 3, 4])
+_DEFAULT_CAMERA = CameraModel()  # frozen, so sharing it is safe
 
 
 @dataclass(frozen=True)
@@ -86,13 +87,63 @@ def apply_action(poses, action: int, steps: Steps, wall, offset: float,
     col, delta = move_delta(move, steps)
     new = cur[cam].copy()
     new[col] += delta
-    if abs(new[0]) > wall.bound + 1e-9 or abs(new[1]) > wall.bound + 1e-9:
+    if (abs(new[0]) > wall.bound + 1e-9 or abs(new[1]) > wall.bound + 1e-9
+            or new[0] ** 2 + new[1] ** 2 > wall.radius**2):
         return cur, False
     new = wall.place(new[None, :], offset)[0]
     if not is_legal(cur, cam, new, bound=wall.bound, d_col=d_col):
         return cur, False
     cur[cam] = new
     return cur, True
+
+
+def move_index(dof: int, sign) -> int:
+    """Move index of one step along free coordinate ``dof`` (0..3 over x, y, Q_X, Q_Y)
+    in the direction of ``sign`` (> 0: plus)."""
+    return 2 * int(dof) + (0 if sign > 0 else 1)
+
+
+def action_poses(poses, steps: Steps, wall, offset: float) -> tuple[np.ndarray, np.ndarray]:
+    """The moved camera's new pose for every action, and which stay inside the bounds.
+
+    Returns
+    -------
+    new : ndarray (N_C * 8, 5)
+        Row ``a`` is the pose of camera ``a // 8`` after action ``a`` (z on the wall
+        at ``offset``; rows that leave the bounds keep the old pose).
+    inside : ndarray of bool (N_C * 8,)
+    """
+    cur = np.asarray(poses, dtype=float)
+    n_c = cur.shape[0]
+    new = np.repeat(cur, N_MOVES, axis=0)
+    sizes = np.where(np.arange(N_MOVES) < 4, steps.trans, steps.rot) * _MOVE_SIGN
+    rows = np.arange(n_c * N_MOVES)
+    new[rows, np.tile(_MOVE_COL, n_c)] += np.tile(sizes, n_c)
+    inside = ((np.abs(new[:, 0]) <= wall.bound + 1e-9) & (np.abs(new[:, 1]) <= wall.bound + 1e-9)
+              & (new[:, 0] ** 2 + new[:, 1] ** 2 <= wall.radius**2))
+    new[~inside] = np.repeat(cur, N_MOVES, axis=0)[~inside]
+    return wall.place(new, offset), inside
+
+
+def legal_mask(poses, steps: Steps, wall, offset: float, d_col: float = 15.0) -> np.ndarray:
+    """Which of the ``N_C * 8`` actions are legal (bounds and collisions), as
+    :func:`apply_action` decides.
+
+    Examples
+    --------
+    >>> from coverage_opt.geometry import Wall
+    >>> poses = Wall().place(np.array([[0.0, 0, 0, 0, 0], [20.0, 0, 0, 0, 0]]))
+    >>> legal_mask(poses, Steps(trans=10.0), Wall(), 0.0)[:2].tolist()  # +x, -x of camera 0
+    [False, True]
+    """
+    cur = wall.place(poses, offset)
+    n_c = cur.shape[0]
+    new, ok = action_poses(cur, steps, wall, offset)
+    if n_c > 1:
+        dist = np.linalg.norm(new[:, None, :3] - cur[None, :, :3], axis=2)  # (N_C*8, N_C)
+        dist[np.arange(n_c * N_MOVES), np.repeat(np.arange(n_c), N_MOVES)] = np.inf
+        ok &= dist.min(axis=1) >= d_col
+    return ok
 
 
 def steps_to_goal(poses, goal, steps: Steps) -> np.ndarray:
@@ -152,7 +203,7 @@ class Interpolator:
 
 
 def run_interpolation(interpolator: Interpolator, scene, start, goal, *,
-                      n_frames: int | None = None, camera: CameraModel = CameraModel(),
+                      n_frames: int | None = None, camera: CameraModel = _DEFAULT_CAMERA,
                       eps: float = 10.0, seed=None, progress: bool = False) -> dict:
     """Run an interpolator over the scene's frames; return the ``run@1`` object.
 
@@ -186,7 +237,9 @@ def run_interpolation(interpolator: Interpolator, scene, start, goal, *,
     d_m = scene.d_m
     ctx = InterpolationContext(scene, scene.wall.place(start, scene.wall_offset[0]),
                                goal.copy(), steps, camera, n_f, eps)
+    t_reset = time.perf_counter()
     interpolator.reset(ctx, seed=seed)
+    reset_time = time.perf_counter() - t_reset
     poses = ctx.start.copy()
     series = {k: [] for k in ("vr", "v", "r", "w", "reconstructed", "step_time_s")}
     all_poses, actions = [], []
@@ -228,11 +281,16 @@ def run_interpolation(interpolator: Interpolator, scene, start, goal, *,
             "aggregate_reconstructed": int(np.sum(series["reconstructed"])),
             "goal_reached": reached,
             "goal_frame": goal_frame if reached else None,
-            "final_pose_error": float(np.max(pose_error(poses, goal, d_m))),
+            # the goal's z is taken on the last frame's wall, as the poses' is
+            "final_pose_error": float(np.max(pose_error(
+                poses, scene.wall.place(goal, float(scene.wall_offset[n_f - 1])), d_m))),
             "median_step_time_s": float(np.median(series["step_time_s"])),
             "illegal_actions": int(n_f - legal_count),
+            "reset_time_s": float(reset_time),
         },
         "start": start.tolist(),
         "goal": goal.tolist(),
         "d_m": d_m,
+        "scene": {"name": getattr(scene, "name", "custom"),
+                  "metadata": dict(getattr(scene, "metadata", {}) or {})},
     }

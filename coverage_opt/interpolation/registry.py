@@ -1,0 +1,95 @@
+"""Interpolator registry over the entry-point group ``coverage_opt.interpolators``.
+
+Built-in interpolators (``st``, ``sd``, ``sv``, ``rh``, ``graph``) are registered
+through the same entry points as plugins such as ``rl``, so the plugin path is
+always exercised. Listing names imports nothing.
+"""
+
+from __future__ import annotations
+
+from coverage_opt.errors import (
+    CoverageOptError,
+    InvalidParameterError,
+    SolverUnavailableError,
+    UnknownNameError,
+)
+
+__all__ = ["GROUP", "interpolator_names", "get_interpolator_class", "make_interpolator",
+           "interpolator_info"]
+
+GROUP = "coverage_opt.interpolators"
+
+
+def _group():
+    from solvers.registry import load_group
+
+    return load_group(GROUP)
+
+
+def interpolator_names() -> list[str]:
+    """Names of all registered interpolators, sorted.
+
+    Examples
+    --------
+    >>> {"st", "sd", "sv"} <= set(interpolator_names())
+    True
+    """
+    return sorted(_group())
+
+
+def get_interpolator_class(name: str):
+    """The interpolator class registered as ``name``.
+
+    Raises
+    ------
+    UnknownNameError
+        No interpolator has that name.
+    SolverUnavailableError
+        Its module cannot be imported (a missing optional dependency).
+    """
+    eps = _group()
+    if name not in eps:
+        raise UnknownNameError(
+            f"unknown interpolation method {name!r}; known methods: {', '.join(sorted(eps))}"
+        )
+    try:
+        cls = eps[name].load()
+    except ImportError as exc:
+        raise SolverUnavailableError(f"interpolation method {name!r} is unavailable: "
+                                     f"{exc}") from exc
+    if getattr(cls, "name", None) != name:
+        raise CoverageOptError(
+            f"entry point {name!r} loads {cls!r}, whose name is {getattr(cls, 'name', None)!r}"
+        )
+    return cls
+
+
+def make_interpolator(name: str, **options):
+    """Instantiate the interpolator ``name`` with keyword options.
+
+    Examples
+    --------
+    >>> make_interpolator("st").name
+    'st'
+    """
+    cls = get_interpolator_class(name)
+    ok, why = cls.available()
+    if not ok:
+        raise SolverUnavailableError(f"interpolation method {name!r} is unavailable: {why}")
+    try:
+        return cls(**options)
+    except TypeError as exc:
+        raise InvalidParameterError(f"interpolation method {name!r} does not accept these "
+                                    f"options: {exc}") from None
+
+
+def interpolator_info() -> list[dict]:
+    """One row per registered interpolator: name, available and why not."""
+    rows = []
+    for name in interpolator_names():
+        try:
+            ok, why = get_interpolator_class(name).available()
+        except CoverageOptError as exc:
+            ok, why = False, str(exc)
+        rows.append({"name": name, "available": bool(ok), "why": why})
+    return rows
