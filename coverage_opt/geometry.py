@@ -171,7 +171,7 @@ def quaternion(qx, qy) -> np.ndarray:
     z = ax * by
     q = np.stack([w, x, y, z], axis=-1)
     sign = np.where(q[..., :1] < 0, -1.0, 1.0)
-    return q * sign
+    return q * sign + 0.0  # + 0.0 turns -0.0 into 0.0
 
 
 def quaternion_dot(q1, q2) -> np.ndarray:
