@@ -164,3 +164,39 @@ def test_frame_metrics(small_scene):
                   zip(poses[:, :3], axis)])
     assert abs(met["vr"] - A.sum() / A.size) < 1e-12
     assert met["reconstructed"] == int(np.sum(A.sum(axis=0) >= 2 - 1e-9))
+
+
+@settings(max_examples=12, deadline=None)
+@given(st.integers(0, 11), st.integers(0, 2**31 - 1))
+def test_instance_for_any_poses_and_frame_matches_spec(small_scene, frame, seed):
+    """Random in-bounds poses and frames: every a, w and M entry equals the SPEC text."""
+    rng = np.random.default_rng(seed)
+    poses = np.column_stack([rng.uniform(-195, 195, (3, 2)), np.zeros(3),
+                             rng.uniform(-0.8, 0.8, (3, 2))])
+    pm1 = rng.normal(size=(3, 3))
+    pm2 = rng.uniform(0.995, 1.0, 3)
+    inst = build_instance(small_scene, frame, poses, prev_m1=pm1, prev_m2=pm2)
+    wall = Wall()
+    off = wall.offset(frame)
+    cur = wall.place(poses, off)
+    p, n = small_scene.points[frame], small_scene.normals[frame]
+    q = small_scene.tool_tip[frame]
+    for i in range(3):
+        for k in range(9):
+            mv = [np.zeros(4)] + [np.eye(4)[d] * s * (10 if d < 2 else np.pi / 100)
+                                  for d in range(4) for s in (1, -1)]
+            cand = cur[i].copy()
+            cand[[0, 1, 3, 4]] += mv[k]
+            if abs(cand[0]) > 200 or abs(cand[1]) > 200:
+                cand = cur[i].copy()
+            cand[2] = 3.05 + off + np.sqrt(281.6**2 - cand[0] ** 2 - cand[1] ** 2)
+            axis = optical_axis(cand[3], cand[4])
+            ref = [reference_a(cand[:3], axis, pj, nj)[0] for pj, nj in zip(p[::11], n[::11])]
+            np.testing.assert_allclose(inst.coverage[i, k, ::11], ref, atol=1e-9)
+            m1 = cur[i, :3] - cand[:3]
+            m2 = abs(quaternion(cur[i, 3], cur[i, 4]) @ quaternion(cand[3], cand[4]))
+            ref_m = (np.linalg.norm(m1) + 2e4 * abs(m2 - 1) + 0.5 * np.linalg.norm(m1 - pm1[i])
+                     + 1e4 * abs(m2 - pm2[i]))
+            assert abs(inst.motion_cost[i, k] - ref_m) < 1e-9
+    ref_w = 1 / np.maximum(np.linalg.norm(p - q, axis=1), 10)
+    np.testing.assert_allclose(inst.weights, ref_w, rtol=1e-12)
