@@ -1,2 +1,46 @@
-"""coverage-opt: where a set of cameras inside a patient's abdomen should look next."""
+"""coverage-opt: where a set of cameras inside a patient's abdomen should look next.
+
+The common names are available from the top level and load lazily (so that
+``import coverage_opt`` stays light and the layers import in order)::
+
+    import coverage_opt
+    scene = coverage_opt.make_scene()
+    inst = coverage_opt.build_instance(scene, 0, coverage_opt.initial_poses())
+    sol = coverage_opt.solve(inst, "exhaustive")
+"""
+
+from __future__ import annotations
+
+import importlib
+
 __version__ = "0.1.0"
+
+_LAZY = {
+    "Instance": "coverage_opt.model", "Solution": "coverage_opt.model",
+    "SolveStatus": "coverage_opt.model", "evaluate": "coverage_opt.model",
+    "compare": "coverage_opt.model",
+    "CoverageOptError": "coverage_opt.errors",
+    "load_instance": "coverage_opt.io", "save_instance": "coverage_opt.io",
+    "load_solution": "coverage_opt.io", "save_solution": "coverage_opt.io",
+    "load_poses": "coverage_opt.io", "save_poses": "coverage_opt.io",
+    "solve": "coverage_opt.api",
+    "make_solver": "solvers.registry", "solver_names": "solvers.registry",
+    "make_scene": "problems.scene", "load_scene": "problems.scene",
+    "save_scene": "problems.scene", "initial_poses": "problems.table1",
+    "goal_poses": "problems.table1", "build_instance": "problems.instances",
+    "InstanceConfig": "problems.instances",
+}
+
+__all__ = ["__version__", *_LAZY]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'coverage_opt' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(__all__)
