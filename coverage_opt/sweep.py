@@ -29,9 +29,10 @@ import logging
 import math
 import os
 import time
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -39,7 +40,7 @@ from coverage_opt.errors import CoverageOptError, InvalidFileError, InvalidParam
 from coverage_opt.geometry import Wall
 
 __all__ = ["SweepTask", "SceneSpec", "build_tasks", "parse_frames", "ring_poses",
-           "solve_many", "read_rows", "run_chunk", "task_key", "ROW_SCHEMA",
+           "solve_many", "read_rows", "run_chunk", "resolve_scene", "task_key", "ROW_SCHEMA",
            "TIMING_FIELDS"]
 
 ROW_SCHEMA = "coverage-opt/sweep-row@1"
@@ -188,7 +189,7 @@ def _int(v, what: str, lo: int) -> int:
     return int(v)
 
 
-def ring_poses(n: int, wall: Wall = Wall(), *, radius: float = 45.0,
+def ring_poses(n: int, wall: Wall | None = None, *, radius: float = 45.0,
                tilt: float = 0.25) -> np.ndarray:
     """``n`` cameras on a ring on the wall, each tilted toward the scene's centre.
 
@@ -204,6 +205,7 @@ def ring_poses(n: int, wall: Wall = Wall(), *, radius: float = 45.0,
     [[0.0, 45.0, 0.0, 0.25], [-45.0, 0.0, -0.25, 0.0], [0.0, -45.0, 0.0, -0.25], [45.0, 0.0, 0.25, 0.0]]
     """
     n = _int(n, "camera count", 2)
+    wall = Wall() if wall is None else wall
     r = max(float(radius), 22.5 / (2 * math.sin(math.pi / n)))
     if r > wall.bound - 10:
         raise InvalidParameterError(f"{n} cameras do not fit on a ring inside x, y in "
@@ -559,7 +561,6 @@ def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
     >>> [(r["frame"], r["status"], r["error"]) for r in rows]
     [(0, 'optimal', None), (1, 'optimal', None)]
     """
-    from problems.scene import Scene
     from problems.table1 import initial_poses
 
     tasks = list(tasks)
@@ -579,19 +580,7 @@ def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
         chunk_size = _int(chunk_size, "chunk_size", 1)
 
     # Resolve and check everything here, so bad input fails before any cluster starts.
-    if scene is None:
-        scene_ref = SceneSpec()
-    elif isinstance(scene, (str, os.PathLike)):
-        scene_ref = SceneSpec(path=str(Path(scene).resolve()))
-    elif isinstance(scene, (SceneSpec, Scene)):
-        scene_ref = scene
-    else:
-        raise InvalidParameterError(f"scene must be a path, SceneSpec or Scene, got "
-                                    f"{type(scene).__name__}")
-    local_scene = _scene_for(scene_ref) if (isinstance(scene_ref, Scene)
-                                            or scene_ref.path) else None
-    n_frames = _n_frames(scene_ref, local_scene)
-    wall = local_scene.wall if local_scene is not None else Wall()
+    scene_ref, n_frames, wall = resolve_scene(scene)
     if poses is None:
         poses = initial_poses(wall)
     from problems.instances import check_poses
@@ -644,14 +633,39 @@ def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
     return sorted(rows.values(), key=task_key)
 
 
-def _n_frames(scene_ref, local_scene) -> int:
-    if local_scene is not None:
-        return local_scene.n_frames
-    if scene_ref.frames is not None:
-        return int(scene_ref.frames)
-    if scene_ref.name == "deforming-abdomen-v0":
-        return 562
-    return _scene_for(scene_ref).n_frames
+def resolve_scene(scene=None):
+    """What a sweep ships for ``scene``, the scene's frame count and its wall.
+
+    A scene file is loaded here once (so a bad file fails before any work starts,
+    and a serial sweep reuses it); the built-in scene is not built.
+
+    Returns
+    -------
+    ref : SceneSpec or Scene
+    n_frames : int
+    wall : Wall
+    """
+    from problems.scene import DEFAULT_SCENE, Scene
+
+    if scene is None:
+        ref = SceneSpec()
+    elif isinstance(scene, (str, os.PathLike)):
+        ref = SceneSpec(path=str(Path(scene).resolve()))
+    elif isinstance(scene, SceneSpec):
+        ref = SceneSpec(**{**scene.__dict__, "path": str(Path(scene.path).resolve())}) \
+            if scene.path else scene
+    elif isinstance(scene, Scene):
+        ref = scene
+    else:
+        raise InvalidParameterError(f"scene must be a path, SceneSpec or Scene, got "
+                                    f"{type(scene).__name__}")
+    if isinstance(ref, Scene) or ref.path:
+        loaded = _scene_for(ref)
+        return ref, loaded.n_frames, loaded.wall
+    if ref.name == DEFAULT_SCENE:
+        return ref, 562 if ref.frames is None else int(ref.frames), Wall()
+    loaded = _scene_for(ref)
+    return ref, loaded.n_frames, loaded.wall
 
 
 def _check_solvers(names, solver_options) -> None:

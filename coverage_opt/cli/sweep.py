@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 from coverage_opt.cli.common import add_scene_arg, nonneg_int, poses_from_arg, positive_float
 from coverage_opt.errors import InvalidParameterError
@@ -65,19 +64,19 @@ def _budget(text: str):
 
 def cmd_sweep(args) -> int:
     from coverage_opt.cli.common import require_output_folder
-    from coverage_opt.sweep import SceneSpec, _n_frames, _scene_for, build_tasks, parse_frames
-    from coverage_opt.sweep import solve_many
+    from coverage_opt.sweep import (
+        SceneSpec,
+        build_tasks,
+        parse_frames,
+        resolve_scene,
+        solve_many,
+    )
 
     require_output_folder(args.output)
     if args.chunk_size == 0:
         raise InvalidParameterError("--chunk-size must be >= 1")
-    if args.scene:
-        ref = SceneSpec(path=str(Path(args.scene).resolve()))
-        scene = _scene_for(ref)  # a bad file fails here, in one line
-        n_frames, bound = scene.n_frames, scene.wall.bound
-    else:
-        ref = SceneSpec(seed=args.scene_seed)
-        n_frames, bound = _n_frames(ref, None), 200.0
+    ref, n_frames, wall = resolve_scene(args.scene or SceneSpec(seed=args.scene_seed))
+    bound = wall.bound
     frames = parse_frames(args.frames, n_frames)
     poses = poses_from_arg(args.poses, lambda: None, bound)
     n_pose = 6 if poses is None else len(poses)
