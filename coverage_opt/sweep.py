@@ -360,6 +360,10 @@ def run_chunk(scene_ref, ctx: _Context, tasks: Sequence[SweepTask]) -> list[dict
     return [_solve_task(scene, ctx, t, instances, solvers) for t in tasks]
 
 
+# What the workers run; a seam for tests that need a task to misbehave on a worker.
+_CHUNK_FN = run_chunk
+
+
 def _failed_row(ctx: _Context, task: SweepTask, error: str | None) -> dict:
     return {"schema": ROW_SCHEMA, "frame": task.frame, "solver": task.solver,
             "cameras": task.cameras, "budget": task.budget, "seed": task.seed,
@@ -723,7 +727,7 @@ def _execute(todo, scene_ref, ctx, workers, scheduler, chunk_size, retries, rows
             client = scheduler
         else:
             try:
-                client = Client(str(scheduler), set_as_default=False, timeout="20s")
+                client = Client(str(scheduler), set_as_default=False, timeout="10s")
             except (OSError, TimeoutError) as exc:
                 raise CoverageOptError(f"cannot reach the dask scheduler at "
                                        f"{scheduler!r}: {exc}") from None
@@ -739,6 +743,7 @@ def _execute(todo, scene_ref, ctx, workers, scheduler, chunk_size, retries, rows
 
 
 def _run_on(client, todo, scene_ref, ctx, size, retries, record) -> None:
+    _chunk_fn = _CHUNK_FN
     from distributed import as_completed
 
     from problems.scene import Scene
@@ -747,7 +752,7 @@ def _run_on(client, todo, scene_ref, ctx, size, retries, record) -> None:
         else scene_ref
     futures = {}
     for chunk in _chunks(todo, size):
-        fut = client.submit(run_chunk, ref, ctx, chunk, retries=retries, pure=False)
+        fut = client.submit(_chunk_fn, ref, ctx, chunk, retries=retries, pure=False)
         futures[fut] = chunk
     queue = as_completed(list(futures), loop=client.loop)
     for fut in queue:
@@ -758,7 +763,8 @@ def _run_on(client, todo, scene_ref, ctx, size, retries, record) -> None:
             if len(chunk) > 1:
                 # Run the tasks one by one, so that only the one at fault fails.
                 for t in chunk:
-                    f1 = client.submit(run_chunk, ref, ctx, [t], retries=retries, pure=False)
+                    f1 = client.submit(_chunk_fn, ref, ctx, [t], retries=retries,
+                                       pure=False)
                     futures[f1] = [t]
                     queue.add(f1)
             else:

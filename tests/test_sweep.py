@@ -288,3 +288,36 @@ def test_cli_sweep(tmp_path, capsys):
         err = capsys.readouterr().err
         assert msg in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not (tmp_path / "e.jsonl").exists()
+
+
+def test_a_task_that_keeps_killing_its_worker_is_reported_alone(monkeypatch):
+    import dask
+    from distributed import Client, LocalCluster
+
+    import coverage_opt.sweep as sweep
+
+    def make_killer():
+        # A local function: pickled by value, so the workers run it without this module.
+        def chunk(scene_ref, ctx, tasks):
+            from coverage_opt.sweep import run_chunk
+
+            if any(t.frame == 2 for t in tasks):
+                os._exit(1)
+            return run_chunk(scene_ref, ctx, tasks)
+
+        return chunk
+
+    monkeypatch.setattr(sweep, "_CHUNK_FN", make_killer())
+    tasks = build_tasks(range(6), "exhaustive", cameras=[3])
+    serial = solve_many(tasks, scene=SPEC, workers=0, progress=False)
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
+            LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                         dashboard_address=None, silence_logs=50) as cluster, \
+            Client(cluster, set_as_default=False) as client:
+        rows = solve_many(tasks, scene=SPEC, scheduler=client, progress=False, chunk_size=3)
+    assert [task_key(r) for r in rows] == [task_key(t) for t in tasks]
+    bad = [r for r in rows if r["error"] is not None]
+    assert [r["frame"] for r in bad] == [2] and bad[0]["error"].startswith("worker: ")
+    assert bad[0]["status"] == "error"
+    good = [r for r in rows if r["frame"] != 2]
+    assert strip(good) == strip([r for r in serial if r["frame"] != 2])

@@ -1,0 +1,136 @@
+"""Benchmark: a greedy sweep over every frame of the default scene on local Dask clusters.
+
+Prints, measured in this run: the median wall time of the sweep serially in this
+process, on a 1-worker and on a 2-worker local cluster (chunked, and one task per
+call), the speed-up of 2 workers over 1, the time a task spends computing (instance
+build + solve) against the time it costs to ship and schedule, and an estimate of
+what 100,000 such tasks would take.
+
+    python examples/bench_sweep.py                  # 562 frames, greedy, 3 repeats
+    python examples/bench_sweep.py --frames 0:100 --repeats 1 --solver exhaustive
+
+Workers are warmed (the scene built once in each) before the timed repeats; the
+first, cold run is reported apart. The machine's load average is printed: on a
+shared machine the ratios are only as good as the quiet they were measured in.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import time
+
+
+def _warm(spec):
+    from coverage_opt.sweep import _scene_for
+
+    _scene_for(spec)
+    return os.getpid()
+
+
+def _strip(rows):
+    from coverage_opt.sweep import TIMING_FIELDS
+
+    return [{k: v for k, v in r.items() if k not in TIMING_FIELDS} for r in rows]
+
+
+def _fmt(times) -> str:
+    return " ".join(f"{t:.2f}" for t in times)
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", default="0:562")
+    ap.add_argument("--solver", default="greedy")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--chunk-size", type=int, default=None,
+                    help="tasks per worker call for the chunked runs (default: automatic)")
+    args = ap.parse_args(argv)
+
+    from distributed import Client, LocalCluster
+
+    from coverage_opt.sweep import SceneSpec, _auto_chunk, build_tasks, parse_frames, solve_many
+
+    spec = SceneSpec()
+    tasks = build_tasks(parse_frames(args.frames, 562), args.solver)
+    n = len(tasks)
+    print(f"{n} tasks: solver {args.solver}, frames {args.frames}, default scene, "
+          f"Table 1 poses; load average before: {os.getloadavg()[0]:.2f} "
+          f"on {os.cpu_count()} cores")
+
+    t_serial = []
+    for _ in range(args.repeats):
+        dt, ref = _timed(lambda: solve_many(tasks, scene=spec, workers=0, progress=False))
+        t_serial.append(dt)
+    compute = [r["wall_time_s"] + r["build_time_s"] for r in ref]
+    errors = sum(r["error"] is not None for r in ref)
+    print(f"serial, in process (scene cached after the first): median "
+          f"{statistics.median(t_serial):.2f} s [{_fmt(t_serial)}]; "
+          f"{errors} failed tasks")
+    print(f"per task: solve median {statistics.median(r['wall_time_s'] for r in ref) * 1e3:.2f}"
+          f" ms, instance build median "
+          f"{statistics.median(r['build_time_s'] for r in ref) * 1e3:.2f} ms")
+
+    results = {}
+    for w in (1, 2):
+        chunk = args.chunk_size or _auto_chunk(n, w)
+        t0 = time.perf_counter()
+        with LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
+                          dashboard_address=None, silence_logs=50,
+                          env={"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                               "OPENBLAS_NUM_THREADS": "1"}) as cluster, \
+                Client(cluster, set_as_default=False) as client:
+            t_start = time.perf_counter() - t0
+            cold, _ = _timed(lambda c=chunk: solve_many(tasks, scene=spec, scheduler=client,
+                                                        progress=False, chunk_size=c))
+            client.run(_warm, spec)
+            runs = {}
+            for label, size in (("chunked", chunk), ("one task per call", 1)):
+                times = []
+                for _ in range(args.repeats if label == "chunked" else 1):
+                    dt, rows = _timed(lambda s=size: solve_many(
+                        tasks, scene=spec, scheduler=client, progress=False, chunk_size=s))
+                    times.append(dt)
+                    assert _strip(rows) == _strip(ref), "rows differ from the serial run"
+                runs[label] = (statistics.median(times), times, size, rows)
+        results[w] = runs
+        print(f"{w} worker(s): cluster start {t_start:.2f} s, cold sweep (scene built in "
+              f"each worker) {cold:.2f} s")
+        for label, (med, times, size, rows) in runs.items():
+            c = sum(r["wall_time_s"] + r["build_time_s"] for r in rows)
+            over = (w * med - c) / n
+            print(f"  {label:<18} (chunk {size:>2}): median {med:.2f} s "
+                  f"[{_fmt(times)}]; compute {c / n * 1e3:.2f} ms/task, "
+                  f"overhead {over * 1e3:.2f} ms/task")
+
+    for label in ("chunked", "one task per call"):
+        s = results[1][label][0] / results[2][label][0]
+        print(f"speed-up 2 workers over 1, {label}: {s:.2f}")
+    one = results[1]["chunked"]
+    c_task = sum(compute) / n
+    o_chunk = max(0.0, one[0] - sum(r["wall_time_s"] + r["build_time_s"]
+                                    for r in one[3])) / n
+    o_single = max(0.0, results[1]["one task per call"][0]
+                   - sum(r["wall_time_s"] + r["build_time_s"]
+                         for r in results[1]["one task per call"][3])) / n
+    print(f"task overhead vs compute (1 worker): chunked {o_chunk * 1e3:.2f} ms vs "
+          f"{c_task * 1e3:.2f} ms ({o_chunk / c_task:.0%}); one task per call "
+          f"{o_single * 1e3:.2f} ms ({o_single / c_task:.0%})")
+    for workers in (2, 16, 64):
+        est = 1e5 * (c_task + o_chunk) / workers
+        print(f"estimate, 100,000 such tasks on {workers} single-thread workers: "
+              f"{est:,.0f} s ({est / 3600:.2f} h), plus cluster start and one scene build "
+              f"per worker; {1e5 / _auto_chunk(100_000, workers):,.0f} scheduler tasks")
+    print(f"load average after: {os.getloadavg()[0]:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
