@@ -1,0 +1,302 @@
+"""Incremental evaluation shared by the approximate solvers.
+
+:class:`CoverageState` keeps a selection together with its per-point coverage sums
+``s_j = sum_i a[i, k_i, j]`` and its motion cost, and updates both when one camera
+changes its candidate, so that the gain of every single camera change (for both
+semantics) costs one pass over ``N_C x N_K x N_P'`` numbers instead of a full
+re-evaluation per candidate. :func:`best_assignment` searches every assignment of a
+group of cameras (each over its own list of candidates) with the other cameras held
+fixed, by the same meet-in-the-middle tabulation that ``exhaustive`` uses.
+
+Points are first reduced without changing any selection's objective: ``"light"``
+drops points that no selection can cover and turns points that every selection
+covers fully into a constant (two cheap passes); ``"full"`` is
+:func:`solvers.exhaustive.reduce_points`, which also merges identical columns.
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+import numpy as np
+
+from coverage_opt.errors import InvalidParameterError
+from coverage_opt.model import BINARY_TOL, Instance
+from solvers.exhaustive import reduce_points
+
+__all__ = ["CoverageState", "best_assignment", "better", "subsets", "REDUCTIONS"]
+
+REDUCTIONS = ("none", "light", "full")
+#: Objective differences below this (relative) count as ties.
+TOL = 1e-12
+_BLOCK_ELEMS = 1000000
+
+
+def _light_reduce(instance: Instance):
+    a = np.asarray(instance.coverage)
+    w = np.asarray(instance.weights)
+    hi = a.max(axis=1).sum(axis=0)
+    lo = a.min(axis=1).sum(axis=0)
+    if instance.semantics == "binary":
+        never = hi < 2.0 - BINARY_TOL
+        always = lo >= 2.0 - BINARY_TOL
+    else:
+        never = hi <= 0.0
+        always = lo >= 2.0
+    keep = ~(never | always)
+    return np.ascontiguousarray(a[:, :, keep]), w[keep].copy(), float(w[always].sum())
+
+
+def better(obj1: float, cost1: float, obj2: float, cost2: float, scale: float = 1.0) -> bool:
+    """Whether ``(obj1, cost1)`` beats ``(obj2, cost2)`` by the paper's B.
+
+    Higher objective wins; at equal objective (within a relative tolerance) the lower
+    motion cost wins; a full tie is not "better".
+
+    Examples
+    --------
+    >>> better(2.0, 5.0, 1.0, 0.0), better(1.0, 0.0, 1.0, 3.0), better(1.0, 3.0, 1.0, 3.0)
+    (True, True, False)
+    """
+    tol = TOL * max(1.0, abs(scale))
+    if obj1 > obj2 + tol:
+        return True
+    return abs(obj1 - obj2) <= tol and cost1 < cost2 - 1e-9
+
+
+class CoverageState:
+    """A selection with its per-point coverage sums, updated per move.
+
+    Parameters
+    ----------
+    instance : Instance
+    selection : array_like of int, optional
+        Start selection (default: all stay, index 0).
+    reduce : {"light", "full", "none"}
+        Point reduction applied once (none of them changes an objective).
+
+    Attributes
+    ----------
+    sel : ndarray (N_C,)
+        Current selection (do not assign to it; use :meth:`move` or :meth:`reset`).
+    sums : ndarray (N_P',)
+        Coverage sums of the current selection over the kept points.
+    cost : float
+        Motion cost of the current selection.
+    objective : float
+        Objective of the current selection (kept points plus the constant).
+
+    Examples
+    --------
+    >>> from solvers.testing import random_instance
+    >>> from coverage_opt.model import evaluate
+    >>> inst = random_instance(3, 4, 20, seed=1)
+    >>> st = CoverageState(inst)
+    >>> g = st.gains()
+    >>> i, k = np.unravel_index(np.argmax(g), g.shape)
+    >>> before = st.objective
+    >>> st.move(i, k)
+    >>> bool(np.isclose(st.objective, before + g[i, k]))
+    True
+    >>> bool(np.isclose(st.objective, evaluate(inst, st.sel).objective))
+    True
+    """
+
+    def __init__(self, instance: Instance, selection=None, *, reduce: str = "light"):
+        if reduce not in REDUCTIONS:
+            raise InvalidParameterError(
+                f"reduce must be one of {', '.join(REDUCTIONS)}, got {reduce!r}")
+        self.instance = instance
+        if reduce == "full":
+            a, w, constant = reduce_points(instance)
+        elif reduce == "light":
+            a, w, constant = _light_reduce(instance)
+        else:
+            a, w, constant = np.asarray(instance.coverage), np.asarray(instance.weights), 0.0
+        self.a = np.ascontiguousarray(a, dtype=float)
+        self.w = np.ascontiguousarray(w, dtype=float)
+        self.constant = float(constant)
+        self.m = np.asarray(instance.motion_cost, dtype=float)
+        self.budget = np.inf if instance.budget is None else float(instance.budget) + 1e-9
+        self.binary = instance.semantics == "binary"
+        self.n_c, self.n_k, self.n_p = self.a.shape
+        self.scale = float(self.w.sum() + abs(self.constant))
+        self._rows = np.arange(self.n_c)
+        self.reset(np.zeros(self.n_c, dtype=np.int64) if selection is None else selection)
+
+    # -- values ----------------------------------------------------------------------
+    def point_values(self, sums: np.ndarray) -> np.ndarray:
+        """``v_j`` of coverage sums (any leading shape)."""
+        if self.binary:
+            return sums >= 2.0 - BINARY_TOL
+        return np.minimum(1.0, 0.5 * sums)
+
+    def value(self, sums: np.ndarray) -> np.ndarray:
+        """Objective of coverage sums over the kept points (leading shape kept)."""
+        if self.n_p == 0:
+            return np.full(sums.shape[:-1], self.constant)
+        return self.point_values(sums) @ self.w + self.constant
+
+    def value_inplace(self, sums: np.ndarray) -> np.ndarray:
+        """:meth:`value` that may overwrite ``sums`` (saves the temporaries)."""
+        if self.n_p == 0:
+            return np.full(sums.shape[:-1], self.constant)
+        if self.binary:
+            np.greater_equal(sums, 2.0 - BINARY_TOL, out=sums)
+        else:
+            np.multiply(sums, 0.5, out=sums)
+            np.minimum(sums, 1.0, out=sums)
+        return sums @ self.w + self.constant
+
+    # -- state -----------------------------------------------------------------------
+    def reset(self, selection) -> None:
+        """Set a new selection and recompute sums and cost from scratch."""
+        sel = np.array(selection, dtype=np.int64).reshape(-1)
+        if sel.shape != (self.n_c,) or np.any(sel < 0) or np.any(sel >= self.n_k):
+            raise InvalidParameterError(f"bad selection {sel.tolist()} for {self.instance!r}")
+        self.sel = sel
+        self.sums = self.a[self._rows, sel, :].sum(axis=0)
+        self.cost = float(self.m[self._rows, sel].sum())
+        self.objective = float(self.value(self.sums))
+
+    def copy_selection(self) -> np.ndarray:
+        return self.sel.copy()
+
+    def move(self, i: int, k: int) -> None:
+        """Switch camera ``i`` to candidate ``k``, updating sums, cost and objective."""
+        i, k = int(i), int(k)
+        old = int(self.sel[i])
+        if old == k:
+            return
+        self.sums += self.a[i, k] - self.a[i, old]
+        self.cost += float(self.m[i, k] - self.m[i, old])
+        self.sel[i] = k
+        self.objective = float(self.value(self.sums))
+
+    @property
+    def feasible(self) -> bool:
+        return self.cost <= self.budget
+
+    # -- single changes --------------------------------------------------------------
+    def gains(self, cameras=None) -> np.ndarray:
+        """Objective change of every single camera change, shape (N_C, N_K).
+
+        Entry ``[i, k]`` is the objective after camera ``i`` switches to ``k`` minus
+        the current objective (0 for the current candidate). Rows of cameras not in
+        ``cameras`` (when given) are ``-inf``.
+        """
+        rows = self._rows if cameras is None else np.asarray(cameras, dtype=np.int64)
+        out = np.full((self.n_c, self.n_k), -np.inf)
+        if rows.size == 0:
+            return out
+        if self.n_p == 0:
+            out[rows] = 0.0
+            return out
+        base = self.sums[None, :] - self.a[rows, self.sel[rows], :]
+        new = self.a[rows] + base[:, None, :]
+        out[rows] = self.value_inplace(new) - self.objective
+        out[rows, self.sel[rows]] = 0.0
+        return out
+
+    def gain(self, i: int, k: int) -> float:
+        """Objective change when camera ``i`` alone switches to ``k``."""
+        if int(k) == int(self.sel[i]):
+            return 0.0
+        new = self.sums + self.a[i, k] - self.a[i, self.sel[i]]
+        return float(self.value(new)) - self.objective
+
+    def cost_deltas(self) -> np.ndarray:
+        """Motion cost change of every single camera change, shape (N_C, N_K)."""
+        return self.m - self.m[self._rows, self.sel][:, None]
+
+
+def best_assignment(state: CoverageState, cameras, choices=None, *, deadline=None):
+    """Best assignment of ``cameras`` (others held at ``state.sel``) by the paper's B.
+
+    Parameters
+    ----------
+    state : CoverageState
+    cameras : sequence of int
+        The cameras to reassign.
+    choices : list of arrays, optional
+        Candidate indices allowed for each of ``cameras`` (default: all).
+    deadline : Deadline, optional
+        Checked between blocks; on expiry the best so far is returned.
+
+    Returns
+    -------
+    (objective, cost, assignment) or None
+        ``assignment`` gives the candidate of each camera in ``cameras``; None when no
+        assignment keeps the budget. Ties: lower cost, then the first assignment in
+        lexicographic order of ``choices``.
+
+    Examples
+    --------
+    >>> from solvers.testing import random_instance
+    >>> from solvers.exhaustive import ExhaustiveSolver
+    >>> inst = random_instance(3, 4, 20, seed=2)
+    >>> obj, cost, sel = best_assignment(CoverageState(inst), [0, 1, 2])
+    >>> bool(np.isclose(obj, ExhaustiveSolver().solve(inst).objective))
+    True
+    """
+    cams = [int(c) for c in cameras]
+    if choices is None:
+        choices = [np.arange(state.n_k)] * len(cams)
+    choices = [np.asarray(c, dtype=np.int64) for c in choices]
+    a, m = state.a, state.m
+    cur = state.sel
+    base = state.sums - a[cams, cur[cams], :].sum(axis=0)
+    base_cost = state.cost - float(m[cams, cur[cams]].sum())
+    n_head = len(cams) // 2
+
+    def table(part):
+        sums = np.zeros((1, state.n_p))
+        cost = np.zeros(1)
+        for c, ch in part:
+            sums = (sums[:, None, :] + a[c, ch][None, :, :]).reshape(-1, state.n_p)
+            cost = (cost[:, None] + m[c, ch][None, :]).reshape(-1)
+        return sums, cost
+
+    pairs = list(zip(cams, choices, strict=True))
+    head_sums, head_cost = table(pairs[:n_head])
+    tail_sums, tail_cost = table(pairs[n_head:])
+    tail_sums += base
+    tail_cost += base_cost
+    n_tail = tail_cost.shape[0]
+    rows = max(1, _BLOCK_ELEMS // max(1, n_tail * max(1, state.n_p)))
+    best = None
+    buf = np.empty((min(rows, head_cost.shape[0]), n_tail, state.n_p))
+    for start in range(0, head_cost.shape[0], rows):
+        if deadline is not None and best is not None and deadline.expired():
+            break
+        stop = min(start + rows, head_cost.shape[0])
+        s = buf[:stop - start]
+        np.add(head_sums[start:stop, None, :], tail_sums[None, :, :], out=s)
+        obj = state.value_inplace(s)
+        cost = head_cost[start:stop, None] + tail_cost[None, :]
+        obj = np.where(cost <= state.budget, obj, -np.inf)
+        top = obj.max()
+        if not np.isfinite(top):
+            continue
+        ties = obj >= top - TOL * max(1.0, state.scale)
+        c = np.where(ties, cost, np.inf)
+        flat = int(np.argmin(c.ravel()))
+        h, t = divmod(flat, n_tail)
+        res = (float(obj.ravel()[flat]), float(c.ravel()[flat]), start + h, t)
+        if best is None or better(res[0], res[1], best[0], best[1], state.scale):
+            best = res
+    if best is None:
+        return None
+    head_shape = tuple(len(ch) for ch in choices[:n_head])
+    tail_shape = tuple(len(ch) for ch in choices[n_head:])
+    hi = np.unravel_index(best[2], head_shape) if head_shape else ()
+    ti = np.unravel_index(best[3], tail_shape) if tail_shape else ()
+    idx = [int(x) for x in hi] + [int(x) for x in ti]
+    assignment = np.array([int(ch[j]) for ch, j in zip(choices, idx, strict=True)], dtype=np.int64)
+    return best[0], best[1], assignment
+
+
+def subsets(n: int, size: int):
+    """All camera subsets of ``size`` (sorted tuples) in lexicographic order."""
+    return list(combinations(range(n), min(size, n)))
+
