@@ -42,6 +42,9 @@ class FrameScorer:
     cache_frames : int
         How many frames' precomputed arrays to keep (frames are visited in order,
         so a small number suffices).
+    stride : int
+        Score on every ``stride``-th point only (1: all points; larger values are
+        for coarse planning).
 
     Examples
     --------
@@ -56,7 +59,7 @@ class FrameScorer:
     """
 
     def __init__(self, scene, camera: CameraModel = _DEFAULT_CAMERA, eps: float = 10.0,
-                 cache_frames: int = 4):
+                 cache_frames: int = 4, stride: int = 1):
         self.scene = scene
         self.camera = camera
         self.eps = float(eps)
@@ -65,13 +68,14 @@ class FrameScorer:
         self._far2 = camera.far**2
         self._cache: dict[int, tuple] = {}
         self._cache_frames = max(1, int(cache_frames))
+        self.stride = max(1, int(stride))
 
     def frame_data(self, frame: int):
         """``(P^T, N^T, |p|^2, p . n, w)`` of a frame, cached."""
         got = self._cache.get(frame)
         if got is None:
-            p = np.asarray(self.scene.points[frame], dtype=float)
-            n = np.asarray(self.scene.normals[frame], dtype=float)
+            p = np.asarray(self.scene.points[frame][:: self.stride], dtype=float)
+            n = np.asarray(self.scene.normals[frame][:: self.stride], dtype=float)
             got = (np.ascontiguousarray(p.T), np.ascontiguousarray(n.T),
                    np.einsum("pk,pk->p", p, p), np.einsum("pk,pk->p", p, n),
                    tool_weights(p, self.scene.tool_tip[frame], self.eps))

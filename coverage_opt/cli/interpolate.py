@@ -1,0 +1,194 @@
+"""Commands ``interpolate`` (SPEC section 9) and ``plot``."""
+
+from __future__ import annotations
+
+import inspect
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from coverage_opt.cli.common import (
+    add_scene_arg,
+    emit_json,
+    nonneg_int,
+    poses_from_arg,
+    require_output_folder,
+    scene_from_args,
+)
+from coverage_opt.errors import InvalidFileError, InvalidParameterError
+
+__all__ = ["register", "load_run", "scene_of_run"]
+
+_SERIES = ("vr", "v", "r", "w", "reconstructed", "step_time_s")
+_SUMMARY = ("mean_vr", "aggregate_reconstructed", "goal_reached", "goal_frame",
+            "final_pose_error", "median_step_time_s")
+
+
+def _positive_int(text: str) -> int:
+    import argparse
+
+    v = nonneg_int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return v
+
+
+def register(sub) -> None:
+    p = sub.add_parser("interpolate", help="move the cameras from start to goal poses, one "
+                                           "step a frame, and write a run file")
+    add_scene_arg(p)
+    p.add_argument("--start", metavar="POSES.json", help="start poses (default: Table 1 "
+                                                         "initial poses)")
+    p.add_argument("--goal", metavar="GOAL.json", help="goal poses (default: Table 1 goal "
+                                                       "poses)")
+    p.add_argument("--method", required=True, metavar="NAME",
+                   help="interpolator: st, sd, sv, rh, graph, rl, or a plugin's name")
+    p.add_argument("--frames", type=_positive_int, metavar="N",
+                   help="frames to run (default: all frames of the scene)")
+    p.add_argument("--policy", metavar="FILE", help="policy weights (method rl only)")
+    p.add_argument("--seed", type=nonneg_int)
+    p.add_argument("--progress", action="store_true", help="progress bar on stderr")
+    p.add_argument("-o", "--output", metavar="RUN.json")
+    p.set_defaults(func=cmd_interpolate)
+
+    p = sub.add_parser("plot", help="figures comparing run files (paper Fig. 4 to 10, A.1)")
+    p.add_argument("runs", nargs="+", metavar="RUN.json")
+    p.add_argument("-o", "--output", required=True, metavar="DIR",
+                   help="folder for the PNG files (created if missing)")
+    p.add_argument("--scene", metavar="SCENE.npz",
+                   help="scene of the runs (default: the one named in the first run file)")
+    p.add_argument("--frame", type=nonneg_int, metavar="F",
+                   help="frame of the per-point figures 9 and 10 (default 222)")
+    p.set_defaults(func=cmd_plot)
+
+
+def _make(method: str, policy):
+    from coverage_opt.interpolation.registry import get_interpolator_class, make_interpolator
+
+    cls = get_interpolator_class(method)
+    try:
+        takes_policy = "policy" in inspect.signature(cls).parameters
+    except (TypeError, ValueError):
+        takes_policy = False
+    if policy is None:
+        return make_interpolator(method)
+    if not takes_policy:
+        raise InvalidParameterError(f"--policy applies only to learned methods such as rl; "
+                                    f"method {method!r} takes no policy")
+    if not Path(policy).is_file():
+        raise InvalidFileError(policy, "no such file")
+    return make_interpolator(method, policy=policy)
+
+
+def cmd_interpolate(args) -> int:
+    from coverage_opt.interpolation.base import run_interpolation
+    from problems.table1 import goal_poses, initial_poses
+
+    require_output_folder(args.output)
+    interp = _make(args.method, args.policy)
+    scene = scene_from_args(args)
+    bound = scene.wall.bound
+    start = poses_from_arg(args.start, lambda: initial_poses(scene.wall), bound)
+    goal = poses_from_arg(args.goal, lambda: goal_poses(scene.wall), bound)
+    if start.shape != goal.shape:
+        raise InvalidParameterError(f"start poses have {start.shape[0]} cameras but goal "
+                                    f"poses have {goal.shape[0]}")
+    run = run_interpolation(interp, scene, start, goal, n_frames=args.frames, seed=args.seed,
+                            progress=args.progress)
+    if args.scene:
+        run["scene"]["path"] = str(Path(args.scene).resolve())
+    else:
+        run["scene"]["metadata"]["seed"] = int(getattr(args, "scene_seed", 0))
+    emit_json(run, args.output)
+    s = run["summary"]
+    reached = (f"all goals reached at frame {s['goal_frame']}" if s["goal_reached"]
+               else f"goals NOT reached (final pose error {s['final_pose_error']:.3g})")
+    print(f"{run['method']}: mean VR {s['mean_vr']:.4f}, aggregate reconstructed "
+          f"{s['aggregate_reconstructed']:,}, {reached}, median step "
+          f"{s['median_step_time_s'] * 1e3:.3g} ms", file=sys.stderr)
+    return 0
+
+
+def load_run(path) -> dict:
+    """Read a ``coverage-opt/run@1`` file and check the fields the figures use."""
+    from coverage_opt.io import RUN_SCHEMA, read_json
+
+    data = read_json(path, RUN_SCHEMA)
+    for key in ("method", "n_frames", "poses", "actions", "summary", "start", "goal",
+                *_SERIES):
+        if key not in data:
+            raise InvalidFileError(path, f"missing field {key!r}")
+    n_f = data["n_frames"]
+    if isinstance(n_f, bool) or not isinstance(n_f, int) or n_f < 1:
+        raise InvalidFileError(path, f"field 'n_frames' must be an integer >= 1, got {n_f!r}")
+    try:
+        poses = np.asarray(data["poses"], dtype=float)
+        start = np.asarray(data["start"], dtype=float)
+        goal = np.asarray(data["goal"], dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidFileError(path, "fields 'poses', 'start', 'goal' must be arrays of "
+                                     "numbers") from None
+    if poses.ndim != 3 or poses.shape[0] != n_f or poses.shape[2] != 5:
+        raise InvalidFileError(path, f"field 'poses' must have shape [{n_f}][N_C][5], got "
+                                     f"{list(poses.shape)}")
+    if start.shape != poses.shape[1:] or goal.shape != poses.shape[1:]:
+        raise InvalidFileError(path, "fields 'start' and 'goal' must have shape [N_C][5]")
+    for key in ("actions", *_SERIES):
+        v = data[key]
+        if not isinstance(v, list) or len(v) != n_f:
+            raise InvalidFileError(path, f"field {key!r} must be a list of {n_f} numbers")
+        try:
+            arr = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            raise InvalidFileError(path, f"field {key!r} must be a list of numbers") from None
+        if arr.ndim != 1 or not np.all(np.isfinite(arr)):
+            raise InvalidFileError(path, f"field {key!r} must be a list of finite numbers")
+    if not isinstance(data["summary"], dict):
+        raise InvalidFileError(path, "field 'summary' must be an object")
+    for key in _SUMMARY:
+        if key not in data["summary"]:
+            raise InvalidFileError(path, f"summary lacks {key!r}")
+    return data
+
+
+def scene_of_run(run: dict, override=None):
+    """The scene a run was made on: ``override`` (a .npz path), else the file or the
+    built-in scene the run names."""
+    from problems.scene import load_scene, make_scene
+
+    if override:
+        return load_scene(override)
+    info = run.get("scene") or {}
+    if info.get("path"):
+        return load_scene(info["path"])
+    meta = info.get("metadata") or {}
+    name = info.get("name", "deforming-abdomen-v0")
+    return make_scene(name, seed=int(meta.get("seed", 0)), frames=meta.get("frames"),
+                      points=meta.get("points"))
+
+
+def cmd_plot(args) -> int:
+    runs = [load_run(p) for p in args.runs]
+    n_c = {np.asarray(r["poses"]).shape[1] for r in runs}
+    if len(n_c) > 1:
+        raise InvalidParameterError(f"the run files have different numbers of cameras: "
+                                    f"{sorted(n_c)}")
+    scene = scene_of_run(runs[0], args.scene)
+    n_f = max(int(r["n_frames"]) for r in runs)
+    if scene.n_frames < n_f:
+        raise InvalidParameterError(f"the scene has {scene.n_frames} frames but a run has "
+                                    f"{n_f}; pass the runs' scene with --scene")
+    if args.frame is not None and args.frame >= min(int(r["n_frames"]) for r in runs):
+        raise InvalidParameterError(f"--frame {args.frame} is beyond the runs' frames")
+    out = Path(args.output)
+    if out.exists() and not out.is_dir():
+        raise InvalidFileError(out, "exists and is not a folder")
+    if not out.parent.is_dir():
+        raise InvalidFileError(out, f"folder {str(out.parent)!r} does not exist")
+    out.mkdir(exist_ok=True)
+    from coverage_opt.plotting import plot_runs  # late: matplotlib only for this command
+
+    for path in plot_runs(runs, scene, out, frame=args.frame):
+        print(path)
+    return 0

@@ -1,0 +1,104 @@
+"""``rh``: receding-horizon greedy interpolation (beyond the paper).
+
+Each frame, every legal move of any camera (not only the planned steps of the
+slerp baselines), and staying put, is scored by eq. 3 (binary semantics) at the
+new poses on that frame; the best one is taken among those after which the steps
+still needed to reach every goal (``sum |steps_to_goal|``) fit in the frames left,
+less a small ``margin`` kept for detours around other cameras. When the budget is
+tight, only steps toward the goal qualify, so the goal is reached on the last
+frame at the latest. Ties go to the larger soft coverage ``sum_j w_j O_VR[j]``,
+then to steps toward the goal, then to staying, then to the lower action index.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coverage_opt.errors import InvalidParameterError
+from coverage_opt.interpolation.base import (
+    _MOVE_COL,
+    _MOVE_SIGN,
+    N_MOVES,
+    Interpolator,
+    action_poses,
+    legal_mask,
+    steps_to_goal,
+)
+
+__all__ = ["RecedingHorizon"]
+
+
+class RecedingHorizon(Interpolator):
+    """Receding-horizon greedy: the best legal one-step move by eq. 3 that keeps the
+    goals reachable in the frames left.
+
+    Parameters
+    ----------
+    margin : int
+        Frames kept in reserve beyond the steps still needed (for detours when a
+        step toward the goal is blocked by another camera).
+    allow_stay : bool
+        Whether staying put (action -1) is a candidate.
+
+    Examples
+    --------
+    >>> RecedingHorizon(margin=4).margin
+    4
+    """
+
+    name = "rh"
+    free_moves = True
+
+    def __init__(self, margin: int = 4, allow_stay: bool = True):
+        if isinstance(margin, bool) or not isinstance(margin, (int, np.integer)) or margin < 0:
+            raise InvalidParameterError(f"margin must be an integer >= 0, got {margin!r}")
+        self.margin = int(margin)
+        self.allow_stay = bool(allow_stay)
+
+    def reset(self, ctx, seed=None):
+        from coverage_opt.interpolation.fastscore import FrameScorer
+
+        super().reset(ctx, seed)
+        self.scorer = FrameScorer(ctx.scene, ctx.camera, ctx.eps)
+        n_c = ctx.start.shape[0]
+        # free-coordinate index (x, y, Q_X, Q_Y) and sign of every action
+        dof = np.searchsorted(np.array([0, 1, 3, 4]), _MOVE_COL)
+        self._dof = np.tile(dof, n_c)
+        self._sign = np.tile(_MOVE_SIGN, n_c).astype(np.int64)
+        self._cam = np.repeat(np.arange(n_c), N_MOVES)
+
+    def act(self, frame, poses):
+        ctx = self.ctx
+        sc = ctx.scene
+        off = float(sc.wall_offset[frame])
+        rem = steps_to_goal(poses, ctx.goal, ctx.steps)
+        need = int(np.abs(rem).sum())
+        left = ctx.n_frames - frame - 1  # frames after this one
+        legal = legal_mask(poses, ctx.steps, sc.wall, off, ctx.camera.d_col)
+        r = rem[self._cam, self._dof]
+        toward = (r != 0) & (np.sign(r) == self._sign)
+        after = need + np.where(toward, -1, 1)
+        ok = legal & (after <= left - self.margin)
+        stay_ok = self.allow_stay and need <= left - self.margin
+        if not ok.any() and not stay_ok:
+            # tight: only steps toward the goal (or nothing left to do)
+            ok = legal & toward
+            if not ok.any():
+                return -1
+        acts = np.flatnonzero(ok)
+        new, _ = action_poses(poses, ctx.steps, sc.wall, off)
+        A = self.scorer.coverage(frame, poses)
+        binary, soft = self.scorer.swap_scores(frame, A, self._cam[acts],
+                                               self.scorer.coverage(frame, new[acts]))
+        prog = toward[acts].astype(float)
+        rank = np.arange(len(acts), dtype=float)
+        if stay_ok:
+            o = A.sum(axis=0)
+            w = self.scorer.weights(frame)
+            binary = np.append(binary, float(w @ (o >= 2.0 - 1e-9)))
+            soft = np.append(soft, float(o @ w))
+            prog = np.append(prog, 0.5)  # between a step toward and one away
+            rank = np.append(rank, -1.0)
+            acts = np.append(acts, -1)
+        order = np.lexsort((rank, -prog, -soft, -binary))
+        return int(acts[order[0]])
