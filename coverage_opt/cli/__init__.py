@@ -20,6 +20,8 @@ __all__ = ["main", "build_parser", "COMMAND_MODULES"]
 COMMAND_MODULES = [
     "coverage_opt.cli.core",
     "coverage_opt.cli.sweep",
+    "coverage_opt.cli.train",
+    "coverage_opt.cli.interpolate",
 ]
 
 
