@@ -287,7 +287,14 @@ class _Context:
 
 def _one_thread() -> None:
     # BLAS pools read these when first started; a worker started without them (a
-    # remote worker with --no-nanny) still gets single-threaded solvers that honour them.
+    # remote worker with --no-nanny) still gets single-threaded solvers that honour
+    # them. A serial sweep leaves the caller's environment alone.
+    try:
+        from distributed import get_worker
+
+        get_worker()
+    except (ImportError, ValueError):
+        return
     for var in _THREAD_VARS:
         os.environ.setdefault(var, "1")
 
@@ -582,6 +589,7 @@ def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
         time_limit = check_time_limit(time_limit)
     if chunk_size is not None:
         chunk_size = _int(chunk_size, "chunk_size", 1)
+    retries = _int(retries, "retries", 0)
 
     # Resolve and check everything here, so bad input fails before any cluster starts.
     scene_ref, n_frames, wall = resolve_scene(scene)
