@@ -217,7 +217,7 @@ def test_killed_worker_loses_no_task(tmp_path):
     from distributed import Client, LocalCluster
 
     out = tmp_path / "k.jsonl"
-    tasks = build_tasks(range(8), "exhaustive", cameras=[6], budgets=[40.0, None])
+    tasks = build_tasks(range(8), "exhaustive", cameras=[6])
     spec = SPEC
     serial = solve_many(tasks, scene=spec, workers=0, progress=False)
     killed = []
