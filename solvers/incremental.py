@@ -253,7 +253,8 @@ def best_assignment(state: CoverageState, cameras, choices=None, *, deadline=Non
         sums = np.zeros((1, state.n_p))
         cost = np.zeros(1)
         for c, ch in part:
-            sums = (sums[:, None, :] + a[c, ch][None, :, :]).reshape(-1, state.n_p)
+            sums = (sums[:, None, :] + a[c, ch][None, :, :]).reshape(
+                sums.shape[0] * len(ch), state.n_p)
             cost = (cost[:, None] + m[c, ch][None, :]).reshape(-1)
         return sums, cost
 

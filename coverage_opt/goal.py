@@ -1,0 +1,220 @@
+"""Goal poses by iterated solve-and-move (SPEC section 5; the paper's Sec. 3.1).
+
+From start poses on one frame: build the instance at the current poses, solve it,
+move every camera to its chosen candidate, rebuild the candidates around the new
+poses, and repeat until every camera chooses stay or an iteration limit is reached.
+Each camera's motion terms of its last step (``m1*``, ``m2*`` of the chosen
+candidate, :func:`coverage_opt.scoring.motion_terms`) enter the next instance's
+motion penalty, so a camera that keeps moving the same way pays less than one that
+turns round.
+
+The objective of the poses after an iteration equals that iteration's selection
+objective (the frame, and so the points and the wall, stay the same), so with a
+solver that never returns less than all-stay the objective never falls. A solver
+may still return less when all-stay breaks the budget (previous-step terms make
+stay cost something); the result then keeps the best poses met, and says so.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from coverage_opt.errors import InfeasibleError, InvalidParameterError
+from coverage_opt.model import evaluate
+from coverage_opt.scoring import motion_terms
+
+__all__ = ["GoalIteration", "GoalResult", "find_goal_poses"]
+
+
+@dataclass(frozen=True)
+class GoalIteration:
+    """One solve-and-move step.
+
+    ``objective`` and ``motion_cost`` are those of the chosen selection (the
+    objective equals that of the poses after the move); ``moved`` lists the cameras
+    whose pose changed.
+    """
+
+    iteration: int
+    objective: float
+    motion_cost: float
+    selection: list[int]
+    moved: list[int]
+    status: str
+    solve_time_s: float
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"iteration": self.iteration, "objective": self.objective,
+                "motion_cost": self.motion_cost, "selection": self.selection,
+                "moved": self.moved, "status": self.status,
+                "solve_time_s": self.solve_time_s}
+
+
+@dataclass
+class GoalResult:
+    """Outcome of :func:`find_goal_poses`.
+
+    Attributes
+    ----------
+    poses : ndarray (N_C, 5)
+        Goal poses (z on the wall at ``frame``).
+    start_poses : ndarray (N_C, 5)
+        Start poses, z placed likewise.
+    frame : int
+    solver : str
+    objective_start, objective_goal : float
+        Objective of the start and goal poses on ``frame`` (all-stay of the instance
+        built at those poses).
+    history : list of GoalIteration
+    converged : bool
+        Every camera chose stay (or a copy of it) at the last iteration.
+    best_kept : bool
+        The last poses scored lower than poses met earlier, which were kept.
+    """
+
+    poses: np.ndarray
+    start_poses: np.ndarray
+    frame: int
+    solver: str
+    objective_start: float
+    objective_goal: float
+    history: list[GoalIteration] = field(default_factory=list)
+    converged: bool = False
+    best_kept: bool = False
+    wall_time_s: float = 0.0
+
+    @property
+    def iterations(self) -> int:
+        return len(self.history)
+
+    def summary(self) -> dict[str, Any]:
+        """JSON-ready fields for a goal-poses file (besides the cameras)."""
+        return {"objective_start": self.objective_start, "iterations": self.iterations,
+                "converged": self.converged, "best_kept": self.best_kept,
+                "wall_time_s": self.wall_time_s,
+                "history": [h.to_dict() for h in self.history]}
+
+
+def find_goal_poses(scene, frame: int, start_poses=None, *, solver="hybrid",
+                    max_iter: int = 200, config=None, time_limit: float | None = None,
+                    seed: int | None = None, progress: bool = False,
+                    log: Callable[[str], None] | None = None) -> GoalResult:
+    """Goal poses for ``frame`` by iterated solve-and-move.
+
+    Parameters
+    ----------
+    scene : problems.scene.Scene
+    frame : int
+    start_poses : array_like (N_C, 5), optional
+        Default: the Table 1 initial poses.
+    solver : str or Solver
+        Registry name or a solver object.
+    max_iter : int
+        Iteration limit (>= 1).
+    config : problems.instances.InstanceConfig, optional
+    time_limit : float, optional
+        Per solve, in seconds.
+    seed : int, optional
+        Passed to every solve.
+    progress : bool
+        A tqdm progress bar on stderr.
+    log : callable, optional
+        Called with one line per iteration (objective, motion cost, moved cameras).
+
+    Returns
+    -------
+    GoalResult
+
+    Examples
+    --------
+    >>> from problems import make_scene
+    >>> scene = make_scene(frames=2, points=300)
+    >>> res = find_goal_poses(scene, 1, solver="greedy", max_iter=5)
+    >>> res.objective_goal >= res.objective_start
+    True
+    """
+    from problems.instances import InstanceConfig, build_instance
+    from problems.table1 import initial_poses
+    from solvers.base import Solver
+    from solvers.registry import make_solver
+
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) \
+            or max_iter < 1:
+        raise InvalidParameterError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    config = InstanceConfig() if config is None else config
+    slv = solver if isinstance(solver, Solver) else make_solver(str(solver))
+    frame = scene.check_frame(frame)
+    poses = initial_poses(scene.wall) if start_poses is None else start_poses
+    t0 = time.perf_counter()
+    inst = build_instance(scene, frame, poses, config=config)
+    current = np.array(inst.metadata["poses"], dtype=float)
+    start = current.copy()
+    n_c = current.shape[0]
+    stay = np.zeros(n_c, dtype=np.int64)
+    obj_start = evaluate(inst, stay).objective
+    best = (obj_start, current.copy())
+    history: list[GoalIteration] = []
+    converged = False
+
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=max_iter, desc=f"goal f{frame} {slv.name}", unit="it",
+                   file=sys.stderr, leave=False, dynamic_ncols=True)
+    try:
+        for it in range(1, max_iter + 1):
+            if not inst.is_feasible:
+                raise InfeasibleError(
+                    f"goal iteration {it}: no selection keeps the budget "
+                    f"(cheapest costs {inst.min_motion_cost:.6g} > {inst.budget:.6g})")
+            sol = slv.solve(inst, time_limit=time_limit, seed=seed)
+            if sol.selection is None:
+                raise InfeasibleError(
+                    f"goal iteration {it}: solver {slv.name!r} returned no selection "
+                    f"(status {sol.status.value})")
+            sel = sol.selection
+            cand = np.array(inst.metadata["candidates"], dtype=float)
+            new = cand[np.arange(n_c), sel]
+            # a candidate past the bounds is a copy of stay: it is no move
+            moved = [int(i) for i in np.flatnonzero(np.any(np.abs(new - current) > 0, axis=1))]
+            m1, m2 = motion_terms(current, cand)
+            prev_m1, prev_m2 = m1[np.arange(n_c), sel], m2[np.arange(n_c), sel]
+            rec = GoalIteration(it, float(sol.objective), float(sol.motion_cost),
+                                [int(k) for k in sel], moved, sol.status.value,
+                                float(sol.wall_time_s))
+            history.append(rec)
+            if log is not None:
+                log(f"iteration {it:3d}: objective {rec.objective:.6g}, motion cost "
+                    f"{rec.motion_cost:.4g}, moved {moved if moved else 'none'}")
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(objective=f"{rec.objective:.5g}", moved=len(moved))
+            if not moved:
+                converged = True
+                break
+            current = new
+            if rec.objective > best[0] + 1e-12 * max(1.0, abs(best[0])):
+                best = (rec.objective, current.copy())
+            inst = build_instance(scene, frame, current, prev_m1=prev_m1, prev_m2=prev_m2,
+                                  config=config)
+    finally:
+        if bar is not None:
+            bar.close()
+
+    final_obj = evaluate(inst, stay).objective
+    goal, goal_obj, best_kept = current, final_obj, False
+    if best[0] > final_obj + 1e-12 * max(1.0, abs(final_obj)):
+        goal, goal_obj, best_kept = best[1], best[0], True
+        if log is not None:
+            log(f"final poses score {final_obj:.6g}; keeping the best met, {goal_obj:.6g}")
+    return GoalResult(poses=np.array(goal), start_poses=start, frame=int(frame),
+                      solver=slv.name, objective_start=float(obj_start),
+                      objective_goal=float(goal_obj), history=history, converged=converged,
+                      best_kept=best_kept, wall_time_s=time.perf_counter() - t0)
