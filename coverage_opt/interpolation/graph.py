@@ -216,9 +216,9 @@ class GraphPlanner(_SlerpBase):
 
     def act(self, frame, poses):
         plist = poses.tolist()
-        if self._hold:
-            self._release_holds(frame, plist)
         rem = self._remaining(plist)
+        if self._hold:
+            self._release_holds(frame, rem)
         n_c = len(plist)
         nodes = [self._node(plist, c) for c in range(n_c)]
         pos = []

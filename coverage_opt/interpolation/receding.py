@@ -8,6 +8,11 @@ less a small ``margin`` kept for detours around other cameras. When the budget i
 tight, only steps toward the goal qualify, so the goal is reached on the last
 frame at the latest. Ties go to the larger soft coverage ``sum_j w_j O_VR[j]``,
 then to steps toward the goal, then to staying, then to the lower action index.
+
+When the budget is tight and every step toward the goal is blocked by another
+camera, ``sv`` takes over for the rest of the run from the poses reached
+(straight lines from there), because it can sidestep the camera in the way; the
+``margin`` pays for that detour.
 """
 
 from __future__ import annotations
@@ -49,7 +54,7 @@ class RecedingHorizon(Interpolator):
     name = "rh"
     free_moves = True
 
-    def __init__(self, margin: int = 4, allow_stay: bool = True):
+    def __init__(self, margin: int = 8, allow_stay: bool = True):
         if isinstance(margin, bool) or not isinstance(margin, (int, np.integer)) or margin < 0:
             raise InvalidParameterError(f"margin must be an integer >= 0, got {margin!r}")
         self.margin = int(margin)
@@ -66,9 +71,23 @@ class RecedingHorizon(Interpolator):
         self._dof = np.tile(dof, n_c)
         self._sign = np.tile(_MOVE_SIGN, n_c).astype(np.int64)
         self._cam = np.repeat(np.arange(n_c), N_MOVES)
+        self._endgame = None
+
+    def _finish(self, frame, poses):
+        """Hand over to ``sv`` from the current poses (see the module notes)."""
+        from coverage_opt.interpolation.slerp import GreedyVisibility
+
+        if self._endgame is None:
+            self._endgame = GreedyVisibility()
+            self._endgame.reset(self.ctx)
+            self._endgame.total = steps_to_goal(poses, self.ctx.goal,
+                                                self.ctx.steps).tolist()
+        return self._endgame.act(frame, poses)
 
     def act(self, frame, poses):
         ctx = self.ctx
+        if self._endgame is not None:
+            return self._finish(frame, poses)
         sc = ctx.scene
         off = float(sc.wall_offset[frame])
         rem = steps_to_goal(poses, ctx.goal, ctx.steps)
@@ -81,10 +100,10 @@ class RecedingHorizon(Interpolator):
         ok = legal & (after <= left - self.margin)
         stay_ok = self.allow_stay and need <= left - self.margin
         if not ok.any() and not stay_ok:
-            # tight: only steps toward the goal (or nothing left to do)
+            # tight: only steps toward the goal; if all are blocked, sv takes over
             ok = legal & toward
             if not ok.any():
-                return -1
+                return self._finish(frame, poses)
         acts = np.flatnonzero(ok)
         new, _ = action_poses(poses, ctx.steps, sc.wall, off)
         A = self.scorer.coverage(frame, poses)

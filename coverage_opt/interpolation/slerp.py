@@ -126,9 +126,12 @@ class _SlerpBase(Interpolator):
         self._wall = (w.radius**2, w.center_z, w.bound)
         self._d_col2 = ctx.camera.d_col**2
         self._offsets = np.asarray(ctx.scene.wall_offset, dtype=float).tolist()
-        # camera -> (move it may not make, frame the hold started): undoing a
+        # camera -> (move it may not make, frame the hold started, steps it had
+        # left along the other translation then): undoing a
         # sidestep while still beside the camera it avoids would only deadlock again
-        self._hold: dict[int, tuple[int, int]] = {}
+        self._hold: dict[int, tuple[int, int, int]] = {}
+        # steps along the way that take a camera clear past another one
+        self._pass_steps = int(math.ceil(2 * ctx.camera.d_col / self._size[0])) + 1
 
     def _remaining(self, plist):
         """Signed steps to go (N_C lists of 4 ints) from poses as nested lists."""
@@ -137,12 +140,13 @@ class _SlerpBase(Interpolator):
                  round((g[2] - p[3]) / size[2]), round((g[3] - p[4]) / size[3])]
                 for p, g in zip(plist, self._goal, strict=True)]
 
-    def _release_holds(self, frame, plist):
-        clear2 = (math.sqrt(self._d_col2) + 2 * self._size[0]) ** 2
-        for cam, (_, since) in list(self._hold.items()):
-            near = min(((q[0] - plist[cam][0]) ** 2 + (q[1] - plist[cam][1]) ** 2)
-                       for j, q in enumerate(plist) if j != cam)
-            if near >= clear2 or frame - since > _HOLD_FRAMES:
+    def _release_holds(self, frame, rem):
+        """A sidestep may be undone once the camera has got past what blocked it:
+        it has gone ``_pass_steps`` steps along the other translation, or has none
+        left there (or after ``_HOLD_FRAMES`` frames in any case)."""
+        for cam, (move, since, base) in list(self._hold.items()):
+            other = abs(rem[cam][1 - move // 2])
+            if other == 0 or other <= base - self._pass_steps or frame - since > _HOLD_FRAMES:
                 del self._hold[cam]
 
     def _ok(self, frame, plist, cam, move) -> bool:
@@ -195,13 +199,17 @@ class _SlerpBase(Interpolator):
                 continue
             for m in range(4):
                 if self._ok(frame, plist, cam, m):
-                    key = (rem[cam][m // 2] == 0, self._clearance(plist, cam, m))
+                    h = self._hold.get(cam)
+                    side = rem[cam][m // 2] == 0 or (h is not None and h[0] == m ^ 1)
+                    key = (side, self._clearance(plist, cam, m))
                     if best_key is None or key > best_key:
                         best, best_key = cam * N_MOVES + m, key
         if best >= 0:
             cam, m = divmod(best, N_MOVES)
             if (m // 2 < 2 and rem[cam][m // 2] * (1 if m % 2 == 0 else -1) <= 0):
-                self._hold[cam] = (m ^ 1, frame)  # m ^ 1 is the opposite move
+                h = self._hold.get(cam)
+                if h is None or h[0] != m ^ 1:  # m ^ 1 is the opposite move
+                    self._hold[cam] = (m ^ 1, frame, abs(rem[cam][1 - m // 2]))
         return best
 
     def _clearance(self, plist, cam, move):
@@ -229,9 +237,9 @@ class StraightTurns(_SlerpBase):
 
     def act(self, frame, poses):
         plist = poses.tolist()
-        if self._hold:
-            self._release_holds(frame, plist)
         rem = self._remaining(plist)
+        if self._hold:
+            self._release_holds(frame, rem)
         n_c = len(plist)
         order = [(self._turn + k) % n_c for k in range(n_c)]
         for cam in order:
@@ -260,9 +268,9 @@ class FurthestDistance(_SlerpBase):
 
     def act(self, frame, poses):
         plist = poses.tolist()
-        if self._hold:
-            self._release_holds(frame, plist)
         rem = self._remaining(plist)
+        if self._hold:
+            self._release_holds(frame, rem)
         pairs = sorted(((-abs(r[d]), cam, d) for cam, r in enumerate(rem) for d in range(4)
                         if r[d]))
         if not pairs:
@@ -299,9 +307,9 @@ class GreedyVisibility(_SlerpBase):
 
     def act(self, frame, poses):
         plist = poses.tolist()
-        if self._hold:
-            self._release_holds(frame, plist)
         rem = self._remaining(plist)
+        if self._hold:
+            self._release_holds(frame, rem)
         acts = []
         for cam in range(len(plist)):
             m = self._next_move(cam, rem)
