@@ -1,0 +1,96 @@
+"""Command ``train``: train the ``rl`` interpolator's double DQN policy."""
+
+from __future__ import annotations
+
+import time
+
+from coverage_opt.cli.common import (
+    add_scene_arg,
+    emit_json,
+    nonneg_int,
+    poses_from_arg,
+    require_output_folder,
+    scene_from_args,
+)
+from coverage_opt.errors import InvalidParameterError, SolverUnavailableError
+
+
+def _positive_int(text: str) -> int:
+    v = nonneg_int(text)
+    if v < 1:
+        import argparse
+
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
+    return v
+
+
+def register(sub) -> None:
+    p = sub.add_parser("train", help="train the rl interpolator (double DQN; needs the [rl] extra)")
+    add_scene_arg(p)
+    p.add_argument("--start", metavar="POSES.json", help="start poses (default: Table 1 initial)")
+    p.add_argument("--goal", metavar="POSES.json", help="goal poses (default: Table 1 goal)")
+    p.add_argument("--steps", type=_positive_int, default=200_000, metavar="N",
+                   help="environment steps of training (default 200000)")
+    p.add_argument("--seed", type=nonneg_int, default=0, help="seed (default 0)")
+    p.add_argument("--randomize", action="store_true",
+                   help="train on random start and goal pairs (and --scene-seeds scenes)")
+    p.add_argument("--scene-seeds", metavar="A,B,...",
+                   help="with --randomize: seeds of built-in scenes to draw from")
+    p.add_argument("--threads", type=_positive_int, default=1, help="torch threads (default 1)")
+    p.add_argument("--eval-every", type=nonneg_int, default=10_000, metavar="N",
+                   help="steps between greedy evaluations (default 10000)")
+    p.add_argument("--checkpoint-dir", metavar="DIR", help="write policy checkpoints here")
+    p.add_argument("-o", "--output", default="rl_policy.npz", metavar="POLICY.npz",
+                   help="trained policy (default rl_policy.npz)")
+    p.add_argument("--log", metavar="LOG.jsonl", help="JSON-lines metrics log")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)
+
+
+def cmd_train(args) -> int:
+    require_output_folder(args.output)
+    require_output_folder(args.log)
+    try:
+        from coverage_opt.rl import dqn
+        from coverage_opt.rl.env import ViewpointInterpEnv
+    except ImportError as exc:
+        raise SolverUnavailableError(
+            f"training needs torch and gymnasium ({exc}); install coverage-opt[rl]") from None
+    from problems.table1 import goal_poses, initial_poses
+
+    scene = scene_from_args(args)
+    bound = scene.wall.bound
+    start = poses_from_arg(args.start, lambda: initial_poses(scene.wall), bound)
+    goal = poses_from_arg(args.goal, lambda: goal_poses(scene.wall), bound)
+    scenes = None
+    if args.scene_seeds:
+        if not args.randomize:
+            raise InvalidParameterError("--scene-seeds needs --randomize")
+        from problems.scene import make_scene
+
+        try:
+            seeds = [int(s) for s in args.scene_seeds.split(",")]
+        except ValueError:
+            raise InvalidParameterError(f"--scene-seeds must be integers separated by commas, "
+                                        f"got {args.scene_seeds!r}") from None
+        scenes = [make_scene(seed=s) for s in seeds]
+    env = ViewpointInterpEnv(scene, start, goal, randomize=args.randomize, scenes=scenes)
+    config = dqn.DQNConfig(total_steps=args.steps, seed=args.seed, threads=args.threads,
+                           learning_starts=min(5_000, args.steps // 10),
+                           eval_every=args.eval_every, checkpoint_dir=args.checkpoint_dir,
+                           log_path=args.log, progress=not args.no_progress,
+                           eval_episodes=5 if args.randomize else 1)
+    command = "coverage-opt train " + " ".join(
+        f"--{k.replace('_', '-')} {v}" for k, v in (("steps", args.steps), ("seed", args.seed))
+    ) + (" --randomize" if args.randomize else "")
+    t0 = time.time()
+    policy = dqn.train(config, env, meta={"command": command,
+                                          "scene": {"name": scene.name,
+                                                    "metadata": dict(scene.metadata)},
+                                          "randomize": bool(args.randomize)})
+    dqn.save(policy, args.output)
+    training = policy.meta.get("training", {})
+    emit_json({"policy": args.output, "steps": args.steps, "seed": args.seed,
+               "wall_time_s": time.time() - t0, "selected_at_step": training.get("steps"),
+               "evaluation": training.get("evaluation")}, None)
+    return 0

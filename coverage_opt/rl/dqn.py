@@ -1,0 +1,484 @@
+"""Double DQN for viewpoint interpolation, in one readable module (torch).
+
+In the spirit of CleanRL's ``dqn.py`` but importable (``train(config, env) ->
+policy``) and *double*: the online network picks the next action, the target
+network values it (van Hasselt et al. 2016),
+
+    y = r + gamma (1 - done) Q_target(s', argmax_a Q_online(s', a)),
+
+where vanilla DQN (CleanRL, Stable-Baselines3) uses ``max_a Q_target(s', a)``. The
+argmax runs over the actions the mask allows in ``s'`` (``info["action_mask"]`` of
+:class:`coverage_opt.rl.env.ViewpointInterpEnv`), and exploration draws among allowed
+actions only, so the learner never wastes samples on moves that cannot reach the
+goal in time.
+
+The loop: epsilon-greedy acting with a linear epsilon schedule, a uniform replay
+buffer, a Huber loss with gradient-norm clipping (Adam), a target network copied from
+the online network every ``target_sync_every`` steps, a greedy evaluation episode
+every ``eval_every`` steps (the best evaluated network is what ``train`` returns), a
+JSON-lines metrics log, policy checkpoints and a tqdm progress bar. The result is a
+numpy :class:`coverage_opt.rl.policy.Policy`, saved as a plain ``.npz``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from coverage_opt.errors import InvalidParameterError
+from coverage_opt.rl.policy import Policy, load_policy, observation_scaling
+
+__all__ = [
+    "DQNConfig",
+    "QNetwork",
+    "ReplayBuffer",
+    "double_dqn_target",
+    "vanilla_dqn_target",
+    "train",
+    "evaluate_policy",
+    "to_policy",
+    "network_from_policy",
+    "save",
+    "load",
+]
+
+
+@dataclass
+class DQNConfig:
+    """Settings of :func:`train`.
+
+    Attributes
+    ----------
+    total_steps : int
+        Environment steps of training.
+    learning_rate : float
+        Adam step size.
+    buffer_size : int
+        Transitions kept in the replay buffer (oldest overwritten).
+    batch_size : int
+        Transitions per gradient step.
+    gamma : float
+        Discount factor.
+    target_sync_every : int
+        Steps between copies of the online network into the target network.
+    learning_starts : int
+        Steps of pure exploration before the first gradient step.
+    train_every : int
+        Steps between gradient steps.
+    eps_start, eps_end : float
+        Exploration rate at the start and after ``eps_fraction * total_steps``.
+    eps_fraction : float
+        Fraction of training over which epsilon falls linearly.
+    max_grad_norm : float
+        Gradient norm clip.
+    hidden : tuple of int
+        Widths of the fully connected hidden layers (the paper's (512, 128, 64)).
+    reward_scale : float
+        Rewards are multiplied by this before learning; a positive constant factor
+        leaves the optimal policy unchanged and keeps Q-values of order one to ten.
+    shaping : bool
+        Potential-based shaping (Ng, Harada, Russell 1999) on the coverage level:
+        the learner sees ``r + gamma Phi(s') - Phi(s)`` with ``Phi(s) = Gamma_r(s) /
+        (1 - gamma)``, ``Gamma_r(s)`` the coverage reward of the poses of ``s``
+        (``info["gamma_r"]``, measured on the frame they were reached on). This
+        removes the large, nearly action-independent coverage level from the
+        Q-values, so the network spends its precision on the differences between
+        actions. ``Phi`` of a terminal state is kept at its coverage level too: it
+        is then the value of staying at the goal for good, which is what an
+        interpolation run does after the goal (frames after it still count).
+    seed : int
+        Seeds torch, the exploration and the environment's first reset.
+    threads : int
+        torch intra-op threads (keep it small on shared machines).
+    eval_every : int
+        Steps between greedy evaluation episodes (0: evaluate only at the end).
+    eval_episodes : int
+        Episodes per evaluation (seeds ``seed + 10_000 + k``; they differ only when
+        the environment randomises).
+    checkpoint_every : int
+        Steps between policy checkpoints in ``checkpoint_dir`` (0: none).
+    checkpoint_dir : str or None
+        Folder of checkpoints (``step_<n>.npz`` and ``best.npz``).
+    log_path : str or None
+        JSON-lines metrics log: one line per episode (``kind`` "train") and per
+        evaluation (``kind`` "eval").
+    progress : bool
+        Show a tqdm progress bar on stderr.
+    """
+
+    total_steps: int = 200_000
+    learning_rate: float = 2.5e-4
+    buffer_size: int = 200_000
+    batch_size: int = 128
+    gamma: float = 0.95
+    target_sync_every: int = 2_000
+    learning_starts: int = 5_000
+    train_every: int = 8
+    eps_start: float = 1.0
+    eps_end: float = 0.02
+    eps_fraction: float = 0.4
+    max_grad_norm: float = 10.0
+    hidden: tuple = (512, 128, 64)
+    reward_scale: float = 0.1
+    shaping: bool = True
+    seed: int = 0
+    threads: int = 1
+    eval_every: int = 10_000
+    eval_episodes: int = 1
+    checkpoint_every: int = 0
+    checkpoint_dir: str | None = None
+    log_path: str | None = None
+    progress: bool = True
+
+    def __post_init__(self):
+        for name in ("total_steps", "buffer_size", "batch_size", "target_sync_every",
+                     "train_every", "eval_episodes", "threads"):
+            if int(getattr(self, name)) < 1:
+                raise InvalidParameterError(f"{name} must be >= 1, got {getattr(self, name)!r}")
+        for name in ("learning_starts", "eval_every", "checkpoint_every"):
+            if int(getattr(self, name)) < 0:
+                raise InvalidParameterError(f"{name} must be >= 0, got {getattr(self, name)!r}")
+        if not 0.0 <= self.gamma < 1.0:
+            raise InvalidParameterError(f"gamma must be in [0, 1), got {self.gamma!r}")
+        if not (self.learning_rate > 0 and self.reward_scale > 0 and self.max_grad_norm > 0):
+            raise InvalidParameterError("learning_rate, reward_scale and max_grad_norm must be > 0")
+        if not (0 <= self.eps_end <= self.eps_start <= 1 and 0 < self.eps_fraction <= 1):
+            raise InvalidParameterError("need 0 <= eps_end <= eps_start <= 1 and "
+                                        "0 < eps_fraction <= 1")
+        self.hidden = tuple(int(h) for h in self.hidden)
+        if not self.hidden or min(self.hidden) < 1:
+            raise InvalidParameterError(f"hidden must be positive widths, got {self.hidden!r}")
+
+    def epsilon(self, step: int) -> float:
+        """Linear schedule from ``eps_start`` to ``eps_end``."""
+        frac = min(1.0, step / max(1.0, self.eps_fraction * self.total_steps))
+        return self.eps_start + frac * (self.eps_end - self.eps_start)
+
+
+class QNetwork(nn.Module):
+    """Fully connected Q-network; the state is normalised inside (fixed buffers)."""
+
+    def __init__(self, n_in: int, n_out: int, hidden=(512, 128, 64), obs_shift=None,
+                 obs_scale=None):
+        super().__init__()
+        widths = [n_in, *hidden]
+        layers: list[nn.Module] = []
+        for a, b in zip(widths[:-1], widths[1:], strict=True):
+            layers += [nn.Linear(a, b), nn.ReLU()]
+        layers.append(nn.Linear(widths[-1], n_out))
+        self.net = nn.Sequential(*layers)
+        shift = torch.zeros(n_in) if obs_shift is None else torch.as_tensor(obs_shift)
+        scale = torch.ones(n_in) if obs_scale is None else torch.as_tensor(obs_scale)
+        self.register_buffer("obs_shift", shift.float())
+        self.register_buffer("obs_scale", scale.float())
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net((obs - self.obs_shift) / self.obs_scale)
+
+
+def double_dqn_target(q_online_next: torch.Tensor, q_target_next: torch.Tensor,
+                      rewards: torch.Tensor, dones: torch.Tensor, gamma: float,
+                      next_mask: torch.Tensor | None = None) -> torch.Tensor:
+    """Double DQN target ``r + gamma (1 - done) Q_target(s', argmax_a Q_online(s', a))``.
+
+    Parameters
+    ----------
+    q_online_next, q_target_next : Tensor (B, A)
+        Q-values of the next states by the online and by the target network.
+    rewards, dones : Tensor (B,)
+        ``dones`` is 1.0 where the episode terminated (no bootstrap).
+    gamma : float
+    next_mask : Tensor of bool (B, A), optional
+        Actions allowed in the next states; the argmax runs over them (rows with
+        none allowed fall back to every action).
+
+    Examples
+    --------
+    >>> import torch
+    >>> qo = torch.tensor([[1.0, 2.0]]); qt = torch.tensor([[5.0, 3.0]])
+    >>> double_dqn_target(qo, qt, torch.tensor([1.0]), torch.tensor([0.0]), 0.5)
+    tensor([2.5000])
+    """
+    q_sel = q_online_next
+    if next_mask is not None:
+        none = ~next_mask.any(dim=1, keepdim=True)
+        q_sel = q_online_next.masked_fill(~(next_mask | none), float("-inf"))
+    best = q_sel.argmax(dim=1, keepdim=True)
+    value = q_target_next.gather(1, best).squeeze(1)
+    return rewards + gamma * (1.0 - dones) * value
+
+
+def vanilla_dqn_target(q_target_next: torch.Tensor, rewards: torch.Tensor,
+                       dones: torch.Tensor, gamma: float) -> torch.Tensor:
+    """Vanilla DQN target ``r + gamma (1 - done) max_a Q_target(s', a)`` (for comparison)."""
+    return rewards + gamma * (1.0 - dones) * q_target_next.max(dim=1).values
+
+
+class ReplayBuffer:
+    """Uniform experience replay over preallocated numpy arrays."""
+
+    def __init__(self, size: int, n_obs: int, n_actions: int):
+        self.size = int(size)
+        self.obs = np.zeros((self.size, n_obs), dtype=np.float32)
+        self.next_obs = np.zeros((self.size, n_obs), dtype=np.float32)
+        self.actions = np.zeros(self.size, dtype=np.int64)
+        self.rewards = np.zeros(self.size, dtype=np.float32)
+        self.dones = np.zeros(self.size, dtype=np.float32)
+        self.next_masks = np.zeros((self.size, n_actions), dtype=bool)
+        self.pos = 0
+        self.full = False
+
+    def __len__(self) -> int:
+        return self.size if self.full else self.pos
+
+    def add(self, obs, action, reward, next_obs, done, next_mask) -> None:
+        i = self.pos
+        self.obs[i], self.next_obs[i] = obs, next_obs
+        self.actions[i], self.rewards[i], self.dones[i] = action, reward, float(done)
+        self.next_masks[i] = next_mask
+        self.pos = (i + 1) % self.size
+        self.full = self.full or self.pos == 0
+
+    def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        idx = rng.integers(0, len(self), batch_size)
+        return {
+            "obs": torch.from_numpy(self.obs[idx]),
+            "actions": torch.from_numpy(self.actions[idx]),
+            "rewards": torch.from_numpy(self.rewards[idx]),
+            "next_obs": torch.from_numpy(self.next_obs[idx]),
+            "dones": torch.from_numpy(self.dones[idx]),
+            "next_masks": torch.from_numpy(self.next_masks[idx]),
+        }
+
+
+def to_policy(net: QNetwork, meta: dict) -> Policy:
+    """The numpy policy of a Q-network (weights copied, transposed to ``x @ W``)."""
+    linears = [m for m in net.net if isinstance(m, nn.Linear)]
+    layers = [(m.weight.detach().cpu().numpy().T.copy(), m.bias.detach().cpu().numpy().copy())
+              for m in linears]
+    return Policy(layers, net.obs_shift.cpu().numpy(), net.obs_scale.cpu().numpy(), meta)
+
+
+def network_from_policy(policy: Policy) -> QNetwork:
+    """A torch Q-network holding a numpy policy's weights (e.g. to train further)."""
+    hidden = tuple(w.shape[1] for w, _ in policy.layers[:-1])
+    net = QNetwork(policy.layers[0][0].shape[0], policy.n_actions, hidden,
+                   policy.obs_shift, policy.obs_scale)
+    linears = [m for m in net.net if isinstance(m, nn.Linear)]
+    with torch.no_grad():
+        for m, (w, b) in zip(linears, policy.layers, strict=True):
+            m.weight.copy_(torch.from_numpy(w.T.copy()))
+            m.bias.copy_(torch.from_numpy(b))
+    return net
+
+
+def save(policy: Policy, path) -> None:
+    """Save a policy as a plain ``.npz`` (see :mod:`coverage_opt.rl.policy`)."""
+    policy.save(path)
+
+
+def load(path) -> Policy:
+    """Load a policy ``.npz`` (weights only; nothing in the file is executed)."""
+    return load_policy(path)
+
+
+def _episode_vr(vrs: list[float], horizon: int) -> float:
+    # Frames after an early termination stay at the final poses: count them at the
+    # last measured VR, as the interpolation run would (up to the cloud's changes).
+    if not vrs:
+        return 0.0
+    return float((sum(vrs) + (horizon - len(vrs)) * vrs[-1]) / horizon)
+
+
+def evaluate_policy(policy, env, seed: int | None = None) -> dict:
+    """One greedy, masked episode of ``policy`` (a :class:`Policy` or a callable
+    ``obs, mask -> action``); returns return, mean VR, goal reached and length."""
+    obs, info = env.reset(seed=seed)
+    act = policy.act if isinstance(policy, Policy) else policy
+    total, vrs, reached, length = 0.0, [], False, 0
+    while True:
+        obs, r, term, trunc, info = env.step(act(obs, info["action_mask"]))
+        total += r
+        vrs.append(info["vr"])
+        length += 1
+        if term or trunc:
+            reached = bool(info["goal_reached"])
+            break
+    return {"return": total, "mean_vr": _episode_vr(vrs, env.horizon),
+            "goal_reached": reached, "length": length}
+
+
+def train(config: DQNConfig, env, *, meta: dict | None = None) -> Policy:
+    """Train a double DQN on ``env`` and return the best evaluated policy.
+
+    Parameters
+    ----------
+    config : DQNConfig
+    env : coverage_opt.rl.env.ViewpointInterpEnv
+        Any env with ``info["action_mask"]``, ``info["vr"]`` and ``info["goal_reached"]``.
+    meta : dict, optional
+        Extra provenance stored in the policy file.
+
+    Returns
+    -------
+    Policy
+        Numpy policy; ``policy.meta["training"]`` holds the config, the steps done,
+        the wall time and the evaluation that selected it.
+    """
+    cfg = config
+    torch.set_num_threads(int(cfg.threads))
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    env.action_space.seed(cfg.seed)
+    n_obs = int(np.prod(env.observation_space.shape))
+    n_act = int(env.action_space.n)
+    shift, scale = observation_scaling(env.n_cameras)
+    q_net = QNetwork(n_obs, n_act, cfg.hidden, shift, scale)
+    target = QNetwork(n_obs, n_act, cfg.hidden, shift, scale)
+    target.load_state_dict(q_net.state_dict())
+    optimizer = torch.optim.Adam(q_net.parameters(), lr=cfg.learning_rate, foreach=True)
+    # Acting one state at a time is cheaper in numpy; these views share memory with
+    # the online network's parameters, which the optimizer updates in place.
+    views = [(m.weight.detach().numpy(), m.bias.detach().numpy())
+             for m in q_net.net if isinstance(m, nn.Linear)]
+    np_shift, np_scale = shift.astype(np.float32), scale.astype(np.float32)
+
+    def greedy_q(x: np.ndarray) -> np.ndarray:
+        x = (x - np_shift) / np_scale
+        for i, (w, b) in enumerate(views):
+            x = w @ x + b
+            if i < len(views) - 1:
+                np.maximum(x, 0.0, out=x)
+        return x
+
+    buffer = ReplayBuffer(min(cfg.buffer_size, cfg.total_steps), n_obs, n_act)
+    base_meta = {"n_cameras": env.n_cameras, "noop": bool(getattr(env, "noop", True)),
+                 "reserve": int(getattr(env, "reserve", 0)), **(meta or {})}
+
+    log = open(cfg.log_path, "w") if cfg.log_path else None  # noqa: SIM115
+    ckpt = Path(cfg.checkpoint_dir) if cfg.checkpoint_dir else None
+    if ckpt is not None:
+        ckpt.mkdir(parents=True, exist_ok=True)
+
+    def emit(record: dict) -> None:
+        if log is not None:
+            log.write(json.dumps(record) + "\n")
+            log.flush()
+
+    def snapshot(step: int, evaluation: dict | None) -> Policy:
+        info = {"config": asdict(cfg), "steps": step, "wall_time_s": time.time() - t_start,
+                "evaluation": evaluation}
+        return to_policy(q_net, {**base_meta, "training": info})
+
+    def evaluate(step: int) -> dict:
+        pol = to_policy(q_net, base_meta)
+        runs = [evaluate_policy(pol, env, seed=cfg.seed + 10_000 + k)
+                for k in range(cfg.eval_episodes)]
+        res = {"kind": "eval", "step": step,
+               "return": float(np.mean([r["return"] for r in runs])),
+               "mean_vr": float(np.mean([r["mean_vr"] for r in runs])),
+               "goal_reached": float(np.mean([r["goal_reached"] for r in runs])),
+               "time_s": time.time() - t_start}
+        emit(res)
+        return res
+
+    t_start = time.time()
+    best, best_key = None, None
+    last_loss = None
+    episode, ep_return, ep_vrs = 0, 0.0, []
+    next_eval = cfg.eval_every if cfg.eval_every else None
+    obs, info = env.reset(seed=cfg.seed)
+    mask = info["action_mask"]
+    kappa = 1.0 / (1.0 - cfg.gamma)
+
+    def potential(info: dict) -> float:
+        return kappa * float(info.get("gamma_r", 0.0)) if cfg.shaping else 0.0
+
+    phi = potential(info)
+
+    from tqdm import tqdm
+
+    bar = tqdm(range(1, cfg.total_steps + 1), disable=not cfg.progress, desc="train rl",
+               unit="step", mininterval=1.0)
+    try:
+        for step in bar:
+            # -- act: epsilon-greedy over the allowed actions --------------------------
+            eps = cfg.epsilon(step)
+            allowed = np.flatnonzero(mask)
+            if rng.random() < eps:
+                action = int(rng.choice(allowed))
+            else:
+                q = greedy_q(obs)
+                action = int(allowed[np.argmax(q[allowed])])
+            next_obs, reward, term, trunc, info = env.step(action)
+            next_mask = info["action_mask"]
+            phi_next = potential(info)
+            learn_reward = reward + cfg.gamma * phi_next - phi
+            phi = phi_next
+            # a truncated transition still bootstraps, over every action
+            buffer.add(obs, action, learn_reward * cfg.reward_scale, next_obs, term,
+                       next_mask if not trunc else np.ones(n_act, dtype=bool))
+            ep_return += reward
+            ep_vrs.append(info["vr"])
+
+            # -- learn ------------------------------------------------------------------
+            if step > cfg.learning_starts and step % cfg.train_every == 0:
+                b = buffer.sample(cfg.batch_size, rng)
+                with torch.no_grad():
+                    y = double_dqn_target(q_net(b["next_obs"]), target(b["next_obs"]),
+                                          b["rewards"], b["dones"], cfg.gamma, b["next_masks"])
+                q_sa = q_net(b["obs"]).gather(1, b["actions"][:, None]).squeeze(1)
+                loss = nn.functional.smooth_l1_loss(q_sa, y)
+                optimizer.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(q_net.parameters(), cfg.max_grad_norm)
+                optimizer.step()
+                last_loss = loss.item()
+            if step % cfg.target_sync_every == 0:
+                target.load_state_dict(q_net.state_dict())
+
+            # -- episode end, evaluation, checkpoints ------------------------------------
+            if term or trunc:
+                episode += 1
+                emit({"kind": "train", "step": step, "episode": episode, "return": ep_return,
+                      "mean_vr": _episode_vr(ep_vrs, env.horizon),
+                      "goal_reached": bool(info["goal_reached"]), "loss": last_loss,
+                      "epsilon": eps, "length": len(ep_vrs), "time_s": time.time() - t_start})
+                bar.set_postfix(ret=f"{ep_return:.0f}", vr=f"{_episode_vr(ep_vrs, env.horizon):.3f}",
+                                eps=f"{eps:.2f}", refresh=False)
+                ep_return, ep_vrs = 0.0, []
+                if next_eval is not None and step >= next_eval and step > cfg.learning_starts:
+                    next_eval += cfg.eval_every
+                    res = evaluate(step)
+                    key = (res["goal_reached"], res["mean_vr"])
+                    if best_key is None or key > best_key:
+                        best_key, best = key, snapshot(step, res)
+                        if ckpt is not None:
+                            best.save(ckpt / "best.npz")
+                    # evaluation reseeded the env: draw the next seed of the training stream
+                    obs, info = env.reset(seed=int(rng.integers(2**31 - 1)))
+                else:
+                    obs, info = env.reset()
+                mask = info["action_mask"]
+                phi = potential(info)
+            else:
+                obs, mask = next_obs, next_mask
+            if ckpt is not None and cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
+                snapshot(step, None).save(ckpt / f"step_{step}.npz")
+        res = evaluate(cfg.total_steps)
+        key = (res["goal_reached"], res["mean_vr"])
+        if best_key is None or key >= best_key:
+            best = snapshot(cfg.total_steps, res)
+            if ckpt is not None:
+                best.save(ckpt / "best.npz")
+    finally:
+        bar.close()
+        if log is not None:
+            log.close()
+    return best

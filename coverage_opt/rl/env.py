@@ -1,0 +1,408 @@
+"""The Gymnasium environment of RL viewpoint interpolation (SPEC section 6).
+
+``coverage_opt/ViewpointInterp-v0``: from start poses to goal poses over the frames of
+a scene, one action per frame. Importing this module registers the id.
+
+- **State** (eq. 21): see :func:`coverage_opt.rl.policy.build_observation`,
+  ``10 N_C + 9`` float32 values.
+- **Actions**: ``Discrete(8 N_C + 1)``: ``camera * 8 + move`` (moves +x, -x, +y, -y,
+  +Q_X, -Q_X, +Q_Y, -Q_Y, applied by
+  :func:`coverage_opt.interpolation.base.apply_action`) and, last, the no-op
+  (``noop=False`` drops it). ``info["action_mask"]`` gives the allowed actions of
+  the next state (:func:`coverage_opt.rl.policy.action_mask`); the env itself accepts
+  every action.
+- **Reward** (eq. 22 to 29) ``Gamma = Gamma_a + Gamma_r + Gamma_g``:
+  ``Gamma_a`` is -2 for an illegal action (the poses stay), +10 when every camera is
+  at its goal after the action, else ``-M / d_M`` of the moving camera (0 for the
+  no-op); ``M`` is the motion penalty of SPEC section 4 where ``m1*, m2*`` are that
+  camera's values at the previous frame (0 and 1 when it did not move then).
+  ``Gamma_r = (O_VR . w) / sum(w)`` at the new poses on the frame's cloud;
+  ``Gamma_g = (1 - alpha[tau]) / N_C * sum_k (O_G(k, tau) - O_G(k, tau + 1))`` with
+  ``alpha[tau]`` rising linearly from ``alpha[0] = 0.1`` to ``alpha[H - 1] = 0.9``
+  (goal progress counts most early, when there is time to make use of it).
+- **Episode**: terminates when every camera is at its goal, is truncated after the
+  horizon (the scene's frames, or ``n_frames``). ``reset(seed=...)`` draws all its
+  randomness (random start and goal pairs, the scene among several) from
+  ``self.np_random``.
+
+Scoring is incremental: ``Gamma_r`` and the VR score are sums of per-camera terms
+(each camera's coverage row dotted with the weights), so each (frame, camera pose) is
+scored once and cached; within a step only poses not seen before on that frame (as a
+rule the moved camera's) cost a coverage row.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from coverage_opt.errors import InvalidParameterError
+from coverage_opt.geometry import CameraModel, optical_axis
+from coverage_opt.interpolation.base import (
+    N_MOVES,
+    Steps,
+    apply_action,
+    at_goal,
+    steps_to_goal,
+)
+from coverage_opt.rl.policy import (
+    RESERVE,
+    action_mask,
+    build_observation,
+    n_actions,
+    state_size,
+)
+from coverage_opt.scoring import MotionParams, coverage_matrix, tool_weights
+
+__all__ = ["ENV_ID", "ViewpointInterpEnv", "register_envs", "random_pose_pair", "FrameScorer"]
+
+ENV_ID = "coverage_opt/ViewpointInterp-v0"
+
+
+def _qdot(qx1, qy1, qx2, qy2) -> float:
+    """``|Q1 . Q2|`` of two poses' quaternions (geometry.quaternion, written out for
+    scalars: the hot path of ``step`` calls it with one camera at a time)."""
+    a = []
+    for qx, qy in ((qx1, qy1), (qx2, qy2)):
+        cy, sy = math.cos(qy / 2), math.sin(-qy / 2)
+        cx, sx = math.cos(qx / 2), math.sin(qx / 2)
+        a.append((cy * cx, sy * cx, cy * sx, sy * sx))
+    dot = sum(u * v for u, v in zip(a[0], a[1], strict=True))
+    return min(1.0, abs(dot))
+
+
+class FrameScorer:
+    """Per-camera coverage terms of a scene, cached by (frame, pose).
+
+    ``terms(poses, f)`` returns ``(g_w, g_vr)``: per camera, ``a_i . w / sum(w)`` (its
+    share of ``Gamma_r``) and ``sum_j a_i[j] / N_P`` (its share of the VR score times
+    N_C), where ``a_i`` is camera i's coverage row at its pose on frame f.
+    """
+
+    def __init__(self, scene, camera: CameraModel | None = None, eps: float = 10.0,
+                 max_entries: int = 400_000):
+        self.scene, self.eps = scene, eps
+        self.camera = CameraModel() if camera is None else camera
+        self.max_entries = int(max_entries)
+        self._w: dict[int, np.ndarray] = {}
+        self._cache: dict[tuple, tuple[float, float]] = {}
+        self.misses = 0
+
+    def _weights(self, f: int) -> np.ndarray:
+        w = self._w.get(f)
+        if w is None:
+            w = tool_weights(self.scene.points[f], self.scene.tool_tip[f], self.eps)
+            w = w / w.sum()
+            self._w[f] = w
+        return w
+
+    def terms(self, poses, f: int) -> tuple[np.ndarray, np.ndarray]:
+        poses = np.asarray(poses, dtype=float)
+        keys = [(f,) + tuple(np.rint(p[[0, 1, 3, 4]] * 1e5).astype(np.int64).tolist())
+                for p in poses]
+        out = [self._cache.get(k) for k in keys]
+        missing = [i for i, v in enumerate(out) if v is None]
+        if missing:
+            self.misses += len(missing)
+            sub = poses[missing]
+            a = coverage_matrix(sub[:, :3], optical_axis(sub[:, 3], sub[:, 4]),
+                                self.scene.points[f], self.scene.normals[f], self.camera)
+            gw = a @ self._weights(f)
+            gvr = a.sum(axis=1) / a.shape[1]
+            if len(self._cache) + len(missing) > self.max_entries:
+                self._cache.clear()
+            for r, i in enumerate(missing):
+                out[i] = (float(gw[r]), float(gvr[r]))
+                self._cache[keys[i]] = out[i]
+        arr = np.array(out)
+        return arr[:, 0], arr[:, 1]
+
+
+def _look_at_angles(pos, target):
+    """(Q_X, Q_Y) whose optical axis points from ``pos`` to ``target``."""
+    d = target - pos
+    d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+    qx = np.arcsin(np.clip(-d[..., 0], -1, 1))
+    qy = np.arctan2(-d[..., 1], -d[..., 2])
+    return qx, qy
+
+
+def random_pose_pair(rng: np.random.Generator, n_cameras: int, scene, horizon: int, *,
+                     steps: Steps | None = None, fill=(0.55, 0.85), d_col: float = 15.0,
+                     max_tries: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """A random start and goal pose set like Table 1's, drawn from ``rng``.
+
+    Starts cluster near the middle of the wall, goals spread out; both look at points
+    of the scene (with noise). The goal is pulled toward the start until the unit steps
+    between them fill a random fraction in ``fill`` of the horizon, and cameras stay
+    at least ``3 d_col`` apart at both ends.
+    """
+    steps = Steps.for_scene(scene) if steps is None else steps
+    wall = scene.wall
+    off = float(scene.wall_offset[0])
+
+    def spread(lo, hi):
+        for _ in range(max_tries):
+            xy = rng.uniform(lo, hi, (n_cameras, 2))
+            if n_cameras < 2:
+                return xy
+            d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + np.eye(n_cameras) * 1e9
+            if d.min() >= 3 * d_col:
+                return xy
+        raise InvalidParameterError("could not draw separated camera positions")
+
+    def poses_at(xy, spread_target):
+        p = np.zeros((n_cameras, 5))
+        p[:, :2] = xy
+        p = wall.place(p, off)
+        target = np.column_stack([rng.uniform(-spread_target, spread_target, (n_cameras, 2)),
+                                  rng.uniform(20, 80, n_cameras)])
+        p[:, 3], p[:, 4] = _look_at_angles(p[:, :3], target)
+        return p
+
+    for _ in range(max_tries):
+        start = poses_at(spread(-60, 60), 40)
+        goal = poses_at(spread(-180, 180), 100)
+        total = np.abs(steps_to_goal(start, goal, steps)).sum()
+        want = rng.uniform(*fill) * horizon
+        if total > want:
+            lam = want / total
+            goal[:, [0, 1, 3, 4]] = start[:, [0, 1, 3, 4]] + lam * (
+                goal[:, [0, 1, 3, 4]] - start[:, [0, 1, 3, 4]])
+            goal = wall.place(goal, off)
+        if n_cameras > 1:
+            d = np.linalg.norm(goal[:, None, :2] - goal[None, :, :2], axis=-1)
+            if (d + np.eye(n_cameras) * 1e9).min() < 3 * d_col:
+                continue
+        if np.abs(steps_to_goal(start, goal, steps)).sum() <= horizon - 1:
+            return start, goal
+    raise InvalidParameterError("could not draw a start and goal pose pair")
+
+
+class ViewpointInterpEnv(gym.Env):
+    """Viewpoint interpolation as a Gymnasium environment (see the module docstring).
+
+    Parameters
+    ----------
+    scene : problems.scene.Scene, optional
+        Default: the built-in scene (seed 0).
+    start, goal : array_like (N_C, 5), optional
+        Default: the Table 1 initial and goal poses.
+    n_frames : int, optional
+        Horizon (default: the scene's frames).
+    noop : bool
+        Add a no-op action (the last index).
+    randomize : bool
+        Draw a new start and goal pair (:func:`random_pose_pair`) and a scene from
+        ``scenes`` at every reset.
+    scenes : sequence of Scene, optional
+        Scenes to draw from when ``randomize`` (default: ``[scene]``).
+    alpha : (float, float)
+        ``alpha[0]`` and ``alpha[H - 1]`` of the linear attenuation schedule.
+    camera : CameraModel, optional
+    eps : float
+        Weight cap distance of W.
+    motion : MotionParams, optional
+        Weights of the motion penalty in ``Gamma_a``.
+    reserve : int
+        Frames the action mask keeps back (see :func:`coverage_opt.rl.policy.action_mask`).
+
+    Examples
+    --------
+    >>> from problems.scene import make_scene
+    >>> from problems.table1 import initial_poses, goal_poses
+    >>> env = ViewpointInterpEnv(make_scene(frames=5, points=50), initial_poses(),
+    ...                          goal_poses())
+    >>> obs, info = env.reset(seed=0)
+    >>> obs.shape, env.action_space.n
+    ((69,), 49)
+    """
+
+    metadata = {"render_modes": [], "render_fps": 33}
+
+    def __init__(self, scene=None, start=None, goal=None, *, n_frames: int | None = None,
+                 noop: bool = True, randomize: bool = False,
+                 scenes: Sequence | None = None, alpha=(0.1, 0.9),
+                 camera: CameraModel | None = None, eps: float = 10.0,
+                 motion: MotionParams | None = None, reserve: int = RESERVE):
+        super().__init__()
+        if scene is None:
+            from problems.scene import make_scene
+
+            scene = make_scene()
+        if start is None or goal is None:
+            from problems.table1 import goal_poses, initial_poses
+
+            start = initial_poses() if start is None else start
+            goal = goal_poses() if goal is None else goal
+        start = np.asarray(start, dtype=float)
+        goal = np.asarray(goal, dtype=float)
+        if start.ndim != 2 or start.shape[1] != 5 or start.shape != goal.shape:
+            raise InvalidParameterError(f"start and goal must both have shape (N_C, 5), got "
+                                        f"{start.shape} and {goal.shape}")
+        if not (np.all(np.isfinite(start)) and np.all(np.isfinite(goal))):
+            raise InvalidParameterError("start and goal poses must be finite")
+        a0, a1 = (float(alpha[0]), float(alpha[1]))
+        if not (0 < a0 < 1 and 0 < a1 < 1):
+            raise InvalidParameterError(f"alpha values must lie in (0, 1), got {alpha!r}")
+        self.scenes = list(scenes) if scenes else [scene]
+        self.scene = scene
+        self.n_cameras = start.shape[0]
+        self.base_start, self.base_goal = start, goal
+        frames = min(s.n_frames for s in self.scenes)
+        self.horizon = frames if n_frames is None else int(n_frames)
+        if not 1 <= self.horizon <= frames:
+            raise InvalidParameterError(f"n_frames must be in [1, {frames}], got {n_frames}")
+        self.noop, self.randomize = bool(noop), bool(randomize)
+        self.reserve = int(reserve)
+        self.alpha = (a0, a1)
+        self.camera = CameraModel() if camera is None else camera
+        self.motion = MotionParams() if motion is None else motion
+        self.eps = float(eps)
+        self._scorers = {id(s): FrameScorer(s, self.camera, eps) for s in self.scenes}
+        # d_M scans every point of every frame: once per scene, not per reset
+        self._d_m = {id(s): s.d_m for s in self.scenes}
+        n_a = n_actions(self.n_cameras, self.noop)
+        self.noop_action = n_a - 1 if self.noop else None
+        self.action_space = spaces.Discrete(n_a)
+        self.observation_space = spaces.Box(-1e4, 1e4, (state_size(self.n_cameras),),
+                                            dtype=np.float32)
+        self._frame = 0
+        self._poses = None
+
+    # -- helpers ---------------------------------------------------------------------
+    def _o_g(self, pose, k: int, offset: float) -> float:
+        """``O_G`` (eq. 26) of camera k at ``pose`` (z at ``offset``), as pose_error."""
+        g = self.goal[k]
+        gz = float(self.scene.wall.height(g[0], g[1], offset))
+        d = math.sqrt((pose[0] - g[0]) ** 2 + (pose[1] - g[1]) ** 2 + (pose[2] - gz) ** 2)
+        return d / self.d_m + abs(_qdot(pose[3], pose[4], g[3], g[4]) - 1.0)
+
+    def alpha_at(self, tau: int) -> float:
+        """The attenuation ``alpha[tau]`` of ``Gamma_g``."""
+        a0, a1 = self.alpha
+        return a0 + (a1 - a0) * tau / max(self.horizon - 1, 1)
+
+    def _offset(self, f: int) -> float:
+        return float(self.scene.wall_offset[min(f, self.scene.n_frames - 1)])
+
+    def _obs(self) -> np.ndarray:
+        f = min(self._frame, self.scene.n_frames - 1)
+        return build_observation(self._poses, self.goal, self.scene, f)
+
+    def _mask(self) -> np.ndarray:
+        if self._frame >= self.horizon:
+            return np.zeros(self.action_space.n, dtype=bool)
+        return action_mask(self._poses, self.goal, self.steps, self.horizon - self._frame,
+                           wall=self.scene.wall, offset=self._offset(self._frame),
+                           d_col=self.camera.d_col, noop=self.noop, reserve=self.reserve)
+
+    def _info(self, **extra) -> dict:
+        return {"action_mask": self._mask(), "frame": self._frame,
+                "steps_to_goal": int(np.abs(steps_to_goal(self._poses, self.goal,
+                                                          self.steps)).sum()), **extra}
+
+    def action_masks(self) -> np.ndarray:
+        """Allowed actions in the current state."""
+        return self._mask()
+
+    # -- Gymnasium API ---------------------------------------------------------------
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        options = options or {}
+        if self.randomize:
+            self.scene = self.scenes[int(self.np_random.integers(len(self.scenes)))]
+            start, goal = random_pose_pair(self.np_random, self.n_cameras, self.scene,
+                                           self.horizon, d_col=self.camera.d_col)
+        else:
+            start, goal = self.base_start, self.base_goal
+        if "start" in options:
+            start = np.asarray(options["start"], dtype=float)
+        if "goal" in options:
+            goal = np.asarray(options["goal"], dtype=float)
+        if start.shape != (self.n_cameras, 5) or goal.shape != (self.n_cameras, 5):
+            raise InvalidParameterError(f"start and goal must have shape ({self.n_cameras}, 5)")
+        self.steps = Steps.for_scene(self.scene)
+        self.d_m = self._d_m[id(self.scene)]
+        self._scorer = self._scorers[id(self.scene)]
+        self._frame = 0
+        self.goal = goal.copy()
+        self._poses = self.scene.wall.place(start, self._offset(0))
+        self._prev_m1 = np.zeros((self.n_cameras, 3))
+        self._prev_m2 = np.ones(self.n_cameras)
+        gw, gvr = self._scorer.terms(self._poses, 0)
+        return self._obs(), self._info(gamma_r=float(gw.sum()), vr=float(gvr.sum() / self.n_cameras))
+
+    def step(self, action):
+        if self._poses is None:
+            raise InvalidParameterError("call reset() before step()")
+        if self._frame >= self.horizon:
+            raise InvalidParameterError("the episode is over; call reset()")
+        a = int(action)
+        if not 0 <= a < self.action_space.n:
+            raise InvalidParameterError(f"action {a} out of range [0, {self.action_space.n - 1}]")
+        f = self._frame
+        off = self._offset(f)
+        cur = self._poses
+        moved, legal = None, True
+        if a == self.noop_action:
+            new = cur.copy()
+        else:
+            try:
+                new, legal = apply_action(cur, a, self.steps, self.scene.wall, off,
+                                          self.camera.d_col)
+            except InvalidParameterError:  # off the wall sphere's footprint
+                new, legal = cur.copy(), False
+            if legal:
+                moved = a // N_MOVES
+        done = bool(np.all(at_goal(new, self.goal, self.steps)))
+
+        m1_now = np.zeros((self.n_cameras, 3))
+        m2_now = np.ones(self.n_cameras)
+        motion = 0.0
+        if moved is not None:
+            i = moved
+            m1 = cur[i, :3] - new[i, :3]
+            m2 = _qdot(cur[i, 3], cur[i, 4], new[i, 3], new[i, 4])
+            p = self.motion
+            motion = (np.linalg.norm(m1) + p.a1 * abs(m2 - 1.0)
+                      + p.a2 * np.linalg.norm(m1 - self._prev_m1[i])
+                      + p.a3 * abs(m2 - self._prev_m2[i]))
+            m1_now[i], m2_now[i] = m1, m2
+        if not legal:
+            g_a = -2.0
+        elif done:
+            g_a = 10.0
+        else:
+            g_a = -motion / self.d_m
+        gw, gvr = self._scorer.terms(new, f)
+        g_r = float(gw.sum())
+        progress = 0.0
+        if moved is not None:  # O_G changes only for the moved camera
+            progress = self._o_g(cur[moved], moved, off) - self._o_g(new[moved], moved, off)
+        g_g = (1.0 - self.alpha_at(f)) / self.n_cameras * progress
+        reward = g_a + g_r + g_g
+
+        self._prev_m1, self._prev_m2 = m1_now, m2_now
+        self._frame = f + 1
+        self._poses = self.scene.wall.place(new, self._offset(self._frame))
+        terminated = done
+        truncated = (not done) and self._frame >= self.horizon
+        info = self._info(legal=legal, goal_reached=done, vr=float(gvr.sum() / self.n_cameras),
+                          reward_terms=(g_a, g_r, g_g), gamma_r=g_r)
+        if terminated or truncated:
+            info["action_mask"] = np.zeros(self.action_space.n, dtype=bool)
+        return self._obs(), float(reward), terminated, truncated, info
+
+
+def register_envs() -> None:
+    """Register ``coverage_opt/ViewpointInterp-v0`` with Gymnasium (idempotent)."""
+    if ENV_ID not in gym.registry:
+        gym.register(id=ENV_ID, entry_point="coverage_opt.rl.env:ViewpointInterpEnv")
+
+
+register_envs()

@@ -1,0 +1,349 @@
+"""Numpy-only pieces of the RL interpolator: the state, the action mask, the policy.
+
+Everything here runs without torch or gymnasium, so a trained policy can be used
+(``interpolate --method rl``) with numpy alone.
+
+State (SPEC section 6, eq. 21), a vector of length ``10 N_C + 9``::
+
+    [poses (N_C x 5: x, y, z, Q_X, Q_Y), goal poses (N_C x 5),
+     tool tip (3), tool tip velocity (3), tool rotation (2), breathing phase t_b]
+
+The network does not see the raw state but ``(state - shift) / scale`` with the
+fixed, documented constants of :func:`observation_scaling` (millimetres and radians
+brought to order one); they are stored in every policy file.
+
+Action mask: an action is *allowed* at frame ``f`` of an ``F``-frame run when it is
+legal (:func:`coverage_opt.interpolation.base.legal_mask`: bounds, wall footprint, no
+collision, as :func:`~coverage_opt.interpolation.base.apply_action` decides) and, after it, the
+unit steps still needed to bring every camera to its goal fit in the actions left
+(``sum |steps_to_goal| <= F - f - 1 - reserve``). Once that leaves nothing, only
+moves toward the goal are allowed; if cameras block each other so that none of those
+is legal, sidesteps that still fit in the last ``reserve`` frames. Masking both in
+training and at inference makes reaching every goal within the horizon a guarantee
+rather than something learnt, as long as the start leaves enough frames and cameras
+do not block each other for longer than the reserve (measured, not proven).
+
+Policy file (``.npz``, read with ``allow_pickle=False``, never executed): arrays
+``w0, b0, w1, b1, ...`` (layer ``l`` maps ``x -> x @ w_l + b_l``, ReLU between
+layers), ``obs_shift``, ``obs_scale`` and ``meta``, a JSON string with
+``schema = "coverage-opt/rl-policy@1"``, ``n_cameras``, ``noop`` and free
+provenance fields.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from coverage_opt.errors import InvalidFileError, InvalidParameterError
+from coverage_opt.interpolation.base import N_MOVES, Steps, at_goal, legal_mask
+
+__all__ = [
+    "POLICY_SCHEMA",
+    "RESERVE",
+    "state_size",
+    "n_actions",
+    "build_observation",
+    "observation_scaling",
+    "action_mask",
+    "Policy",
+    "load_policy",
+    "default_policy_path",
+]
+
+POLICY_SCHEMA = "coverage-opt/rl-policy@1"
+#: Frames the env and the interpolator keep back for cameras that block each other.
+RESERVE = 12
+# signed change of the (goal - pose) step count each move makes, per move index
+_MOVE_DOF = np.array([0, 0, 1, 1, 2, 2, 3, 3])
+_MOVE_SIGN = np.array([1, -1, 1, -1, 1, -1, 1, -1])
+_DOF_COLS = np.array([0, 1, 3, 4])
+
+
+def state_size(n_cameras: int) -> int:
+    """Length ``10 N_C + 9`` of the state vector (eq. 21).
+
+    Examples
+    --------
+    >>> state_size(6)
+    69
+    """
+    return 10 * int(n_cameras) + 9
+
+
+def n_actions(n_cameras: int, noop: bool = True) -> int:
+    """Number of discrete actions: ``8 N_C`` moves, plus the no-op (last index).
+
+    Examples
+    --------
+    >>> n_actions(6), n_actions(6, noop=False)
+    (49, 48)
+    """
+    return N_MOVES * int(n_cameras) + int(bool(noop))
+
+
+def build_observation(poses, goal, scene, frame: int) -> np.ndarray:
+    """The state of eq. 21 at ``frame`` as float32, shape ``(10 N_C + 9,)``.
+
+    ``poses`` and ``goal`` (N_C, 5) are placed on the wall at the frame's breathing
+    offset (z is not free), so the state does not depend on stale z values.
+    """
+    off = float(scene.wall_offset[frame])
+    p = scene.wall.place(poses, off)
+    g = scene.wall.place(goal, off)
+    return np.concatenate([
+        p.ravel(), g.ravel(), scene.tool_tip[frame], scene.tool_velocity[frame],
+        scene.tool_rotation[frame], [float(scene.wall.phase(frame))],
+    ]).astype(np.float32)
+
+
+def observation_scaling(n_cameras: int) -> tuple[np.ndarray, np.ndarray]:
+    """Fixed ``(shift, scale)`` that bring the state to order one for the network.
+
+    x, y by 200 mm (the bound), z about 250 mm by 50 mm, angles unscaled, the tool
+    tip about (0, 0, 70) by (150, 150, 70) mm, its velocity by 3 mm per frame, and the
+    breathing phase from [0, 1) to [-1, 1).
+
+    Examples
+    --------
+    >>> shift, scale = observation_scaling(1)
+    >>> shift.shape, scale.shape
+    ((19,), (19,))
+    """
+    pose_shift = np.array([0.0, 0.0, 250.0, 0.0, 0.0])
+    pose_scale = np.array([200.0, 200.0, 50.0, 1.0, 1.0])
+    n = int(n_cameras)
+    shift = np.concatenate([np.tile(pose_shift, 2 * n), [0, 0, 70.0], [0, 0, 0], [0, 0], [0.5]])
+    scale = np.concatenate([np.tile(pose_scale, 2 * n), [150, 150, 70.0], [3, 3, 3], [1, 1],
+                            [0.5]])
+    return shift.astype(np.float32), scale.astype(np.float32)
+
+
+def action_mask(poses, goal, steps: Steps, actions_left: int, *, wall, offset: float,
+                d_col: float = 15.0, noop: bool = True, reserve: int = 0) -> np.ndarray:
+    """Allowed actions (bool, length ``8 N_C + noop``); see the module docstring.
+
+    Parameters
+    ----------
+    poses, goal : array_like (N_C, 5)
+        Current poses (before this frame's action, z on the wall at ``offset``) and
+        goal poses.
+    steps : Steps
+    actions_left : int
+        Actions still to come *including* this one (``F - f`` at frame ``f``).
+    wall : geometry.Wall
+    offset : float
+        Breathing offset of the current frame.
+    d_col : float
+        Collision distance.
+    noop : bool
+        Whether the action set has a no-op (last index).
+    reserve : int
+        Frames kept back for cameras that block each other near the end: free moves
+        (and the no-op) are allowed only while the goal stays reachable with
+        ``reserve`` actions to spare; after that only moves toward the goal along
+        each camera's longest remaining coordinate, and sidesteps that still fit when
+        no such move is legal.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from coverage_opt.geometry import Wall
+    >>> poses = Wall().place(np.array([[0.0, 0, 0, 0, 0]]))
+    >>> goal = poses.copy(); goal[0, 0] = 4.0
+    >>> m = action_mask(poses, goal, Steps(trans=4.0), 1, wall=Wall(), offset=0.0)
+    >>> np.flatnonzero(m).tolist()  # only +x still reaches the goal in time
+    [0]
+    """
+    p = np.asarray(poses, dtype=float)
+    n_c = p.shape[0]
+    per_dof = steps.per_dof()
+    s = np.rint((np.asarray(goal)[:, _DOF_COLS] - p[:, _DOF_COLS]) / per_dof)  # goal - pose
+    dist = int(np.abs(s).sum())
+    s_m = s[:, _MOVE_DOF]
+    # the move adds its sign to the pose, so the remaining count loses it
+    new_dist = dist - np.abs(s_m) + np.abs(s_m - _MOVE_SIGN)
+
+    legal = legal_mask(p, steps, wall, offset, d_col).reshape(n_c, N_MOVES)
+    budget = actions_left - 1 - int(reserve)
+    allowed = legal & (new_dist <= budget)
+    noop_ok = noop and dist <= budget
+    if not (allowed.any() or noop_ok):
+        allowed = _finishing_moves(p, s, legal, new_dist, dist, actions_left)
+        noop_ok = noop and not allowed.any()
+    allowed = allowed.ravel()
+    if noop:
+        return np.append(allowed, noop_ok)
+    if not allowed.any():
+        allowed = legal.ravel() if legal.any() else np.ones(N_MOVES * n_c, dtype=bool)
+    return allowed
+
+
+def _finishing_moves(p, s, legal, new_dist, dist, actions_left):
+    """Allowed moves once the reserve is reached (see :func:`action_mask`).
+
+    Each camera moves along the coordinate it has most steps left in, so a camera that
+    stepped aside to let another pass does not step back (and block it again) before
+    the end. When every such move is blocked, the blocked cameras step aside,
+    perpendicular to their blocked translation and away from the nearest camera.
+    """
+    n_c = p.shape[0]
+    remaining = np.abs(s)
+    major = (remaining == remaining.max(axis=1, keepdims=True)) & (remaining > 0)
+    toward = legal & (new_dist < dist)
+    allowed = toward & major[:, _MOVE_DOF]
+    if allowed.any():
+        return allowed
+    fits = legal & (new_dist <= actions_left - 1)
+    side = np.zeros_like(legal)
+    for i in range(n_c):
+        for dof in np.flatnonzero(major[i, :2]):  # blocked translations of camera i
+            perp = 1 - int(dof)
+            others = np.delete(p[:, :2], i, axis=0)
+            if others.size == 0:
+                continue
+            nearest = others[np.argmin(np.linalg.norm(others - p[i, :2], axis=1))]
+            away = 1 if p[i, perp] >= nearest[perp] else -1
+            for sign in (away, -away):
+                move = 2 * perp + (0 if sign > 0 else 1)
+                if fits[i, move]:
+                    side[i, move] = True
+                    break
+    if side.any():
+        return side
+    return fits
+
+
+class Policy:
+    """A trained Q-network evaluated with numpy (fully connected, ReLU).
+
+    Parameters
+    ----------
+    layers : list of (W, b)
+        ``W`` of shape (in, out), ``b`` of shape (out,).
+    obs_shift, obs_scale : array_like
+        Normalisation of the state (see :func:`observation_scaling`).
+    meta : dict
+        ``n_cameras``, ``noop`` and provenance (JSON-serialisable).
+    """
+
+    def __init__(self, layers, obs_shift, obs_scale, meta):
+        self.layers = [(np.ascontiguousarray(w, dtype=np.float32),
+                        np.ascontiguousarray(b, dtype=np.float32)) for w, b in layers]
+        self.obs_shift = np.asarray(obs_shift, dtype=np.float32)
+        self.obs_scale = np.asarray(obs_scale, dtype=np.float32)
+        self.meta = dict(meta)
+        self.n_cameras = int(self.meta["n_cameras"])
+        self.noop = bool(self.meta.get("noop", True))
+        self._check()
+
+    def _check(self):
+        n_in = state_size(self.n_cameras)
+        if self.obs_shift.shape != (n_in,) or self.obs_scale.shape != (n_in,):
+            raise InvalidParameterError(f"state normalisation must have length {n_in}")
+        if not np.all(self.obs_scale > 0):
+            raise InvalidParameterError("state scale must be > 0")
+        width = n_in
+        for i, (w, b) in enumerate(self.layers):
+            if w.ndim != 2 or w.shape[0] != width or b.shape != (w.shape[1],):
+                raise InvalidParameterError(f"layer {i} has shapes {w.shape}, {b.shape}; "
+                                            f"expected ({width}, n) and (n,)")
+            if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
+                raise InvalidParameterError(f"layer {i} holds NaN or infinite weights")
+            width = w.shape[1]
+        if width != n_actions(self.n_cameras, self.noop):
+            raise InvalidParameterError(f"the network has {width} outputs, expected "
+                                        f"{n_actions(self.n_cameras, self.noop)}")
+
+    @property
+    def n_actions(self) -> int:
+        return n_actions(self.n_cameras, self.noop)
+
+    def q_values(self, obs) -> np.ndarray:
+        """Q-values of every action for one state (n_actions,) or a batch (B, n_actions)."""
+        x = (np.asarray(obs, dtype=np.float32) - self.obs_shift) / self.obs_scale
+        last = len(self.layers) - 1
+        for i, (w, b) in enumerate(self.layers):
+            x = x @ w + b
+            if i < last:
+                np.maximum(x, 0.0, out=x)
+        return x
+
+    def act(self, obs, mask=None) -> int:
+        """Greedy action: the allowed action of highest Q-value."""
+        q = self.q_values(obs)
+        if mask is not None:
+            q = np.where(mask, q, -np.inf)
+        return int(np.argmax(q))
+
+    def save(self, path) -> None:
+        """Write the policy as a plain ``.npz`` (atomically)."""
+        from coverage_opt.io import atomic_write
+
+        arrays = {}
+        for i, (w, b) in enumerate(self.layers):
+            arrays[f"w{i}"], arrays[f"b{i}"] = w, b
+        arrays["obs_shift"], arrays["obs_scale"] = self.obs_shift, self.obs_scale
+        meta = {"schema": POLICY_SCHEMA, **self.meta}
+        arrays["meta"] = np.array(json.dumps(meta))
+        atomic_write(path, lambda fh: np.savez_compressed(fh, **arrays), binary=True)
+
+    @classmethod
+    def load(cls, path) -> Policy:
+        return load_policy(path)
+
+
+def load_policy(path) -> Policy:
+    """Read a policy ``.npz`` without executing anything from it.
+
+    Raises
+    ------
+    InvalidFileError
+        The file is missing, truncated, tampered with, or not a policy of this schema.
+    """
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            files = set(z.files)
+            missing = {"meta", "obs_shift", "obs_scale", "w0", "b0"} - files
+            if missing:
+                raise InvalidFileError(path, f"not a policy file: lacks {', '.join(sorted(missing))}")
+            meta = json.loads(str(z["meta"][()]))
+            layers = []
+            i = 0
+            while f"w{i}" in files:
+                if f"b{i}" not in files:
+                    raise InvalidFileError(path, f"layer {i} has weights but no bias")
+                layers.append((np.array(z[f"w{i}"]), np.array(z[f"b{i}"])))
+                i += 1
+            shift, scale = np.array(z["obs_shift"]), np.array(z["obs_scale"])
+    except InvalidFileError:
+        raise
+    except FileNotFoundError:
+        raise InvalidFileError(path, "no such file") from None
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile,
+            json.JSONDecodeError) as exc:
+        raise InvalidFileError(path, f"not a readable policy .npz ({type(exc).__name__}: "
+                                     f"{exc})") from None
+    if not isinstance(meta, dict) or meta.get("schema") != POLICY_SCHEMA:
+        got = meta.get("schema") if isinstance(meta, dict) else None
+        raise InvalidFileError(path, f"unknown schema {got!r}, expected {POLICY_SCHEMA!r}")
+    for (w, b) in layers:
+        if w.dtype.kind != "f" or b.dtype.kind != "f":
+            raise InvalidFileError(path, "weights must be floating-point arrays")
+    try:
+        return Policy(layers, shift, scale, meta)
+    except (InvalidParameterError, KeyError, TypeError, ValueError) as exc:
+        raise InvalidFileError(path, f"inconsistent policy: {exc}") from None
+
+
+def default_policy_path() -> Path:
+    """Where the shipped policy for the default scenario lies."""
+    return Path(__file__).resolve().parent.parent / "data" / "rl_policy.npz"
+
+
+def all_at_goal(poses, goal, steps: Steps) -> bool:
+    return bool(np.all(at_goal(poses, goal, steps)))
