@@ -182,8 +182,11 @@ def find_goal_poses(scene, frame: int, start_poses=None, *, solver="hybrid",
             sel = sol.selection
             cand = np.array(inst.metadata["candidates"], dtype=float)
             new = cand[np.arange(n_c), sel]
-            # a candidate past the bounds is a copy of stay: it is no move
-            moved = [int(i) for i in np.flatnonzero(np.any(np.abs(new - current) > 0, axis=1))]
+            # a candidate past the bounds is a copy of stay: it is no move (z follows the
+            # wall, so only x, y, Q_X, Q_Y are compared)
+            dof = [0, 1, 3, 4]
+            moved = [int(i) for i in np.flatnonzero(
+                (sel != 0) & np.any(new[:, dof] != current[:, dof], axis=1))]
             m1, m2 = motion_terms(current, cand)
             prev_m1, prev_m2 = m1[np.arange(n_c), sel], m2[np.arange(n_c), sel]
             rec = GoalIteration(it, float(sol.objective), float(sol.motion_cost),

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
-from coverage_opt.model import Instance, SolveStatus
+from coverage_opt.model import Instance, SolveStatus, compare
 from solvers.base import Deadline, Solver
 from solvers.greedy import greedy_search, greedy_selection, start_selection
 from solvers.incremental import REDUCTIONS, CoverageState, best_assignment, better, subsets
@@ -188,4 +188,5 @@ class HybridSolver(Solver):
                 break
         stats.update(rounds=rounds_done, top_m=m, depth=self.depth, improvements=gains)
         status = SolveStatus.TIME_LIMIT if deadline.expired() else SolveStatus.FEASIBLE
-        return inc[2], status, None, stats
+        # the incumbent only ever improved on G by B; the final word is the model's B
+        return compare(instance, inc[2], g_sel), status, None, stats
