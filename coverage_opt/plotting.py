@@ -45,6 +45,13 @@ def _save(fig, path):
     return path
 
 
+def _hbox(ax, data, **kw):
+    """Horizontal box plot (``orientation`` since matplotlib 3.10, ``vert`` before)."""
+    major, minor = (int(v) for v in matplotlib.__version__.split(".")[:2])
+    kw.update({"orientation": "horizontal"} if (major, minor) >= (3, 10) else {"vert": False})
+    return ax.boxplot(data, **kw)
+
+
 def _labels(runs):
     return [r["method"] for r in runs]
 
@@ -95,7 +102,7 @@ def fig_step_times(runs, path):
         ax.set_xlabel("time per step [ms]")
     ax = fig.add_subplot(gs[1, :])
     pos = np.arange(len(runs))
-    bp = ax.boxplot(ms, positions=pos, orientation="horizontal", widths=0.5, showfliers=False,
+    bp = _hbox(ax, ms, positions=pos, widths=0.5, showfliers=False,
                     patch_artist=True)
     for patch, c in zip(bp["boxes"], cols, strict=True):
         patch.set_facecolor(c)
@@ -126,7 +133,7 @@ def fig_vr(runs, path):
     ax.set_ylabel("normalised VR score  sum_j O_VR / (N_P N_C)")
     ax.legend(fontsize=8)
     ax.set_title("VR per frame (dotted: all goals reached)")
-    bp = bx.boxplot([np.asarray(r["vr"]) for r in runs], orientation="horizontal", patch_artist=True,
+    bp = _hbox(bx, [np.asarray(r["vr"]) for r in runs], patch_artist=True,
                     showfliers=False)
     for patch, c in zip(bp["boxes"], cols, strict=True):
         patch.set_facecolor(c)
@@ -145,7 +152,7 @@ def fig_scores(runs, path):
             ("vr", "VR score", "tab:blue"), ("w", "W score", "tab:pink")]
     fig, axes = plt.subplots(1, 4, figsize=(14, 0.6 * len(runs) + 2.4), sharey=True)
     for ax, (k, title, c) in zip(axes, keys, strict=True):
-        bp = ax.boxplot([np.asarray(r[k]) for r in runs], orientation="horizontal", patch_artist=True,
+        bp = _hbox(ax, [np.asarray(r[k]) for r in runs], patch_artist=True,
                         showfliers=True, flierprops={"markersize": 2})
         for patch in bp["boxes"]:
             patch.set_facecolor(c)

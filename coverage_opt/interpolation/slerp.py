@@ -72,19 +72,27 @@ def planned_move(total, remaining) -> int | None:
 
 def planned_move_list(total, rem) -> int | None:
     """:func:`planned_move` on plain lists of ints (the per-frame hot path)."""
-    if not (rem[0] or rem[1] or rem[2] or rem[3]):
+    r0, r1, r2, r3 = rem
+    if not (r0 or r1 or r2 or r3):
         return None
-    if any(r * t < 0 or abs(r) > abs(t) for r, t in zip(rem, total, strict=True)):
-        total = rem
-    length = abs(total[0]) + abs(total[1]) + abs(total[2]) + abs(total[3])
-    done = [abs(t) - abs(r) for t, r in zip(total, rem, strict=True)]
-    s1 = sum(done) + 1
+    t0, t1, t2, t3 = total
+    if (r0 * t0 < 0 or r1 * t1 < 0 or r2 * t2 < 0 or r3 * t3 < 0 or abs(r0) > abs(t0)
+            or abs(r1) > abs(t1) or abs(r2) > abs(t2) or abs(r3) > abs(t3)):
+        t0, t1, t2, t3 = r0, r1, r2, r3
+    m0, m1, m2, m3 = abs(t0), abs(t1), abs(t2), abs(t3)
+    d0, d1, d2, d3 = m0 - abs(r0), m1 - abs(r1), m2 - abs(r2), m3 - abs(r3)
+    s1 = d0 + d1 + d2 + d3 + 1
+    length = m0 + m1 + m2 + m3
+    # the same arithmetic as planned_move (mag * (s + 1) / length - done), so ties agree
     best, best_lag = -1, -math.inf
-    for d in range(4):
-        if rem[d]:
-            lag = abs(total[d]) * s1 / length - done[d]
-            if lag > best_lag:
-                best, best_lag = d, lag
+    if r0:
+        best, best_lag = 0, m0 * s1 / length - d0
+    if r1 and m1 * s1 / length - d1 > best_lag:
+        best, best_lag = 1, m1 * s1 / length - d1
+    if r2 and m2 * s1 / length - d2 > best_lag:
+        best, best_lag = 2, m2 * s1 / length - d2
+    if r3 and m3 * s1 / length - d3 > best_lag:
+        best = 3
     return 2 * best + (0 if rem[best] > 0 else 1)
 
 
@@ -139,6 +147,11 @@ class _SlerpBase(Interpolator):
         return [[round((g[0] - p[0]) / size[0]), round((g[1] - p[1]) / size[1]),
                  round((g[2] - p[3]) / size[2]), round((g[3] - p[4]) / size[3])]
                 for p, g in zip(plist, self._goal, strict=True)]
+
+    def _remaining_one(self, plist, cam):
+        p, g, size = plist[cam], self._goal[cam], self._size
+        return [round((g[0] - p[0]) / size[0]), round((g[1] - p[1]) / size[1]),
+                round((g[2] - p[3]) / size[2]), round((g[3] - p[4]) / size[3])]
 
     def _release_holds(self, frame, rem):
         """A sidestep may be undone once the camera has got past what blocked it:
@@ -237,17 +250,16 @@ class StraightTurns(_SlerpBase):
 
     def act(self, frame, poses):
         plist = poses.tolist()
-        rem = self._remaining(plist)
         if self._hold:
-            self._release_holds(frame, rem)
+            self._release_holds(frame, self._remaining(plist))
         n_c = len(plist)
         order = [(self._turn + k) % n_c for k in range(n_c)]
-        for cam in order:
-            m = self._next_move(cam, rem)
+        for cam in order:  # only the cameras asked need their remainders
+            m = planned_move_list(self.total[cam], self._remaining_one(plist, cam))
             if m is not None and self._ok(frame, plist, cam, m):
                 self._turn = (cam + 1) % n_c
                 return cam * N_MOVES + m
-        a = self._unblock(frame, plist, rem, order)
+        a = self._unblock(frame, plist, self._remaining(plist), order)
         if a >= 0:
             self._turn = (a // N_MOVES + 1) % n_c
         return a
@@ -271,10 +283,14 @@ class FurthestDistance(_SlerpBase):
         rem = self._remaining(plist)
         if self._hold:
             self._release_holds(frame, rem)
-        pairs = sorted(((-abs(r[d]), cam, d) for cam, r in enumerate(rem) for d in range(4)
-                        if r[d]))
+        pairs = [(-abs(r[d]), cam, d) for cam, r in enumerate(rem) for d in range(4) if r[d]]
         if not pairs:
             return -1
+        _, cam, d = min(pairs)  # eq. 14; usually legal, so sort only when it is not
+        m = move_index(d, rem[cam][d])
+        if self._ok(frame, plist, cam, m):
+            return cam * N_MOVES + m
+        pairs.sort()
         for _, cam, d in pairs:
             m = move_index(d, rem[cam][d])
             if self._ok(frame, plist, cam, m):

@@ -1,0 +1,106 @@
+"""Reproduce the paper's interpolation comparison on the default scenario.
+
+Runs every registered and available interpolator on the default scene (562 frames
+of ``deforming-abdomen-v0``, seed 0) from the Table 1 initial to the Table 1 goal
+poses, then writes into the output folder (default ``out/paper``):
+
+- ``runs/<method>.json``: the run files (``coverage-opt/run@1``);
+- ``tables.md``: Markdown tables shaped like the paper's Table 2 (VR score,
+  per-step time) and Table 3 (aggregate reconstructed points), with the paper's
+  own numbers beside them for reference;
+- the figures of ``coverage-opt plot`` (Fig. 4 to 10, A.1).
+
+Usage::
+
+    python examples/reproduce_paper.py [OUT_DIR] [--methods st,sd,sv] [--policy FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from coverage_opt.errors import CoverageOptError
+from coverage_opt.interpolation import interpolator_names, make_interpolator, run_interpolation
+from coverage_opt.io import write_json
+from problems.scene import make_scene
+from problems.table1 import goal_poses, initial_poses
+
+# the paper's Tables 2 and 3 (its own scene), for reference
+PAPER = {"st": (0.721, 3.1e-4 * 1e3, 1_385_073), "sd": (0.720, 2.5e-4 * 1e3, 1_383_188),
+         "sv": (0.726, 1.75 * 1e3, 1_393_485), "rl": (0.822, 0.113 * 1e3, 1_577_422)}
+
+
+def tables(runs: dict) -> str:
+    names = list(runs)
+    s = {n: runs[n]["summary"] for n in names}
+    head = "| Metric | " + " | ".join(n.upper() for n in names) + " |"
+    rule = "|---|" + "---|" * len(names)
+    lines = ["## Table 2. Pose interpolation performance (this scene)", "", head, rule,
+             "| VR score (mean normalised) | "
+             + " | ".join(f"{s[n]['mean_vr']:.3f}" for n in names) + " |",
+             "| Interpolation time [ms], median per step | "
+             + " | ".join(f"{s[n]['median_step_time_s'] * 1e3:.3g}" for n in names) + " |",
+             "| Planning time at reset [s] | "
+             + " | ".join(f"{s[n].get('reset_time_s', 0.0):.3g}" for n in names) + " |",
+             "| Goal reached at frame | "
+             + " | ".join(str(s[n]["goal_frame"]) if s[n]["goal_reached"] else "not reached"
+                          for n in names) + " |",
+             "", "## Table 3. Reconstruction performance (this scene)", "", head, rule,
+             "| Aggregate points | "
+             + " | ".join(f"{s[n]['aggregate_reconstructed']:,}" for n in names) + " |",
+             "", "## The paper's Tables 2 and 3 (its scene, for reference)", "",
+             "| Metric | ST | SD | SV | RL |", "|---|---|---|---|---|",
+             "| VR score | " + " | ".join(f"{PAPER[k][0]:.3f}" for k in PAPER) + " |",
+             "| Interpolation time [ms] | " + " | ".join(f"{PAPER[k][1]:.3g}" for k in PAPER)
+             + " |",
+             "| Aggregate points | " + " | ".join(f"{PAPER[k][2]:,}" for k in PAPER) + " |", ""]
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("out", nargs="?", default="out/paper", help="output folder")
+    ap.add_argument("--methods", help="comma-separated subset (default: all registered)")
+    ap.add_argument("--policy", help="policy file for rl")
+    ap.add_argument("--frames", type=int, help="fewer frames, for a quick look")
+    args = ap.parse_args(argv)
+    out = Path(args.out)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    scene = make_scene()
+    names = args.methods.split(",") if args.methods else interpolator_names()
+    runs = {}
+    for name in names:
+        try:
+            opts = {"policy": args.policy} if (name == "rl" and args.policy) else {}
+            interp = make_interpolator(name, **opts)
+            t0 = time.perf_counter()
+            run = run_interpolation(interp, scene, initial_poses(scene.wall),
+                                    goal_poses(scene.wall), n_frames=args.frames)
+        except CoverageOptError as exc:
+            print(f"skipping {name}: {exc}", file=sys.stderr)
+            continue
+        run["scene"]["metadata"]["seed"] = 0
+        write_json(out / "runs" / f"{name}.json", run)
+        runs[name] = run
+        su = run["summary"]
+        print(f"{name:>6}: mean VR {su['mean_vr']:.4f}  aggregate "
+              f"{su['aggregate_reconstructed']:>9,}  goal frame {su['goal_frame']}  median "
+              f"step {su['median_step_time_s'] * 1e3:.3g} ms  ({time.perf_counter() - t0:.1f} s)")
+    if not runs:
+        print("no interpolator could run", file=sys.stderr)
+        return 1
+    text = tables(runs)
+    (out / "tables.md").write_text(text)
+    print(text)
+    from coverage_opt.plotting import plot_runs
+
+    for path in plot_runs(list(runs.values()), scene, out):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
