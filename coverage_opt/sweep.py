@@ -40,13 +40,22 @@ from coverage_opt.errors import CoverageOptError, InvalidFileError, InvalidParam
 from coverage_opt.geometry import Wall
 
 __all__ = ["SweepTask", "SceneSpec", "build_tasks", "parse_frames", "ring_poses",
-           "solve_many", "read_rows", "run_chunk", "resolve_scene", "task_key", "ROW_SCHEMA",
+           "solve_many", "read_rows", "run_chunk", "resolve_scene", "local_cluster", "WORKER_ENV", "task_key", "ROW_SCHEMA",
            "TIMING_FIELDS"]
 
 ROW_SCHEMA = "coverage-opt/sweep-row@1"
 #: Row fields that measure time and so differ between runs.
 TIMING_FIELDS = ("wall_time_s", "build_time_s")
 _THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
+#: Environment of the worker processes that :func:`local_cluster` starts.
+WORKER_ENV = {
+    **{v: "1" for v in _THREAD_VARS},
+    # dask's nannies set MALLOC_TRIM_THRESHOLD_=65536, so glibc hands every freed
+    # numpy temporary of an instance build back to the OS and faults it in again:
+    # 1.7x slower tasks, measured here. Keep freed memory up to these sizes instead.
+    "MALLOC_TRIM_THRESHOLD_": str(128 << 20),
+    "MALLOC_MMAP_THRESHOLD_": str(32 << 20),
+}
 _DEFAULT = object()
 
 
@@ -703,6 +712,42 @@ def _progress(total: int, initial: int, enabled: bool):
                 disable=not enabled, smoothing=0.1, dynamic_ncols=True)
 
 
+def local_cluster(n_workers: int, **kwargs):
+    """A ``LocalCluster`` of single-threaded worker processes set up for sweeps.
+
+    ``LocalCluster(n_workers, threads_per_worker=1, processes=True)`` with no
+    dashboard, quiet logs, and :data:`WORKER_ENV` in the workers' environment from
+    their start (glibc and BLAS read it before any Python code runs).
+
+    Parameters
+    ----------
+    n_workers : int
+    **kwargs
+        Further ``LocalCluster`` arguments.
+    """
+    import dask
+    from distributed import LocalCluster
+
+    n_workers = _int(n_workers, "workers", 1)
+    opts = dict(threads_per_worker=1, processes=True, dashboard_address=None,
+                silence_logs=logging.ERROR)
+    opts.update(kwargs)
+    # Nannies copy pre-spawn-environ into os.environ before they spawn, and prefer a
+    # value already in os.environ (left there by an earlier cluster) to the config's.
+    saved = {k: os.environ.get(k) for k in WORKER_ENV}
+    os.environ.update(WORKER_ENV)
+    try:
+        env = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ENV}
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": env}):
+            return LocalCluster(n_workers=n_workers, **opts)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
 def _execute(todo, scene_ref, ctx, workers, scheduler, chunk_size, retries, rows,
              appender, bar) -> None:
     def record(batch):
@@ -720,15 +765,13 @@ def _execute(todo, scene_ref, ctx, workers, scheduler, chunk_size, retries, rows
             record(run_chunk(scene_ref, ctx, chunk))
         return
 
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     cluster = client = None
     own = False
     try:
         if scheduler is None:
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR,
-                                   env={v: "1" for v in _THREAD_VARS})
+            cluster = local_cluster(workers)
             client = Client(cluster, set_as_default=False)
             own = True
         elif isinstance(scheduler, Client):

@@ -54,9 +54,16 @@ def main(argv=None) -> int:
                     help="tasks per worker call for the chunked runs (default: automatic)")
     args = ap.parse_args(argv)
 
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
-    from coverage_opt.sweep import SceneSpec, _auto_chunk, build_tasks, parse_frames, solve_many
+    from coverage_opt.sweep import (
+        SceneSpec,
+        _auto_chunk,
+        build_tasks,
+        local_cluster,
+        parse_frames,
+        solve_many,
+    )
 
     spec = SceneSpec()
     tasks = build_tasks(parse_frames(args.frames, 562), args.solver)
@@ -82,10 +89,7 @@ def main(argv=None) -> int:
     for w in (1, 2):
         chunk = args.chunk_size or _auto_chunk(n, w)
         t0 = time.perf_counter()
-        with LocalCluster(n_workers=w, threads_per_worker=1, processes=True,
-                          dashboard_address=None, silence_logs=50,
-                          env={"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-                               "OPENBLAS_NUM_THREADS": "1"}) as cluster, \
+        with local_cluster(w) as cluster, \
                 Client(cluster, set_as_default=False) as client:
             t_start = time.perf_counter() - t0
             cold, _ = _timed(lambda c=chunk: solve_many(tasks, scene=spec, scheduler=client,
