@@ -514,10 +514,11 @@ def _chunks(tasks: list, size: int) -> list[list]:
 
 
 def _auto_chunk(n_tasks: int, n_workers: int) -> int:
-    # About 4 chunks per worker keeps the load balanced while a chunk amortises the
-    # scheduler round trip (a few ms) over many sub-second tasks; capped so that the
-    # progress bar still moves and a lost worker costs little work.
-    return max(1, min(32, math.ceil(n_tasks / max(1, 4 * n_workers))))
+    # About 8 chunks per worker keep the load balanced (the last chunk is the tail
+    # that one worker runs alone) while a chunk amortises the scheduler round trip,
+    # about 7 ms a call here, over its tasks; capped at 16 so that the progress bar
+    # moves and a lost worker costs little work.
+    return max(1, min(16, math.ceil(n_tasks / max(1, 8 * n_workers))))
 
 
 def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
@@ -560,7 +561,7 @@ def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
     progress : bool
         A tqdm progress bar on stderr.
     chunk_size : int, optional
-        Tasks per worker call (default: about 4 chunks per worker, at most 32).
+        Tasks per worker call (default: about 8 chunks per worker, at most 16).
     retries : int
         Times dask reruns a chunk whose call failed; a chunk whose workers died is
         rescheduled by dask, and if it keeps killing workers its tasks are run one

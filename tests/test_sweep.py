@@ -21,6 +21,7 @@ from coverage_opt.sweep import (
     SceneSpec,
     SweepTask,
     build_tasks,
+    local_cluster,
     parse_frames,
     read_rows,
     ring_poses,
@@ -214,15 +215,14 @@ def test_two_worker_cluster_equals_serial(small_scene):
 
 
 def test_killed_worker_loses_no_task(tmp_path):
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     out = tmp_path / "k.jsonl"
     tasks = build_tasks(range(8), "exhaustive", cameras=[6])
     spec = SPEC
     serial = solve_many(tasks, scene=spec, workers=0, progress=False)
     killed = []
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                      dashboard_address=None, silence_logs=50) as cluster, \
+    with local_cluster(2) as cluster, \
             Client(cluster, set_as_default=False) as client:
         pids = sorted(client.run(os.getpid).values())
 
@@ -292,7 +292,7 @@ def test_cli_sweep(tmp_path, capsys):
 
 def test_a_task_that_keeps_killing_its_worker_is_reported_alone(monkeypatch):
     import dask
-    from distributed import Client, LocalCluster
+    from distributed import Client
 
     import coverage_opt.sweep as sweep
 
@@ -311,8 +311,7 @@ def test_a_task_that_keeps_killing_its_worker_is_reported_alone(monkeypatch):
     tasks = build_tasks(range(6), "exhaustive", cameras=[3])
     serial = solve_many(tasks, scene=SPEC, workers=0, progress=False)
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \
-            LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                         dashboard_address=None, silence_logs=50) as cluster, \
+            local_cluster(2) as cluster, \
             Client(cluster, set_as_default=False) as client:
         rows = solve_many(tasks, scene=SPEC, scheduler=client, progress=False, chunk_size=3)
     assert [task_key(r) for r in rows] == [task_key(t) for t in tasks]

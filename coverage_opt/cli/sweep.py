@@ -34,7 +34,7 @@ def register(sub) -> None:
     g.add_argument("--scheduler", metavar="ADDRESS",
                    help="use a running Dask scheduler, e.g. tcp://10.0.0.5:8786")
     p.add_argument("--chunk-size", type=nonneg_int, metavar="K",
-                   help="tasks per worker call (default: about 4 calls per worker, <= 32)")
+                   help="tasks per worker call (default: about 8 calls per worker, <= 16)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("-o", "--output", required=True, metavar="FILE.jsonl")
     p.set_defaults(func=cmd_sweep)
