@@ -13,8 +13,8 @@ the exact optimum and the median solve time; the reference is ``bnb`` where it i
 installed and available, else ``exhaustive`` (``--reference`` picks one). Then it
 times both at paper scale, Table 1 initial poses on several frames.
 
-Run: ``python examples/bench_approx.py`` (about 1 to 3 minutes on 2 cores; ``--quick``
-for a smaller run).
+Run: ``python examples/bench_approx.py`` (about 30 s on 2 cores with ``bnb`` as the
+reference, 3 minutes with ``exhaustive``; ``--quick`` for a smaller run).
 """
 
 from __future__ import annotations

@@ -192,3 +192,19 @@ def test_geometric_instance_at_paper_scale(default_scene):
     stay = evaluate(inst, np.zeros(6, dtype=int)).objective
     assert stay <= g.objective <= h.objective
     assert h.motion_cost <= inst.budget + 1e-9
+
+
+@pytest.mark.slow
+def test_benchmark_script_runs_and_meets_its_goals(capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "bench_approx.py"
+    spec = importlib.util.spec_from_file_location("bench_approx", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    assert mod.main(["--quick", "--repeat", "1"]) == 0
+    out = capsys.readouterr().out
+    row = next(line for line in out.splitlines() if line.startswith("all        hybrid"))
+    mean, worst = (float(x) for x in row.split()[3:5])
+    assert mean >= 0.99 and worst >= 0.95
