@@ -70,7 +70,11 @@ def main(argv=None) -> int:
     out = Path(args.out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     scene = make_scene()
-    names = args.methods.split(",") if args.methods else interpolator_names()
+    if args.methods:
+        names = args.methods.split(",")
+    else:  # the paper's order first, then the others
+        known = [n for n in ("st", "sd", "sv", "rl", "rh", "graph") if n in interpolator_names()]
+        names = known + [n for n in interpolator_names() if n not in known]
     runs = {}
     for name in names:
         try:

@@ -102,7 +102,7 @@ def plan_moves(total) -> list[int]:
     Examples
     --------
     >>> plan_moves([3, 0, -1, 0])
-    [0, 5, 0, 0]
+    [0, 0, 5, 0]
     """
     total = np.asarray(total, dtype=np.int64)
     rem = total.copy()
