@@ -264,3 +264,14 @@ def test_cli_rl_unavailable_or_policy_checked(capsys, tmp_path):
     rc = main(["interpolate", "--method", "rl", "--frames", "2", "--policy",
                str(tmp_path / "missing.pt")])
     assert rc == 1 and "missing.pt" in capsys.readouterr().err
+
+
+def test_cli_warns_about_colliding_goal_poses(tmp_path, capsys):
+    from coverage_opt.io import save_poses
+
+    goal = goal_poses()
+    goal[2, :2] = goal[1, :2] + [1.0, 0.0]
+    save_poses(goal, tmp_path / "goal.json")
+    assert main(["interpolate", "--goal", str(tmp_path / "goal.json"), "--method", "st",
+                 "--frames", "3", "-o", str(tmp_path / "run.json")]) == 0
+    assert "cameras 2 and 3 are 1.0 mm apart" in capsys.readouterr().err

@@ -94,6 +94,8 @@ def cmd_interpolate(args) -> int:
     if start.shape != goal.shape:
         raise InvalidParameterError(f"start poses have {start.shape[0]} cameras but goal "
                                     f"poses have {goal.shape[0]}")
+    _warn_collisions(scene, start, "start", 0)
+    _warn_collisions(scene, goal, "goal", scene.n_frames - 1)
     run = run_interpolation(interp, scene, start, goal, n_frames=args.frames, seed=args.seed,
                             progress=args.progress)
     if args.scene:
@@ -108,6 +110,22 @@ def cmd_interpolate(args) -> int:
           f"{s['aggregate_reconstructed']:,}, {reached}, median step "
           f"{s['median_step_time_s'] * 1e3:.3g} ms", file=sys.stderr)
     return 0
+
+
+def _warn_collisions(scene, poses, what, frame, d_col=None):
+    """Warn (stderr) about cameras closer than d_col: every step that keeps them that
+    close is illegal, so such goal poses cannot be reached."""
+    from coverage_opt.geometry import CameraModel
+
+    d_col = CameraModel().d_col if d_col is None else d_col
+    p = scene.wall.place(poses, float(scene.wall_offset[frame]))[:, :3]
+    dist = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
+    i, j = np.triu_indices(len(p), 1)
+    close = dist[i, j] < d_col
+    for a, b in zip(i[close], j[close], strict=True):
+        print(f"coverage-opt: warning: {what} poses of cameras {a + 1} and {b + 1} are "
+              f"{dist[a, b]:.1f} mm apart, closer than d_col = {d_col:g} mm; steps that keep "
+              "them that close are illegal", file=sys.stderr)
 
 
 def load_run(path) -> dict:
