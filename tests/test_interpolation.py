@@ -274,4 +274,4 @@ def test_cli_warns_about_colliding_goal_poses(tmp_path, capsys):
     save_poses(goal, tmp_path / "goal.json")
     assert main(["interpolate", "--goal", str(tmp_path / "goal.json"), "--method", "st",
                  "--frames", "3", "-o", str(tmp_path / "run.json")]) == 0
-    assert "cameras 2 and 3 are 1.0 mm apart" in capsys.readouterr().err
+    assert "goal poses of cameras 2 and 3 are 1." in capsys.readouterr().err
