@@ -1,0 +1,67 @@
+"""Commands ``compare`` (several solvers on one instance) and ``export-model``."""
+
+from __future__ import annotations
+
+from coverage_opt.cli.common import nonneg_int, positive_float, require_output_folder
+from coverage_opt.errors import InvalidFileError, InvalidParameterError
+
+
+def register(sub) -> None:
+    p = sub.add_parser("compare", help="solve an instance with several solvers and tabulate "
+                                       "objective, bound, gap to the best bound, status, time")
+    p.add_argument("instance", metavar="INSTANCE.json")
+    p.add_argument("--solvers", metavar="a,b,...",
+                   help="comma-separated solver names (default: every available solver)")
+    p.add_argument("--time-limit", type=positive_float, metavar="S", help="seconds per solver")
+    p.add_argument("--seed", type=nonneg_int)
+    p.add_argument("-o", "--output", metavar="OUT.json")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("export-model", help="write the instance's MILP as .mps or .lp")
+    p.add_argument("instance", metavar="INSTANCE.json")
+    p.add_argument("-o", "--output", required=True, metavar="MODEL.mps|MODEL.lp")
+    p.add_argument("--plain", action="store_true",
+                   help="the plain model of SPEC section 5, without the hull inequalities")
+    p.set_defaults(func=cmd_export)
+
+
+def _names(text):
+    if text is None:
+        return None
+    names = [n.strip() for n in text.split(",")]
+    if not text.strip() or any(not n for n in names):
+        raise InvalidParameterError(f"--solvers must be comma-separated names, got {text!r}")
+    return names
+
+
+def cmd_compare(args) -> int:
+    from coverage_opt.io import load_instance, write_json
+    from solvers.compare import COMPARE_SCHEMA, compare_solvers, format_table
+
+    require_output_folder(args.output)
+    names = _names(args.solvers)
+    inst = load_instance(args.instance)
+    inst.check_feasible()
+    rows = compare_solvers(inst, names, time_limit=args.time_limit, seed=args.seed)
+    print(format_table(rows))
+    if args.output:
+        write_json(args.output, {"schema": COMPARE_SCHEMA, "instance": str(args.instance),
+                                 "time_limit": args.time_limit, "seed": args.seed,
+                                 "rows": rows})
+        print(f"-> {args.output}")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from coverage_opt.io import load_instance
+    from solvers.export import FORMATS, export_model
+
+    out = args.output
+    if not str(out).lower().endswith(FORMATS):
+        raise InvalidFileError(out, "unknown model format; the name must end in .mps or .lp")
+    require_output_folder(out)
+    inst = load_instance(args.instance)
+    path = export_model(inst, out, strengthen=not args.plain)
+    print(f"model of {inst.n_cameras} cameras x {inst.n_candidates} candidates x "
+          f"{inst.n_points} points -> {path}")
+    return 0

@@ -1,0 +1,161 @@
+"""``milp-cvxpy``: the same strengthened MILP stated in cvxpy and solved by HiGHS.
+
+A cross-check of ``milp-highs`` through an independent modelling layer. cvxpy can
+report a user-limit status with variables filled by zeros when HiGHS stops on its
+time limit before finding a feasible point; a selection is accepted only when HiGHS
+says it has a primal feasible solution *and* the values are one-hot and keep the
+budget.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from coverage_opt.errors import InvalidParameterError
+from coverage_opt.model import SolveStatus
+from solvers.base import Deadline, Solver, module_available
+from solvers.milp_highs import MilpModel, build_milp
+
+__all__ = ["CvxpyMilpSolver", "cvxpy_problem", "one_hot_selection"]
+
+
+def cvxpy_problem(model: MilpModel, *, relax: bool = False):
+    """The cvxpy problem of a :class:`~solvers.milp_highs.MilpModel` and its variable."""
+    import cvxpy as cp
+
+    n = model.c.shape[0]
+    integer = model.integer & (not relax)
+    n_int = int(integer.sum())
+    # one Variable per kind; the model's column order is restored with a permutation
+    parts, order = [], []
+    if n_int:
+        xb = cp.Variable(n_int, boolean=True, name="binary")
+        parts.append(xb)
+        order.append(np.flatnonzero(integer))
+    if n - n_int:
+        xc = cp.Variable(n - n_int, name="continuous")
+        parts.append(xc)
+        order.append(np.flatnonzero(~integer))
+    perm = np.concatenate(order)
+    x = cp.hstack(parts) if len(parts) > 1 else parts[0]
+    inv = np.empty(n, dtype=np.int64)
+    inv[perm] = np.arange(n)
+    A = model.A.tocsc()[:, perm]
+    lo, hi = model.col_lo[perm], model.col_hi[perm]
+    cons = [x >= lo, x <= hi]
+    eq = np.isfinite(model.row_lo) & np.isfinite(model.row_hi) & (model.row_lo == model.row_hi)
+    up = np.isfinite(model.row_hi) & ~eq
+    low = np.isfinite(model.row_lo) & ~eq
+    if eq.any():
+        cons.append(A[eq] @ x == model.row_hi[eq])
+    if up.any():
+        cons.append(A[up] @ x <= model.row_hi[up])
+    if low.any():
+        cons.append(A[low] @ x >= model.row_lo[low])
+    prob = cp.Problem(cp.Maximize(model.c[perm] @ x), cons)
+    return prob, x, inv
+
+
+def one_hot_selection(model: MilpModel, xval, tol: float = 1e-4):
+    """The selection encoded by candidate columns, or None when they are not one-hot."""
+    if xval is None:
+        return None
+    xval = np.asarray(xval, dtype=float)
+    if xval.shape != model.c.shape or not np.all(np.isfinite(xval)):
+        return None
+    cx = xval[:model.n_choice]
+    for i in range(model.pre.n_cameras):
+        v = cx[model.col_cam == i]
+        if abs(v.sum() - 1.0) > tol or np.sum(v > 0.5) != 1:
+            return None
+    sel = model.selection(xval)
+    return sel
+
+
+_CVXPY_STATUS = {
+    "optimal": SolveStatus.OPTIMAL,
+    "optimal_inaccurate": SolveStatus.FEASIBLE,
+    "user_limit": SolveStatus.TIME_LIMIT,
+    "infeasible": SolveStatus.INFEASIBLE,
+    "infeasible_inaccurate": SolveStatus.ERROR,
+    "unbounded": SolveStatus.ERROR,
+    "unbounded_inaccurate": SolveStatus.ERROR,
+    "infeasible_or_unbounded": SolveStatus.ERROR,
+    "solver_error": SolveStatus.ERROR,
+}
+
+
+class CvxpyMilpSolver(Solver):
+    """The strengthened coverage MILP in cvxpy, solved by HiGHS.
+
+    Parameters
+    ----------
+    mip_gap : float
+        Relative MIP gap handed to HiGHS (``optimal`` only when it is 0).
+    threads : int
+        HiGHS threads.
+
+    Examples
+    --------
+    >>> from solvers.testing import random_instance
+    >>> CvxpyMilpSolver().solve(random_instance(3, 3, 15, seed=4)).status.value
+    'optimal'
+    """
+
+    name = "milp-cvxpy"
+    exact = True
+    provides_bound = True
+
+    def __init__(self, mip_gap: float = 0.0, threads: int = 1):
+        if not (isinstance(mip_gap, (int, float)) and 0.0 <= mip_gap < 1.0):
+            raise InvalidParameterError(f"mip_gap must be in [0, 1), got {mip_gap!r}")
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+            raise InvalidParameterError(f"threads must be an integer >= 1, got {threads!r}")
+        self.mip_gap = float(mip_gap)
+        self.threads = threads
+
+    @classmethod
+    def available(cls):
+        return module_available("cvxpy", "highspy")
+
+    def _solve(self, instance, deadline: Deadline, seed):
+        import cvxpy as cp
+
+        from solvers.milp_highs import _ensure_threads, new_highs
+
+        new_highs()  # HiGHS's start-up banner goes nowhere
+
+        model = build_milp(instance)
+        prob, x, inv = cvxpy_problem(model)
+        opts = {"mip_rel_gap": self.mip_gap, "mip_abs_gap": 1e-10 if self.mip_gap == 0 else 1e-6,
+                "threads": self.threads, "random_seed": 0}
+        remaining = deadline.remaining()
+        if remaining is not None:
+            opts["time_limit"] = max(1e-3, remaining)
+        _ensure_threads(self.threads)
+        stats = dict(model.pre.stats)
+        try:
+            with warnings.catch_warnings():
+                # cvxpy warns on every user-limit status; the status is mapped below
+                warnings.simplefilter("ignore", UserWarning)
+                prob.solve(solver=cp.HIGHS, **opts)
+        except cp.error.SolverError as exc:
+            stats["error"] = str(exc)
+            return None, SolveStatus.ERROR, None, stats
+        status = _CVXPY_STATUS.get(prob.status, SolveStatus.ERROR)
+        stats["cvxpy_status"] = prob.status
+        info = prob.solver_stats.extra_stats if prob.solver_stats else None
+        has_sol = info is not None and int(info.primal_solution_status) == 2
+        sel = None
+        if has_sol and x.value is not None:
+            sel = one_hot_selection(model, np.asarray(x.value)[inv])
+        bound = None
+        if info is not None and status != SolveStatus.ERROR:
+            dual = float(info.mip_dual_bound)
+            if np.isfinite(dual) and abs(dual) < 1e300:
+                bound = -dual + model.offset
+        if sel is None and status in (SolveStatus.OPTIMAL, SolveStatus.FEASIBLE):
+            status = SolveStatus.ERROR
+        return sel, status, bound, stats

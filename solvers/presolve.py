@@ -1,0 +1,301 @@
+"""Presolve shared by the exact solvers and the LP relaxation.
+
+Every reduction keeps the optimum and maps back to the original indices:
+
+- candidates that cannot keep the budget even with every other camera at its
+  cheapest are dropped;
+- points that no selection can cover become nothing and points that every selection
+  covers become a constant (:func:`solvers.exhaustive.reduce_points`); points with
+  identical coverage columns are merged, their weights summed;
+- a candidate is dropped when another candidate of the same camera has at least its
+  coverage on every remaining point at no more cost (the objective is monotone in
+  the coverage in both semantics, so the other one is never worse). Of exact twins
+  the lower index stays, so stay (index 0) survives any tie with a copy of itself.
+
+The reductions feed each other (a dropped candidate can make a point constant, and
+fewer points make more candidates dominated), so they repeat until nothing changes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from coverage_opt.model import BINARY_TOL, Instance
+from solvers.exhaustive import reduce_points
+
+__all__ = ["Presolved", "presolve", "greedy_start", "improve"]
+
+_FEAS_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Presolved:
+    """A reduced instance and the maps back to the original one.
+
+    Attributes
+    ----------
+    instance : Instance
+        The original instance.
+    candidates : list of ndarray of int
+        ``candidates[i]`` are the original indices of camera i's kept candidates,
+        ascending.
+    a : list of ndarray
+        ``a[i]`` has shape ``(len(candidates[i]), P)``: coverage of the kept
+        candidates on the ``P`` kept (merged) points.
+    cost : list of ndarray
+        ``cost[i]`` the motion costs of the kept candidates.
+    weights : ndarray (P,)
+        Merged weights of the kept points.
+    constant : float
+        Objective of the points every selection covers fully.
+    stats : dict
+        Sizes before and after.
+    """
+
+    instance: Instance
+    candidates: list
+    a: list
+    cost: list
+    weights: np.ndarray
+    constant: float
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def n_cameras(self) -> int:
+        return len(self.candidates)
+
+    @property
+    def n_points(self) -> int:
+        return int(self.weights.shape[0])
+
+    @property
+    def budget(self) -> float | None:
+        return self.instance.budget
+
+    @property
+    def semantics(self) -> str:
+        return self.instance.semantics
+
+    def padded(self, fill_cost: float = np.inf):
+        """Rectangular arrays ``a (N_C, K, P)``, ``cost (N_C, K)`` and the mask of
+        real entries (``K`` the largest kept count; padding has zero coverage and
+        cost ``fill_cost``)."""
+        k_max = max(len(c) for c in self.candidates)
+        a = np.zeros((self.n_cameras, k_max, self.n_points))
+        cost = np.full((self.n_cameras, k_max), fill_cost)
+        mask = np.zeros((self.n_cameras, k_max), dtype=bool)
+        for i, c in enumerate(self.candidates):
+            a[i, :len(c)] = self.a[i]
+            cost[i, :len(c)] = self.cost[i]
+            mask[i, :len(c)] = True
+        return a, cost, mask
+
+    def to_original(self, local) -> np.ndarray:
+        """Map a selection of positions in ``candidates[i]`` to original indices."""
+        return np.array([int(self.candidates[i][int(p)]) for i, p in enumerate(local)],
+                        dtype=np.int64)
+
+    def values(self, sums: np.ndarray) -> np.ndarray:
+        """Point values ``v_j`` of coverage sums over the kept points."""
+        if self.semantics == "binary":
+            return (sums >= 2.0 - BINARY_TOL).astype(float)
+        return np.minimum(1.0, 0.5 * sums)
+
+
+def _point_reduce(a: np.ndarray, w: np.ndarray, mask: np.ndarray, semantics: str):
+    """Drop never/always points and merge identical columns (masked candidates ignored)."""
+    big = np.where(mask[:, :, None], a, -np.inf).max(axis=1)
+    small = np.where(mask[:, :, None], a, np.inf).min(axis=1)
+    hi, lo = big.sum(axis=0), small.sum(axis=0)
+    if semantics == "binary":
+        never, always = hi < 2.0 - BINARY_TOL, lo >= 2.0 - BINARY_TOL
+    else:
+        never, always = hi <= 0.0, lo >= 2.0
+    constant = float(w[always].sum())
+    keep = ~(never | always)
+    a, w = a[:, :, keep], w[keep]
+    if a.shape[2] > 1:
+        # masked entries are zeroed first so that they do not split equal columns
+        cols = np.where(mask[:, :, None], a, 0.0).reshape(-1, a.shape[2]).T
+        uniq, inverse = np.unique(cols, axis=0, return_inverse=True)
+        if uniq.shape[0] < cols.shape[0]:
+            w = np.bincount(inverse.ravel(), weights=w, minlength=uniq.shape[0])
+            a = uniq.T.reshape(a.shape[0], a.shape[1], -1)
+    return np.ascontiguousarray(a), np.asarray(w, dtype=float), constant
+
+
+def _dominated(a_i: np.ndarray, m_i: np.ndarray, alive: np.ndarray) -> np.ndarray:
+    """Mask of camera i's live candidates dominated by another live one."""
+    idx = np.flatnonzero(alive)
+    out = np.zeros_like(alive)
+    if idx.size < 2:
+        return out
+    sub = a_i[idx]
+    # geq[p, q]: candidate q covers at least what p covers on every point
+    geq = np.all(sub[None, :, :] >= sub[:, None, :], axis=2) if sub.shape[1] else \
+        np.ones((idx.size, idx.size), dtype=bool)
+    cheaper = m_i[idx][None, :] <= m_i[idx][:, None] + 1e-12
+    dom = geq & cheaper
+    np.fill_diagonal(dom, False)
+    # q dominates p strictly, or they are twins and q has the lower index
+    twin = dom & dom.T
+    lower = np.arange(idx.size)[None, :] < np.arange(idx.size)[:, None]
+    beaten = (dom & ~twin) | (twin & lower)
+    out[idx[beaten.any(axis=1)]] = True
+    return out
+
+
+def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
+             max_rounds: int = 10) -> Presolved:
+    """Reduce ``instance`` while keeping its optimum.
+
+    Parameters
+    ----------
+    instance : Instance
+    dominance : bool
+        Also drop dominated candidates.
+    points : bool
+        Drop and merge points (False, with ``dominance=False``: only candidates that
+        break the budget on their own go; the identity map otherwise).
+    max_rounds : int
+        Upper limit on the rounds of reductions.
+
+    Returns
+    -------
+    Presolved
+
+    Examples
+    --------
+    >>> from solvers.testing import random_instance
+    >>> inst = random_instance(3, 4, 50, seed=2)
+    >>> pre = presolve(inst)
+    >>> pre.n_points <= 50 and all(len(c) >= 1 for c in pre.candidates)
+    True
+    """
+    if points:
+        a0, w0, const0 = reduce_points(instance)
+    else:
+        a0, w0, const0 = np.asarray(instance.coverage), np.asarray(instance.weights), 0.0
+    m = np.asarray(instance.motion_cost, dtype=float)
+    n_c, n_k = m.shape
+    alive = np.ones((n_c, n_k), dtype=bool)
+    if instance.budget is not None:
+        cheapest = m.min(axis=1)
+        slack = instance.budget + _FEAS_TOL - (cheapest.sum() - cheapest)
+        alive &= m <= slack[:, None]
+    a, w, constant = a0, w0, const0
+    for _ in range(max_rounds):
+        changed = False
+        if dominance:
+            for i in range(n_c):
+                dom = _dominated(a[i], m[i], alive[i])
+                if dom.any():
+                    alive[i] &= ~dom
+                    changed = True
+        if points:
+            a2, w2, c2 = _point_reduce(a, w, alive, instance.semantics)
+            if a2.shape[2] != a.shape[2]:
+                changed = True
+            a, w, constant = a2, w2, constant + c2
+        if not changed:
+            break
+    candidates = [np.flatnonzero(alive[i]) for i in range(n_c)]
+    stats = {"points": int(instance.n_points), "points_kept": int(w.shape[0]),
+             "candidates": int(n_c * n_k), "candidates_kept": int(alive.sum())}
+    return Presolved(instance, candidates, [np.ascontiguousarray(a[i, c]) for i, c in
+                                            enumerate(candidates)],
+                     [m[i, c].copy() for i, c in enumerate(candidates)], w, constant, stats)
+
+
+def greedy_start(pre: Presolved) -> np.ndarray:
+    """A fast feasible selection (positions in ``pre.candidates``) for incumbents.
+
+    Cost-effectiveness greedy from every camera's cheapest candidate, kept against
+    the best single change, then improved by single-camera swaps until none gains.
+    """
+    n_c = pre.n_cameras
+    budget = np.inf if pre.budget is None else pre.budget + _FEAS_TOL
+    sel = np.array([int(np.argmin(c)) for c in pre.cost], dtype=np.int64)
+    if pre.n_points == 0:
+        return sel
+
+    def obj(s):
+        sums = sum(pre.a[i][s[i]] for i in range(n_c))
+        return float(pre.values(sums) @ pre.weights)
+
+    def cost(s):
+        return float(sum(pre.cost[i][s[i]] for i in range(n_c)))
+
+    def moves(s):
+        """Every single-camera change: (camera, position, objective, cost)."""
+        sums = sum(pre.a[i][s[i]] for i in range(n_c))
+        base_cost = cost(s)
+        out = []
+        for i in range(n_c):
+            rest = sums - pre.a[i][s[i]]
+            vals = pre.values(rest[None, :] + pre.a[i]) @ pre.weights
+            costs = base_cost - pre.cost[i][s[i]] + pre.cost[i]
+            out.append((vals, costs))
+        return out
+
+    start = sel.copy()
+    cur_obj, cur_cost = obj(sel), cost(sel)
+    best_single = (cur_obj, cur_cost, sel.copy())
+    first = True
+    while True:
+        best = None
+        for i, (vals, costs) in enumerate(moves(sel)):
+            for k in range(len(vals)):
+                if k == sel[i] or costs[k] > budget or vals[k] <= cur_obj + 1e-12:
+                    continue
+                gain, extra = vals[k] - cur_obj, costs[k] - cur_cost
+                score = gain / extra if extra > 1e-12 else np.inf
+                key = (score, gain)
+                if best is None or key > best[0]:
+                    best = (key, i, k, vals[k], costs[k])
+                if first and (vals[k] > best_single[0] + 1e-12):
+                    s1 = start.copy()
+                    s1[i] = k
+                    best_single = (vals[k], costs[k], s1)
+        first = False
+        if best is None:
+            break
+        _, i, k, cur_obj, cur_cost = best
+        sel[i] = k
+    if best_single[0] > cur_obj + 1e-12:
+        sel = best_single[2].copy()
+    return improve(pre, sel)
+
+
+def improve(pre: Presolved, local) -> np.ndarray:
+    """Single-camera swaps (the best one each time, within the budget) until none gains."""
+    n_c = pre.n_cameras
+    sel = np.array(local, dtype=np.int64)
+    if pre.n_points == 0:
+        return sel
+    budget = np.inf if pre.budget is None else pre.budget + _FEAS_TOL
+
+    def moves(s):
+        sums = sum(pre.a[i][s[i]] for i in range(n_c))
+        base_cost = float(sum(pre.cost[i][s[i]] for i in range(n_c)))
+        for i in range(n_c):
+            rest = sums - pre.a[i][s[i]]
+            vals = pre.values(rest[None, :] + pre.a[i]) @ pre.weights
+            yield vals, base_cost - pre.cost[i][s[i]] + pre.cost[i]
+
+    cur_obj = float(pre.values(sum(pre.a[i][sel[i]] for i in range(n_c))) @ pre.weights)
+    while True:
+        best = None
+        for i, (vals, costs) in enumerate(moves(sel)):
+            ok = (costs <= budget) & (vals > cur_obj + 1e-12)
+            if ok.any():
+                k = int(np.argmax(np.where(ok, vals, -np.inf)))
+                if best is None or vals[k] > best[2]:
+                    best = (i, k, vals[k], costs[k])
+        if best is None:
+            break
+        sel[best[0]] = best[1]
+        cur_obj = best[2]
+    return sel
