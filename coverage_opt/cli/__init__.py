@@ -19,6 +19,7 @@ __all__ = ["main", "build_parser", "COMMAND_MODULES"]
 
 COMMAND_MODULES = [
     "coverage_opt.cli.core",
+    "coverage_opt.cli.exact",
     "coverage_opt.cli.goal",
     "coverage_opt.cli.sweep",
     "coverage_opt.cli.train",
