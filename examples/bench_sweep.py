@@ -97,41 +97,46 @@ def main(argv=None) -> int:
             client.run(_warm, spec)
             runs = {}
             for label, size in (("chunked", chunk), ("one task per call", 1)):
-                times = []
+                meas = []
                 for _ in range(args.repeats if label == "chunked" else 1):
+                    cpu0 = sum(client.run(time.process_time).values())
                     dt, rows = _timed(lambda s=size: solve_many(
                         tasks, scene=spec, scheduler=client, progress=False, chunk_size=s))
-                    times.append(dt)
+                    cpu = sum(client.run(time.process_time).values()) - cpu0
                     assert _strip(rows) == _strip(ref), "rows differ from the serial run"
-                runs[label] = (statistics.median(times), times, size, rows)
+                    comp = sum(r["wall_time_s"] + r["build_time_s"] for r in rows)
+                    meas.append({"wall": dt, "compute": comp / n,
+                                 "overhead": (w * dt - comp) / n, "cores": cpu / dt})
+                med = sorted(meas, key=lambda m: m["wall"])[len(meas) // 2]
+                runs[label] = (med, [m["wall"] for m in meas], size)
         results[w] = runs
         print(f"{w} worker(s): cluster start {t_start:.2f} s, cold sweep (scene built in "
               f"each worker) {cold:.2f} s")
-        for label, (med, times, size, rows) in runs.items():
-            c = sum(r["wall_time_s"] + r["build_time_s"] for r in rows)
-            over = (w * med - c) / n
-            print(f"  {label:<18} (chunk {size:>2}): median {med:.2f} s "
-                  f"[{_fmt(times)}]; compute {c / n * 1e3:.2f} ms/task, "
-                  f"overhead {over * 1e3:.2f} ms/task")
+        for label, (m, times, size) in runs.items():
+            print(f"  {label:<18} (chunk {size:>2}): median {m['wall']:.2f} s [{_fmt(times)}];"
+                  f" compute {m['compute'] * 1e3:.2f} ms/task, overhead "
+                  f"{m['overhead'] * 1e3:.2f} ms/task; the workers got {m['cores']:.2f} "
+                  f"CPU cores")
 
     for label in ("chunked", "one task per call"):
-        s = results[1][label][0] / results[2][label][0]
-        print(f"speed-up 2 workers over 1, {label}: {s:.2f}")
-    one = results[1]["chunked"]
-    c_task = sum(compute) / n
-    o_chunk = max(0.0, one[0] - sum(r["wall_time_s"] + r["build_time_s"]
-                                    for r in one[3])) / n
-    o_single = max(0.0, results[1]["one task per call"][0]
-                   - sum(r["wall_time_s"] + r["build_time_s"]
-                         for r in results[1]["one task per call"][3])) / n
+        m1, m2 = results[1][label][0], results[2][label][0]
+        print(f"speed-up 2 workers over 1, {label}: {m1['wall'] / m2['wall']:.2f} "
+              f"(CPU cores the workers got: {m1['cores']:.2f} -> {m2['cores']:.2f}; "
+              f"compute per task {m1['compute'] * 1e3:.1f} -> {m2['compute'] * 1e3:.1f} ms)")
+    m1 = results[1]["chunked"][0]
+    s1 = results[1]["one task per call"][0]
+    c_task, o_chunk = m1["compute"], max(0.0, m1["overhead"])
     print(f"task overhead vs compute (1 worker): chunked {o_chunk * 1e3:.2f} ms vs "
           f"{c_task * 1e3:.2f} ms ({o_chunk / c_task:.0%}); one task per call "
-          f"{o_single * 1e3:.2f} ms ({o_single / c_task:.0%})")
+          f"{s1['overhead'] * 1e3:.2f} ms vs {s1['compute'] * 1e3:.2f} ms "
+          f"({s1['overhead'] / s1['compute']:.0%})")
+    c_quiet = statistics.median(compute)
     for workers in (2, 16, 64):
-        est = 1e5 * (c_task + o_chunk) / workers
+        est = 1e5 * (c_quiet + o_chunk) / workers
         print(f"estimate, 100,000 such tasks on {workers} single-thread workers: "
-              f"{est:,.0f} s ({est / 3600:.2f} h), plus cluster start and one scene build "
-              f"per worker; {1e5 / _auto_chunk(100_000, workers):,.0f} scheduler tasks")
+              f"{est:,.0f} s ({est / 3600:.2f} h) at {c_quiet * 1e3:.1f} ms compute + "
+              f"{o_chunk * 1e3:.1f} ms overhead a task, plus cluster start and one scene "
+              f"build per worker; {1e5 / _auto_chunk(100_000, workers):,.0f} scheduler tasks")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0
 
