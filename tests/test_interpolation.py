@@ -89,6 +89,8 @@ def test_legal_mask_matches_apply_action(xy, off):
     wall = Wall()
     poses = np.zeros((len(xy), 5))
     poses[:, :2] = np.clip(np.array(xy), -200, 200)
+    r = np.linalg.norm(poses[:, :2], axis=1, keepdims=True)
+    poses[:, :2] *= np.minimum(1.0, (wall.radius - 0.5) / np.maximum(r, 1e-9))  # on the wall
     poses[:, 3] = 0.1
     poses = wall.place(poses, off)
     steps = Steps(trans=4.47)
