@@ -182,9 +182,9 @@ def test_series_equal_recomputation_from_poses(default_runs):
     scene, runs = default_runs
     run = runs["sv"]
     P = np.asarray(run["poses"])
-    for f in range(0, 562, 7):
-        met = frame_metrics(P[f], scene.points[f], scene.normals[f], scene.tool_tip[f],
-                            scene.d_m)
+    d_m = scene.d_m  # a property that scans every frame: once
+    for f in range(0, 562, 3):
+        met = frame_metrics(P[f], scene.points[f], scene.normals[f], scene.tool_tip[f], d_m)
         for k in ("vr", "v", "r", "w"):
             assert run[k][f] == pytest.approx(met[k], rel=1e-12, abs=1e-15)
         assert run["reconstructed"][f] == met["reconstructed"]
