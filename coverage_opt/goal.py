@@ -101,6 +101,25 @@ class GoalResult:
                 "history": [h.to_dict() for h in self.history]}
 
 
+def _resolve_collisions(current, cand, sel, d_col):
+    """Send both cameras of any pair whose new poses collide back to stay.
+
+    Candidates are already at least ``d_col`` from every other camera's current pose
+    (``avoid_collisions``), so cameras sent back can collide with nobody; two cameras
+    moving toward each other at once are the only case left.
+    """
+    sel = np.array(sel, dtype=np.int64)
+    n_c = sel.shape[0]
+    while True:
+        new = cand[np.arange(n_c), sel, :3]
+        dist = np.linalg.norm(new[:, None] - new[None, :], axis=2)
+        dist[np.arange(n_c), np.arange(n_c)] = np.inf
+        i, j = np.unravel_index(np.argmin(dist), dist.shape)
+        if dist[i, j] >= d_col or (sel[i] == 0 and sel[j] == 0):
+            return sel
+        sel[i] = sel[j] = 0
+
+
 def find_goal_poses(scene, frame: int, start_poses=None, *, solver="hybrid",
                     max_iter: int = 200, config=None, time_limit: float | None = None,
                     seed: int | None = None, progress: bool = False,
@@ -147,7 +166,10 @@ def find_goal_poses(scene, frame: int, start_poses=None, *, solver="hybrid",
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) \
             or max_iter < 1:
         raise InvalidParameterError(f"max_iter must be an integer >= 1, got {max_iter!r}")
-    config = InstanceConfig() if config is None else config
+    from dataclasses import replace
+
+    # goal poses must stay reachable: no candidate may collide with another camera
+    config = replace(InstanceConfig() if config is None else config, avoid_collisions=True)
     slv = solver if isinstance(solver, Solver) else make_solver(str(solver))
     frame = scene.check_frame(frame)
     poses = initial_poses(scene.wall) if start_poses is None else start_poses
@@ -179,8 +201,13 @@ def find_goal_poses(scene, frame: int, start_poses=None, *, solver="hybrid",
                 raise InfeasibleError(
                     f"goal iteration {it}: solver {slv.name!r} returned no selection "
                     f"(status {sol.status.value})")
-            sel = sol.selection
+            sel = sol.selection.copy()
             cand = np.array(inst.metadata["candidates"], dtype=float)
+            sel = _resolve_collisions(current, cand, sel, config.camera.d_col)
+            if not np.array_equal(sel, sol.selection):
+                ev = evaluate(inst, sel)
+                sol = type(sol)(sol.solver, sol.status, sel, ev.objective, sol.bound,
+                                ev.motion_cost, sol.wall_time_s, sol.stats)
             new = cand[np.arange(n_c), sel]
             # a candidate past the bounds is a copy of stay: it is no move (z follows the
             # wall, so only x, y, Q_X, Q_Y are compared)

@@ -45,6 +45,10 @@ def atomic_write(path, write, *, binary: bool = False) -> None:
     try:
         with os.fdopen(fd, "wb" if binary else "w") as fh:
             write(fh)
+        # mkstemp creates 0600; give the file the permissions open() would have
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         try:

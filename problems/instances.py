@@ -40,6 +40,11 @@ class InstanceConfig:
     semantics : {"binary", "soft"}
     occlusion : bool
         Depth-buffer occlusion test (off by default).
+    avoid_collisions : bool
+        Replace a candidate closer than ``camera.d_col`` to another camera's current
+        position by a copy of stay, as for a candidate past the bounds (off by default,
+        as SPEC builds instances; the goal-pose iteration turns it on so that goal
+        poses stay reachable).
     """
 
     step: float = 10.0
@@ -50,6 +55,7 @@ class InstanceConfig:
     eps: float = 10.0
     semantics: str = "binary"
     occlusion: bool = False
+    avoid_collisions: bool = False
 
     def moves(self) -> np.ndarray:
         return candidate_lattice(self.step, self.rot_step, self.scales)
@@ -81,6 +87,13 @@ def instance_candidates(scene: Scene, frame: int, poses, config: InstanceConfig 
     current = scene.wall.place(p, off)
     cand = candidate_poses(current, off, wall=scene.wall, moves=config.moves(),
                            bound=scene.wall.bound)
+    if config.avoid_collisions and current.shape[0] > 1:
+        dist = np.linalg.norm(cand[:, :, None, :3] - current[None, None, :, :3], axis=-1)
+        n_c = current.shape[0]
+        dist[np.arange(n_c), :, np.arange(n_c)] = np.inf  # a camera never collides with itself
+        close = dist.min(axis=2) < config.camera.d_col
+        close[:, 0] = False
+        cand[close] = np.repeat(current[:, None, :], cand.shape[1], axis=1)[close]
     return current, cand
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -82,7 +83,7 @@ class Scene:
     def n_points(self) -> int:
         return self.points.shape[1]
 
-    @property
+    @cached_property
     def d_m(self) -> float:
         """Diagonal of the axis-aligned bounding box over all frames (mm)."""
         lo = self.points.min(axis=(0, 1))

@@ -163,3 +163,19 @@ def test_cli_goal_usage_errors(scene_file):
         main(["goal", "--scene", str(scene_file), "--frame", "1", "--solver", "greedy",
               "--max-iter", "0"])
     assert exc.value.code == 2
+
+
+def test_goal_poses_keep_cameras_apart():
+    """Goal poses must be reachable: no two cameras closer than d_col (15 mm)."""
+    import numpy as np
+
+    from coverage_opt.goal import find_goal_poses
+    from problems import make_scene
+
+    scene = make_scene(frames=562, points=800)
+    res = find_goal_poses(scene, 561, solver="greedy")
+    p = res.poses[:, :3]
+    dist = np.linalg.norm(p[:, None] - p[None], axis=2)
+    dist[np.arange(len(p)), np.arange(len(p))] = np.inf
+    assert dist.min() >= 15.0
+    assert res.objective_goal >= res.objective_start
