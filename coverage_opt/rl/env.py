@@ -218,7 +218,7 @@ class ViewpointInterpEnv(gym.Env):
     >>> env = ViewpointInterpEnv(make_scene(frames=5, points=50), initial_poses(),
     ...                          goal_poses())
     >>> obs, info = env.reset(seed=0)
-    >>> obs.shape, env.action_space.n
+    >>> obs.shape, int(env.action_space.n)
     ((69,), 49)
     """
 
