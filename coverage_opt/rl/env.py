@@ -139,19 +139,19 @@ def random_pose_pair(rng: np.random.Generator, n_cameras: int, scene, horizon: i
     Starts cluster near the middle of the wall, goals spread out; both look at points
     of the scene (with noise). The goal is pulled toward the start until the unit steps
     between them fill a random fraction in ``fill`` of the horizon, and cameras stay
-    at least ``3 d_col`` apart at both ends.
+    at least ``2 d_col`` apart at both ends.
     """
     steps = Steps.for_scene(scene) if steps is None else steps
     wall = scene.wall
     off = float(scene.wall_offset[0])
 
     def spread(lo, hi):
-        for _ in range(max_tries):
+        for _ in range(50 * max_tries):
             xy = rng.uniform(lo, hi, (n_cameras, 2))
             if n_cameras < 2:
                 return xy
             d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + np.eye(n_cameras) * 1e9
-            if d.min() >= 3 * d_col:
+            if d.min() >= 2 * d_col:
                 return xy
         raise InvalidParameterError("could not draw separated camera positions")
 
@@ -165,7 +165,7 @@ def random_pose_pair(rng: np.random.Generator, n_cameras: int, scene, horizon: i
         return p
 
     for _ in range(max_tries):
-        start = poses_at(spread(-60, 60), 40)
+        start = poses_at(spread(-70, 70), 40)
         goal = poses_at(spread(-180, 180), 100)
         total = np.abs(steps_to_goal(start, goal, steps)).sum()
         want = rng.uniform(*fill) * horizon
@@ -176,7 +176,7 @@ def random_pose_pair(rng: np.random.Generator, n_cameras: int, scene, horizon: i
             goal = wall.place(goal, off)
         if n_cameras > 1:
             d = np.linalg.norm(goal[:, None, :2] - goal[None, :, :2], axis=-1)
-            if (d + np.eye(n_cameras) * 1e9).min() < 3 * d_col:
+            if (d + np.eye(n_cameras) * 1e9).min() < 2 * d_col:
                 continue
         if np.abs(steps_to_goal(start, goal, steps)).sum() <= horizon - 1:
             return start, goal
