@@ -305,6 +305,9 @@ def load_policy(path) -> Policy:
         The file is missing, truncated, tampered with, or not a policy of this schema.
     """
     path = Path(path)
+    if path.is_file() and not zipfile.is_zipfile(path):
+        raise InvalidFileError(path, "not a policy .npz: no zip archive (truncated, damaged "
+                                     "or another kind of file)")
     try:
         with np.load(path, allow_pickle=False) as z:
             files = set(z.files)
