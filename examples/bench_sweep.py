@@ -100,13 +100,16 @@ def main(argv=None) -> int:
                 meas = []
                 for _ in range(args.repeats if label == "chunked" else 1):
                     cpu0 = sum(client.run(time.process_time).values())
+                    main0 = time.process_time()
                     dt, rows = _timed(lambda s=size: solve_many(
                         tasks, scene=spec, scheduler=client, progress=False, chunk_size=s))
                     cpu = sum(client.run(time.process_time).values()) - cpu0
+                    main_cpu = time.process_time() - main0
                     assert _strip(rows) == _strip(ref), "rows differ from the serial run"
                     comp = sum(r["wall_time_s"] + r["build_time_s"] for r in rows)
                     meas.append({"wall": dt, "compute": comp / n,
-                                 "overhead": (w * dt - comp) / n, "cores": cpu / dt})
+                                 "overhead": (w * dt - comp) / n, "cores": cpu / dt,
+                                 "main": main_cpu / dt})
                 med = sorted(meas, key=lambda m: m["wall"])[len(meas) // 2]
                 runs[label] = (med, [m["wall"] for m in meas], size)
         results[w] = runs
@@ -115,8 +118,8 @@ def main(argv=None) -> int:
         for label, (m, times, size) in runs.items():
             print(f"  {label:<18} (chunk {size:>2}): median {m['wall']:.2f} s [{_fmt(times)}];"
                   f" compute {m['compute'] * 1e3:.2f} ms/task, overhead "
-                  f"{m['overhead'] * 1e3:.2f} ms/task; the workers got {m['cores']:.2f} "
-                  f"CPU cores")
+                  f"{m['overhead'] * 1e3:.2f} ms/task; CPU cores used by the workers "
+                  f"{m['cores']:.2f}, by this process (scheduler, client) {m['main']:.2f}")
 
     for label in ("chunked", "one task per call"):
         m1, m2 = results[1][label][0], results[2][label][0]
