@@ -159,6 +159,17 @@ def test_bad_input_fails_before_any_work(tmp_path):
                    progress=False)
 
 
+@settings(max_examples=5, deadline=None)
+@given(st.randoms(use_true_random=False), st.integers(1, 5))
+def test_rows_do_not_depend_on_task_order_or_chunking(rnd, chunk):
+    tasks = build_tasks(range(3), "exhaustive", cameras=[2, 3], budgets=[10.0, None])
+    ref = solve_many(tasks, scene=SPEC, workers=0, progress=False)
+    shuffled = list(tasks)
+    rnd.shuffle(shuffled)
+    rows = solve_many(shuffled, scene=SPEC, workers=0, progress=False, chunk_size=chunk)
+    assert strip(rows) == strip(ref)
+
+
 # ----------------------------------------------------------------------- output file
 
 def test_rerun_skips_finished_tasks_and_tolerates_a_cut_last_line(tmp_path):
