@@ -1,8 +1,9 @@
 """``bnb``: an exact depth-first branch and bound written for this structure.
 
-Cameras are fixed one at a time (one candidate each), in an order fixed at the root
-(the camera whose choice moves the bound most first). At a node with coverage sums
-``s`` of the fixed cameras and remaining budget ``B``:
+Cameras are fixed one at a time (one candidate each). A node keeps only its live
+points (those whose value can still change: covered and hopeless points become a
+constant), so deep nodes are cheap. At a node with coverage sums ``s`` of the fixed
+cameras and remaining budget ``B``:
 
 - binary semantics: each uncovered point that can still be covered is charged to one
   remaining camera, the one with the fewest candidates that keep the point coverable
@@ -16,8 +17,10 @@ Cameras are fixed one at a time (one candidate each), in an order fixed at the r
   ``lam * B + sum_i max_k (G[i, k] - lam * c[i, k])`` is a bound (``c`` the cost
   above camera ``i``'s cheapest); a few values of ``lam`` are tried;
 - a child's bound is the parent's with the branching camera's term replaced by the
-  candidate's own, so children are pruned before they are visited and visited best
-  first; the last two cameras are evaluated in one vectorised step.
+  candidate's own (or, if lower, the point-wise bound with every other unfixed camera
+  at its best), so children are pruned before they are visited and visited best
+  first. The node branches on the camera with the fewest surviving children; the last
+  two cameras are evaluated in one vectorised step.
 
 The incumbent starts from a greedy selection and swaps (:func:`solvers.presolve.
 greedy_start`). The status is ``optimal`` only when the tree is exhausted; on a time
@@ -39,168 +42,170 @@ _LAMBDA_STEPS = np.array([0.0, 0.03, 0.1, 0.3, 1.0, 3.0])
 
 
 class _Search:
-    def __init__(self, pre, deadline: Deadline, tabulate_elems: int, strong_from: int = 4):
+    """Depth-first search; every node works only on its live points.
+
+    A node holds the unfixed cameras ``rem``, their coverage ``A (R, K, P)`` restricted
+    to the points whose value can still change, the sums ``s (P,)`` of the fixed
+    cameras there, the weights and the value ``const`` already earned elsewhere.
+    """
+
+    def __init__(self, pre, deadline: Deadline, tabulate_elems: int):
         self.pre = pre
         self.deadline = deadline
         self.binary = pre.semantics == "binary"
         A, cost, mask = pre.padded()
-        self.A, self.cost, self.mask = A, cost, mask
-        self.w = pre.weights
+        self.A0, self.cost, self.mask = A, cost, mask
         self.n_c = A.shape[0]
         self.budget = np.inf if pre.budget is None else pre.budget + 1e-9
         self.cmin = np.array([c.min() for c in pre.cost])
+        self.cheapest = np.array([int(np.argmin(c)) for c in pre.cost])
         self.thr = 2.0 - BINARY_TOL
         self.tabulate_elems = tabulate_elems
-        self.strong_from = strong_from
         self.nodes = 0
         self.pruned = 0
         self.timed_out = False
         self.best_obj = -np.inf
         self.best_sel = None
+        self.root_bound = None
 
-    # -- values ----------------------------------------------------------------------
-    def value(self, sums) -> np.ndarray:
+    def value(self, sums, w) -> np.ndarray:
         if self.binary:
-            return (sums >= self.thr) @ self.w
-        return np.minimum(1.0, 0.5 * sums) @ self.w
+            return (sums >= self.thr) @ w
+        return np.minimum(1.0, 0.5 * sums) @ w
 
     def offer(self, obj: float, local) -> None:
         if obj > self.best_obj + 1e-12:
             self.best_obj = float(obj)
             self.best_sel = np.array(local, dtype=np.int64)
 
-    # -- bound -----------------------------------------------------------------------
-    def terms(self, s, rem, b_rem):
-        """Constant part, G (R, K) and the relative costs (R, K) (inf: unaffordable)."""
-        A = self.A[rem]
-        cmin = self.cmin[rem]
-        slack = b_rem - (cmin.sum() - cmin)
-        ok = self.mask[rem] & (self.cost[rem] <= slack[:, None])
-        crel = np.where(ok, self.cost[rem] - cmin[:, None], np.inf)
-        Aok = np.where(ok[:, :, None], A, 0.0)
-        w = self.w
-        if self.binary:
-            covered = s >= self.thr
-            const = float(w[covered].sum())
-            u = Aok.max(axis=1)                          # (R, P)
-            U = u.sum(axis=0)
-            live = ~covered & (s + U >= self.thr)
-            if not live.any():
-                return const, np.zeros(ok.shape), crel, ok
-            sl = s[live]
-            rest = (U[live] - u[:, live])                # (R, P')
-            psi = (sl[None, None, :] + Aok[:, :, live] + rest[:, None, :] >= self.thr)
-            psi &= ok[:, :, None]
-            counts = psi.sum(axis=1)                     # (R, P')
-            # cameras that cannot change the point (all candidates keep it) get no charge
-            counts = np.where(u[:, live] > 0, counts, np.iinfo(np.int64).max)
-            owner = np.argmin(counts, axis=0)
-            charge = np.zeros((len(rem), sl.shape[0]))
-            charge[owner, np.arange(sl.shape[0])] = w[live]
-            G = np.einsum("rkp,rp->rk", psi, charge)
-            return const, G, crel, ok
-        base = np.minimum(1.0, 0.5 * s)
-        const = float(base @ w)
-        gain = np.minimum(1.0, 0.5 * (s[None, None, :] + Aok)) - base
-        G = gain @ w
-        return const, np.where(ok, G, 0.0), crel, ok
-
-    def bound(self, const, G, crel, b_rel):
-        """Best Lagrangian bound and its per-camera terms (for the children)."""
-        if not np.isfinite(b_rel):
-            terms = np.where(np.isfinite(crel), G, -np.inf)
-            return const + float(terms.max(axis=1).sum()), 0.0
-        scale = max(float(G.max()), 1e-12) / max(b_rel, 1e-9)
-        lams = _LAMBDA_STEPS * scale
-        vals = np.where(np.isfinite(crel)[None], G[None] - lams[:, None, None] *
-                        np.where(np.isfinite(crel), crel, 0.0)[None], -np.inf)
-        tot = lams * b_rel + vals.max(axis=2).sum(axis=1)
-        t = int(np.argmin(tot))
-        return const + float(tot[t]), float(lams[t])
-
-    # -- search ----------------------------------------------------------------------
-    def run(self, order, start_local):
-        self.order = list(order)
-        n_p = self.w.shape[0]
-        best_a = np.where(self.mask[:, :, None], self.A, 0.0).max(axis=1)[self.order]
-        # u_suffix[d]: sum over cameras order[d:] of their best value per point
-        self.u_suffix = np.vstack([np.cumsum(best_a[::-1], axis=0)[::-1], np.zeros((1, n_p))])
-        cm = self.cmin[self.order]
-        self.cmin_suffix = np.append(np.cumsum(cm[::-1])[::-1], 0.0)
-        s0 = np.zeros(self.w.shape[0])
+    def run(self, start_local):
         if start_local is not None:
             sums = sum(self.pre.a[i][start_local[i]] for i in range(self.n_c))
-            self.offer(float(self.value(sums)), start_local)
-        local = np.zeros(self.n_c, dtype=np.int64)
-        self._node(0, s0, self.budget, local)
+            self.offer(float(self.value(sums, self.pre.weights)), start_local)
+        local = np.array(self.cheapest, dtype=np.int64)
+        self._node(np.arange(self.n_c), self.A0, np.zeros(self.A0.shape[2]),
+                   self.pre.weights, 0.0, self.budget, local)
 
-    def _finish_two(self, s, b_rem, local):
-        i1, i2 = self.order[-2], self.order[-1]
-        A1, A2 = self.A[i1], self.A[i2]
-        c = self.cost[i1][:, None] + self.cost[i2][None, :]
-        feas = self.mask[i1][:, None] & self.mask[i2][None, :] & (c <= b_rem)
+    # -- leaves ----------------------------------------------------------------------
+    def _finish(self, rem, A, s, w, const, b_rem, local):
+        if len(rem) == 1:
+            i = rem[0]
+            feas = self.mask[i] & (self.cost[i] <= b_rem)
+            vals = np.where(feas, self.value(s[None, :] + A[0], w), -np.inf)
+            k = int(np.argmax(vals))
+            if feas[k] and const + vals[k] > self.best_obj + 1e-12:
+                local[i] = k
+                self.offer(const + float(vals[k]), local)
+            return
+        # every combination of the last two cameras in one step
+        n_k = A.shape[1]
+        c = np.zeros(())
+        feas = np.ones((), dtype=bool)
+        sums = s
+        for r, i in enumerate(rem):
+            shape = [1] * len(rem)
+            shape[r] = n_k
+            c = c + self.cost[i].reshape(shape)
+            feas = feas & self.mask[i].reshape(shape)
+            sums = sums + A[r].reshape(shape + [A.shape[2]])
+        feas = feas & (c <= b_rem)
         if not feas.any():
             return
-        sums = s[None, None, :] + A1[:, None, :] + A2[None, :, :]
-        vals = self.value(sums)
-        vals = np.where(feas, vals, -np.inf)
-        flat = int(np.argmax(vals))
-        k1, k2 = divmod(flat, vals.shape[1])
-        if vals[k1, k2] > self.best_obj + 1e-12:
-            local[i1], local[i2] = k1, k2
-            self.offer(float(vals[k1, k2]), local)
+        vals = np.where(feas, self.value(sums, w), -np.inf)
+        ks = np.unravel_index(int(np.argmax(vals)), vals.shape)
+        if const + vals[ks] > self.best_obj + 1e-12:
+            local[rem] = ks
+            self.offer(const + float(vals[ks]), local)
 
-    def _finish_one(self, s, b_rem, local):
-        i = self.order[-1]
-        feas = self.mask[i] & (self.cost[i] <= b_rem)
-        if not feas.any():
-            return
-        vals = np.where(feas, self.value(s[None, :] + self.A[i]), -np.inf)
-        k = int(np.argmax(vals))
-        if vals[k] > self.best_obj + 1e-12:
-            local[i] = k
-            self.offer(float(vals[k]), local)
-
-    def _node(self, depth, s, b_rem, local):
+    # -- nodes -----------------------------------------------------------------------
+    def _node(self, rem, A, s, w, const, b_rem, local):
         self.nodes += 1
-        if self.nodes % 64 == 0 and self.deadline.expired():
+        if self.nodes % 32 == 0 and self.deadline.expired():
             self.timed_out = True
             return
-        left = self.n_c - depth
-        if left == 1:
-            self._finish_one(s, b_rem, local)
+        R = len(rem)
+        if R == 1 or (R == 2 and A.shape[1] ** 2 * A.shape[2] <= self.tabulate_elems):
+            self._finish(rem, A, s, w, const, b_rem, local)
             return
-        if left == 2 and self.A.shape[1] ** 2 * self.A.shape[2] <= self.tabulate_elems:
-            self._finish_two(s, b_rem, local)
+        cmin = self.cmin[rem]
+        slack = b_rem - (cmin.sum() - cmin)
+        cost = self.cost[rem]
+        ok = self.mask[rem] & (cost <= slack[:, None])
+        if not ok.any(axis=1).all():
             return
-        rem = self.order[depth:]
-        i = rem[0]
-        # cheap child bounds: every later camera at its best for every point at once
-        child_ub = self.value(s[None, :] + self.A[i] + self.u_suffix[depth + 1][None, :])
-        ok_i = self.mask[i] & (self.cost[i] <= b_rem - self.cmin_suffix[depth + 1])
-        if left >= self.strong_from:
-            const, G, crel, ok = self.terms(s, rem, b_rem)
-            b_rel = b_rem - self.cmin[rem].sum()
-            ub, lam = self.bound(const, G, crel, b_rel)
-            if ub <= self.best_obj + 1e-12:
-                self.pruned += 1
-                return
-            # children of camera i, each with the parent's bound at lam
-            fin = np.isfinite(crel)
-            red = np.where(fin, G - lam * np.where(fin, crel, 0.0), -np.inf)
-            others = red[1:].max(axis=1).sum() if len(rem) > 1 else 0.0
-            strong = const + (lam * b_rel if lam else 0.0) + others + red[0]
-            child_ub = np.minimum(child_ub, strong)
-            ok_i &= ok[0]
-        for k in np.argsort(-child_ub, kind="stable"):
-            if child_ub[k] <= self.best_obj + 1e-12:
+        Aok = np.where(ok[:, :, None], A, 0.0)
+        u = Aok.max(axis=1)                                  # (R, P)
+        U = u.sum(axis=0)
+        if self.binary:
+            covered = s >= self.thr
+            live = ~covered & (s + U >= self.thr)
+            const = const + float(w[covered].sum())
+        else:
+            sat = s >= 2.0
+            live = ~sat & (U > 0)
+            const = const + float(np.minimum(1.0, 0.5 * s[~live]) @ w[~live])
+        if not live.any():
+            # nothing left to gain: complete with the cheapest candidates
+            local[rem] = self.cheapest[rem]
+            self.offer(const, local)
+            return
+        if not live.all():
+            A, Aok, s, w, u, U = A[:, :, live], Aok[:, :, live], s[live], w[live], \
+                u[:, live], U[live]
+        # cheap child bounds: the other unfixed cameras at their best for each point
+        reach = s[None, None, :] + Aok + (U[None, :] - u)[:, None, :]
+        if self.binary:
+            psi = (reach >= self.thr) & ok[:, :, None]
+            cheap = const + (psi @ w)
+            counts = psi.sum(axis=1)
+            # each point is charged to the camera with the fewest candidates keeping
+            # it coverable (cameras that cannot change it are never charged)
+            counts = np.where(u > 0, counts, np.iinfo(np.int64).max)
+            owner = np.argmin(counts, axis=0)
+            charge = np.zeros_like(u)
+            charge[owner, np.arange(u.shape[1])] = w
+            G = np.einsum("rkp,rp->rk", psi, charge)
+        else:
+            cheap = const + np.minimum(1.0, 0.5 * reach) @ w
+            base = np.minimum(1.0, 0.5 * s)
+            G = (np.minimum(1.0, 0.5 * (s[None, None, :] + Aok)) - base) @ w
+            const_soft = float(base @ w)
+        crel = np.where(ok, cost - cmin[:, None], 0.0)
+        b_rel = b_rem - cmin.sum()
+        if np.isfinite(b_rel):
+            scale = max(float(G.max()), 1e-12) / max(b_rel, 1e-9)
+            lams = _LAMBDA_STEPS * scale
+        else:
+            lams = np.zeros(1)
+        red = np.where(ok[None], G[None] - lams[:, None, None] * crel[None], -np.inf)
+        best_red = red.max(axis=2)                            # (L, R)
+        tot = best_red.sum(axis=1) + (lams * b_rel if np.isfinite(b_rel) else 0.0)
+        t = int(np.argmin(tot))
+        ub = const + (0.0 if self.binary else const_soft) + float(tot[t])
+        if self.root_bound is None:
+            self.root_bound = ub
+        if ub <= self.best_obj + 1e-12:
+            self.pruned += 1
+            return
+        strong = ub - best_red[t][:, None] + red[t]          # (R, K)
+        child_ub = np.where(ok, np.minimum(strong, cheap), -np.inf)
+        alive = child_ub > self.best_obj + 1e-12
+        n_alive = alive.sum(axis=1)
+        # branch where the fewest children survive (then the most decisive camera)
+        r = int(np.lexsort((-(child_ub.max(axis=1) - np.where(ok, child_ub, np.inf)
+                              .min(axis=1)), n_alive))[0])
+        i = rem[r]
+        rest = np.delete(np.arange(R), r)
+        rem_child, A_child = rem[rest], A[rest]
+        for k in np.argsort(-child_ub[r], kind="stable"):
+            if child_ub[r, k] <= self.best_obj + 1e-12:
                 break
-            if not ok_i[k]:
-                continue
             local[i] = k
-            self._node(depth + 1, s + self.A[i, k], b_rem - self.cost[i, k], local)
+            self._node(rem_child, A_child, s + A[r, k], w, const, b_rem - self.cost[i, k],
+                       local)
             if self.timed_out:
                 return
+        local[i] = self.cheapest[i]
 
 
 class BranchAndBoundSolver(Solver):
@@ -209,10 +214,8 @@ class BranchAndBoundSolver(Solver):
     Parameters
     ----------
     tabulate_elems : int
-        The last two cameras are enumerated together when ``K**2 * P`` is at most this.
-    strong_from : int
-        Nodes with at least this many unfixed cameras compute the charged bound;
-        deeper nodes use only the cheap one (every camera at its best per point).
+        The last two cameras are enumerated together when ``K**2 * P`` is at most
+        this, ``P`` the node's live points.
 
     Examples
     --------
@@ -226,35 +229,27 @@ class BranchAndBoundSolver(Solver):
     exact = True
     provides_bound = True
 
-    def __init__(self, tabulate_elems: int = 400_000, strong_from: int = 3):
+    def __init__(self, tabulate_elems: int = 400_000):
         if isinstance(tabulate_elems, bool) or not isinstance(tabulate_elems, int) \
                 or tabulate_elems < 0:
             raise InvalidParameterError(
                 f"tabulate_elems must be an integer >= 0, got {tabulate_elems!r}")
-        if isinstance(strong_from, bool) or not isinstance(strong_from, int) or strong_from < 1:
-            raise InvalidParameterError(f"strong_from must be an integer >= 1, got {strong_from!r}")
         self.tabulate_elems = tabulate_elems
-        self.strong_from = strong_from
 
     def _solve(self, instance, deadline: Deadline, seed):
         pre = presolve(instance)
-        n_c = pre.n_cameras
         start = greedy_start(pre)
         stats = dict(pre.stats)
         if pre.n_points == 0:
             return pre.to_original(start), SolveStatus.OPTIMAL, pre.constant, stats
-        search = _Search(pre, deadline, self.tabulate_elems, self.strong_from)
-        # the camera whose choice moves the root bound most is branched on first
-        const, G, crel, _ = search.terms(np.zeros(pre.n_points), list(range(n_c)), search.budget)
-        fin = np.isfinite(crel)
-        spread = np.where(fin, G, -np.inf).max(axis=1) - np.where(fin, G, np.inf).min(axis=1)
-        order = [int(i) for i in np.argsort(-spread, kind="stable")]
-        b_rel = search.budget - search.cmin.sum()
-        root_ub, _ = search.bound(const, G, crel, b_rel)
-        search.run(order, start)
-        stats.update(nodes=search.nodes, pruned=search.pruned, root_bound=root_ub + pre.constant)
+        search = _Search(pre, deadline, self.tabulate_elems)
+        search.run(start)
+        root = search.root_bound
+        stats.update(nodes=search.nodes, pruned=search.pruned,
+                     root_bound=None if root is None else root + pre.constant)
         sel = pre.to_original(search.best_sel)
         obj = search.best_obj + pre.constant
         if search.timed_out:
-            return sel, SolveStatus.TIME_LIMIT, max(root_ub + pre.constant, obj), stats
+            bound = None if root is None else max(root + pre.constant, obj)
+            return sel, SolveStatus.TIME_LIMIT, bound, stats
         return sel, SolveStatus.OPTIMAL, obj, stats

@@ -18,7 +18,6 @@ model solve in well under a second at paper scale.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from itertools import combinations
 
 import numpy as np
 import scipy.sparse as sp
@@ -83,22 +82,22 @@ class MilpModel:
         return x
 
 
-def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 3,
-               presolved: bool = True, aggregate: bool = True) -> MilpModel:
+def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
+               presolved: bool = True) -> MilpModel:
     """Build the coverage MILP (SPEC section 5) as sparse arrays.
 
     Parameters
     ----------
     instance_or_pre : Instance or Presolved
     strengthen : bool
-        Add the hull inequalities of the binary threshold (module docstring).
-    max_subset : int
-        Largest camera set ``T`` enumerated for them.
+        Binary semantics: state the threshold through contribution columns ``y_ij``
+        with the hull inequalities of the module docstring (False: the plain rows
+        ``2 v_j <= sum a C`` of SPEC section 5).
+    max_subset : {1, 2}
+        Largest camera set ``T`` enumerated for the hull inequalities (sets of two
+        matter only where coverage values are fractional).
     presolved : bool
         When given an Instance, presolve it first (otherwise only the identity map).
-    aggregate : bool
-        Binary semantics: one continuous column ``y_ij`` per camera and point, so
-        that the threshold rows are short (False: the rows hold the ``C`` directly).
 
     Examples
     --------
@@ -107,6 +106,8 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 3,
     >>> m.A.shape[1] == m.c.shape[0]
     True
     """
+    if max_subset not in (1, 2):
+        raise InvalidParameterError(f"max_subset must be 1 or 2, got {max_subset!r}")
     if isinstance(instance_or_pre, Presolved):
         pre = instance_or_pre
     else:
@@ -117,102 +118,104 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 3,
     col_cam = np.concatenate([np.full(len(c), i) for i, c in enumerate(pre.candidates)])
     col_pos = np.concatenate([np.arange(len(c)) for c in pre.candidates])
     n_x = col_cam.shape[0]
-    n_col = n_x + n_p
     a_cols = np.concatenate(pre.a, axis=0) if n_p else np.zeros((n_x, 0))  # (n_x, P)
     rows, cols, vals, lo, hi, names = [], [], [], [], [], []
+    n_rows = [0]
 
-    def add_row(c_idx, c_val, low, high, name):
-        r = len(lo)
-        rows.append(np.full(len(c_idx), r))
-        cols.append(np.asarray(c_idx, dtype=np.int64))
-        vals.append(np.asarray(c_val, dtype=float))
-        lo.append(low)
-        hi.append(high)
-        names.append(name)
+    def add_rows(count, low, high, label):
+        """Reserve ``count`` rows; returns the index of the first."""
+        first = n_rows[0]
+        n_rows[0] += count
+        lo.append(np.full(count, low, dtype=float))
+        hi.append(np.full(count, high, dtype=float))
+        names.extend(label(t) for t in range(count))
+        return first
 
-    for i in range(n_c):
-        idx = np.flatnonzero(col_cam == i)
-        add_row(idx, np.ones(idx.size), 1.0, 1.0, f"one_{i}")
-    costs = np.concatenate(pre.cost)
+    def add_entries(r, c, v):
+        rows.append(np.asarray(r, dtype=np.int64).ravel())
+        cols.append(np.asarray(c, dtype=np.int64).ravel())
+        vals.append(np.broadcast_to(np.asarray(v, dtype=float), np.shape(r)).ravel())
+
+    r0 = add_rows(n_c, 1.0, 1.0, lambda t: f"one_{t}")
+    add_entries(r0 + col_cam, np.arange(n_x), 1.0)
     if pre.budget is not None:
-        add_row(np.arange(n_x), costs, -np.inf, pre.budget, "budget")
-    # coefficient tightening: a value that cannot reach the threshold even with every
-    # other camera at its best never matters, and zeros make more rows sparse
-    u_all = np.array([pre.a[i].max(axis=0) if n_p else np.zeros(0) for i in range(n_c)])
-    if binary and n_p:
-        others = u_all.sum(axis=0)[None, :] - u_all
-        useless = a_cols + others[col_cam] < 2.0 - 1e-9
-        a_cols = np.where(useless, 0.0, a_cols)
-        u_all = np.array([a_cols[col_cam == i].max(axis=0) for i in range(n_c)])
-    extra_lo, extra_hi, extra_int, extra_names = [], [], [], []
-    y_col = {}
-    if binary and aggregate:
-        # y_ij: camera i's contribution to point j, a continuous column of its own so
-        # that the threshold rows stay short
-        for j in range(n_p):
-            for i in np.flatnonzero(u_all[:, j] > 0):
-                y_col[(int(i), j)] = n_col + len(extra_lo)
-                extra_lo.append(0.0)
-                extra_hi.append(float(u_all[i, j]))
-                extra_int.append(False)
-                extra_names.append(f"y_{i}_{j}")
-        y_rows, y_cols_, y_vals = [], [], []
-        for t, ((i, j), col) in enumerate(y_col.items()):
-            idx = np.flatnonzero((col_cam == i) & (a_cols[:, j] > 0))
-            add_row(np.append(idx, col), np.append(-a_cols[idx, j], 1.0), 0.0, 0.0,
-                    f"y_{i}_{j}")
-            y_rows.append(np.full(idx.size, t))
-            y_cols_.append(idx)
-            y_vals.append(a_cols[idx, j])
+        r0 = add_rows(1, -np.inf, pre.budget, lambda t: "budget")
+        add_entries(np.full(n_x, r0), np.arange(n_x), np.concatenate(pre.cost))
+    v_col = n_x + np.arange(n_p)
+    n_col = n_x + n_p
+    extra_lo = np.zeros(0)
+    extra_hi = np.zeros(0)
+    extra_names: list = []
     Y = None
-    if y_col:
-        Y = sp.csr_matrix((np.concatenate(y_vals), (np.concatenate(y_rows),
-                                                    np.concatenate(y_cols_))),
-                          shape=(len(y_col), n_x))
-    for j in range(n_p):
-        col_a = a_cols[:, j]
-        nz = np.flatnonzero(col_a)
-        if binary:
-            seeing = np.flatnonzero(u_all[:, j] > 0)
-            if aggregate:
-                ys = np.array([y_col[(int(i), j)] for i in seeing], dtype=np.int64)
-                add_row(np.append(ys, n_x + j), np.append(-np.ones(ys.size), 2.0), -np.inf,
-                        0.0, f"p{j}")
-            else:
-                add_row(np.append(nz, n_x + j), np.append(-col_a[nz], 2.0), -np.inf, 0.0,
-                        f"p{j}")
-            if not strengthen:
-                continue
-            u = u_all[:, j]
-            for size in range(1, min(max_subset, seeing.size - 1) + 1):
-                for T in combinations(seeing.tolist(), size):
-                    rhs = 2.0 - u[list(T)].sum()
-                    if rhs <= 1e-9:
+    if binary and strengthen and n_p:
+        u = np.array([pre.a[i].max(axis=0) for i in range(n_c)])        # (n_c, P)
+        # coefficient tightening: a value that cannot reach the threshold even with
+        # every other camera at its best never matters
+        others = u.sum(axis=0)[None, :] - u
+        a_cols = np.where(a_cols + others[col_cam] < 2.0 - 1e-9, 0.0, a_cols)
+        u = np.array([a_cols[col_cam == i].max(axis=0) for i in range(n_c)])
+        sees = u > 0
+        # y_ij: camera i's contribution to point j, a column of its own so that the
+        # threshold rows stay short
+        pair_i, pair_j = np.nonzero(sees)
+        n_y = pair_i.size
+        y_of = np.full((n_c, n_p), -1, dtype=np.int64)
+        y_of[pair_i, pair_j] = n_col + np.arange(n_y)
+        extra_lo, extra_hi = np.zeros(n_y), u[pair_i, pair_j]
+        extra_names = [f"y_{i}_{j}" for i, j in zip(pair_i, pair_j, strict=True)]
+        r0 = add_rows(n_y, 0.0, 0.0, lambda t: f"y_{pair_i[t]}_{pair_j[t]}")
+        row_of = np.full((n_c, n_p), -1, dtype=np.int64)
+        row_of[pair_i, pair_j] = r0 + np.arange(n_y)
+        x_idx, j_idx = np.nonzero(a_cols)
+        add_entries(row_of[col_cam[x_idx], j_idx], x_idx, -a_cols[x_idx, j_idx])
+        add_entries(r0 + np.arange(n_y), n_col + np.arange(n_y), 1.0)
+        Y = sp.csr_matrix((a_cols[x_idx, j_idx],
+                           (row_of[col_cam[x_idx], j_idx] - r0, x_idx)), shape=(n_y, n_x))
+        # the threshold itself: 2 v_j <= sum_i y_ij
+        r0 = add_rows(n_p, -np.inf, 0.0, lambda t: f"p{t}")
+        add_entries(r0 + np.arange(n_p), v_col, 2.0)
+        add_entries(r0 + pair_j, y_of[pair_i, pair_j], -1.0)
+        # T = {i}: (2 - u_ij) v_j <= sum_{i' != i} y_i'j
+        ci, cj = np.nonzero(sees)
+        r0 = add_rows(ci.size, -np.inf, 0.0, lambda t: f"p{cj[t]}_{ci[t]}")
+        rid = r0 + np.arange(ci.size)
+        add_entries(rid, v_col[cj], 2.0 - u[ci, cj])
+        for other in range(n_c):
+            m = (ci != other) & sees[other, cj]
+            add_entries(rid[m], y_of[other, cj[m]], -1.0)
+        if max_subset >= 2:
+            for i1 in range(n_c):
+                for i2 in range(i1 + 1, n_c):
+                    rhs = 2.0 - u[i1] - u[i2]
+                    m = sees[i1] & sees[i2] & (rhs > 1e-9) & (sees.sum(axis=0) > 2)
+                    js = np.flatnonzero(m)
+                    if not js.size:
                         continue
-                    name = f"p{j}_" + "_".join(map(str, T))
-                    if aggregate:
-                        ys = np.array([y_col[(int(i), j)] for i in seeing if i not in T],
-                                      dtype=np.int64)
-                        add_row(np.append(ys, n_x + j), np.append(-np.ones(ys.size), rhs),
-                                -np.inf, 0.0, name)
-                    else:
-                        sel = nz[~np.isin(col_cam[nz], T)]
-                        add_row(np.append(sel, n_x + j), np.append(-col_a[sel], rhs),
-                                -np.inf, 0.0, name)
-        else:
-            add_row(np.append(nz, n_x + j), np.append(-0.5 * col_a[nz], 1.0), -np.inf, 0.0,
-                    f"p{j}")
-    n_extra = len(extra_lo)
+                    r0 = add_rows(js.size, -np.inf, 0.0,
+                                  lambda t, js=js, i1=i1, i2=i2: f"p{js[t]}_{i1}_{i2}")
+                    rid = r0 + np.arange(js.size)
+                    add_entries(rid, v_col[js], rhs[js])
+                    for other in range(n_c):
+                        if other in (i1, i2):
+                            continue
+                        mm = sees[other, js]
+                        add_entries(rid[mm], y_of[other, js[mm]], -1.0)
+    elif n_p:
+        # plain rows: 2 v_j <= sum a C (binary), v_j <= 0.5 sum a C (soft)
+        r0 = add_rows(n_p, -np.inf, 0.0, lambda t: f"p{t}")
+        add_entries(r0 + np.arange(n_p), v_col, 2.0 if binary else 1.0)
+        x_idx, j_idx = np.nonzero(a_cols)
+        add_entries(r0 + j_idx, x_idx, -(1.0 if binary else 0.5) * a_cols[x_idx, j_idx])
+    n_extra = extra_lo.shape[0]
     A = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(len(lo), n_col + n_extra))
+                      shape=(n_rows[0], n_col + n_extra))
     c = np.concatenate([np.zeros(n_x), pre.weights, np.zeros(n_extra)])
     col_names = [f"C_{col_cam[t]}_{pre.candidates[col_cam[t]][col_pos[t]]}"
                  for t in range(n_x)] + [f"v_{j}" for j in range(n_p)] + extra_names
-    return MilpModel(pre, c, pre.constant, A, np.array(lo, dtype=float),
-                     np.array(hi, dtype=float),
+    return MilpModel(pre, c, pre.constant, A, np.concatenate(lo), np.concatenate(hi),
                      np.concatenate([np.zeros(n_col), extra_lo]),
                      np.concatenate([np.ones(n_col), extra_hi]),
-                     np.array([True] * n_x + [binary] * n_p + extra_int, dtype=bool),
+                     np.array([True] * n_x + [binary] * n_p + [False] * n_extra, dtype=bool),
                      col_cam, col_pos, col_names, names, Y)
 
 

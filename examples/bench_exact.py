@@ -1,0 +1,128 @@
+"""Benchmark of the exact solvers against CP-SAT, all measured in one run.
+
+Instances (binary semantics, budget 40, Table 1 initial poses unless said):
+
+- ``a``: paper scale, 6 cameras x 9 candidates x 3200 points, half-FOV 35 degrees;
+- ``b``: hard, 6 x 17 candidates (steps 8 and 20 mm, rotations 0.08 and 0.2 rad)
+  x 3200 points, half-FOV 25 degrees;
+- ``c``: large, 12 cameras on a ring x 9 candidates x 20,000 points.
+
+For each solver: the median wall time to a proven optimum over ``--repeats`` runs
+(or its status at the cap), and the ratio to CP-SAT's median on the same instance.
+``cpsat-raw`` is CP-SAT with 2 workers on the instance as built (no presolve, no
+hint), the baseline; ``cpsat`` is the registered solver (shared presolve, greedy
+hint, 1 worker).
+
+Run::
+
+    python examples/bench_exact.py                 # full: cap 60 s, 3 repeats
+    python examples/bench_exact.py --quick         # cap 10 s, 1 repeat
+    python examples/bench_exact.py --instances a --frames 0,250 --plain
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+
+def ring_poses(wall, n: int = 12, radius: float = 70.0, tilt: float = 0.2) -> np.ndarray:
+    """``n`` poses on a ring of the wall, each tilted toward the ring's centre."""
+    ang = 2 * np.pi * np.arange(n) / n
+    x, y = radius * np.cos(ang), radius * np.sin(ang)
+    # positive Q_X tilts the view toward -x, positive Q_Y toward -y (SPEC section 2)
+    poses = np.column_stack([x, y, np.zeros(n), tilt * np.cos(ang), tilt * np.sin(ang)])
+    return wall.place(poses, 0.0)
+
+
+def build(which: str, frame: int):
+    from coverage_opt.geometry import CameraModel
+    from problems.instances import InstanceConfig, build_instance
+    from problems.scene import make_scene
+    from problems.table1 import initial_poses
+
+    if which == "a":
+        scene = make_scene(frames=frame + 1)
+        return build_instance(scene, frame, initial_poses(scene.wall))
+    if which == "b":
+        scene = make_scene(frames=frame + 1)
+        # steps 8 and 20 mm, rotations 0.08 and 0.2 rad: scales 2 and 5 of (4 mm, 0.04)
+        cfg = InstanceConfig(step=4.0, rot_step=0.04, scales=(2, 5),
+                             camera=CameraModel(fov_half=float(np.deg2rad(25.0))))
+        return build_instance(scene, frame, initial_poses(scene.wall), config=cfg)
+    if which == "c":
+        scene = make_scene(frames=frame + 1, points=20000)
+        return build_instance(scene, frame, ring_poses(scene.wall))
+    raise ValueError(which)
+
+
+def solvers(plain: bool):
+    from solvers.bnb import BranchAndBoundSolver
+    from solvers.cpsat import CpSatSolver
+    from solvers.milp_cvxpy import CvxpyMilpSolver
+    from solvers.milp_highs import HighsMilpSolver
+
+    out = {
+        "cpsat-raw": CpSatSolver(workers=2, presolve=False, hint=False),
+        "cpsat": CpSatSolver(),
+        "bnb": BranchAndBoundSolver(),
+        "milp-highs": HighsMilpSolver(),
+        "milp-cvxpy": CvxpyMilpSolver(),
+    }
+    if plain:
+        out["milp-plain"] = HighsMilpSolver(strengthen=False, presolve=False, warm_start=False)
+    return out
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--instances", default="a,b,c", help="comma-separated subset of a,b,c")
+    p.add_argument("--frames", default="0", help="comma-separated frames (default 0)")
+    p.add_argument("--cap", type=float, default=60.0, help="time cap per run, seconds")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--quick", action="store_true", help="cap 10 s, 1 repeat")
+    p.add_argument("--solvers", help="comma-separated subset of the solvers")
+    p.add_argument("--plain", action="store_true",
+                   help="also the plain MILP of SPEC section 5 in HiGHS (slow)")
+    args = p.parse_args(argv)
+    if args.quick:
+        args.cap, args.repeats = 10.0, 1
+    table = solvers(args.plain)
+    if args.solvers:
+        table = {k: v for k, v in table.items() if k in args.solvers.split(",")}
+    for which in args.instances.split(","):
+        for frame in [int(f) for f in args.frames.split(",")]:
+            t0 = time.perf_counter()
+            inst = build(which, frame)
+            print(f"\n== instance {which}, frame {frame}: {inst.n_cameras} cameras x "
+                  f"{inst.n_candidates} candidates x {inst.n_points} points "
+                  f"(built in {time.perf_counter() - t0:.1f} s), cap {args.cap:g} s, "
+                  f"{args.repeats} repeat(s)")
+            results = {}
+            for name, solver in table.items():
+                times, sol = [], None
+                for _ in range(args.repeats):
+                    sol = solver.solve(inst, time_limit=args.cap, seed=0)
+                    times.append(sol.wall_time_s)
+                    if sol.status.value != "optimal":
+                        break  # a capped run is not repeated
+                results[name] = (statistics.median(times), sol)
+            base = results.get("cpsat-raw")
+            ref = base[0] if base and base[1].status.value == "optimal" else None
+            print(f"{'solver':<11} {'status':<10} {'objective':>12} {'bound':>12} "
+                  f"{'median_s':>10} {'x cpsat-raw':>12}")
+            for name, (t, sol) in results.items():
+                obj = "-" if sol.objective is None else f"{sol.objective:.6f}"
+                bnd = "-" if sol.bound is None else f"{sol.bound:.6f}"
+                proven = sol.status.value == "optimal"
+                tt = f"{t:.4f}" if proven else f">{args.cap:g}"
+                ratio = f"{t / ref:.4f}" if (ref and proven) else "-"
+                print(f"{name:<11} {sol.status.value:<10} {obj:>12} {bnd:>12} {tt:>10} "
+                      f"{ratio:>12}")
+
+
+if __name__ == "__main__":
+    main()
