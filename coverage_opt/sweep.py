@@ -730,8 +730,10 @@ def local_cluster(n_workers: int, **kwargs):
     from distributed import LocalCluster
 
     n_workers = _int(n_workers, "workers", 1)
-    opts = dict(threads_per_worker=1, processes=True, dashboard_address=None,
-                silence_logs=logging.ERROR)
+    # The scheduler's HTTP server always starts; a free port spares the warning when
+    # 8787 is taken by another cluster.
+    opts = dict(threads_per_worker=1, processes=True, dashboard_address=":0",
+                scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
     opts.update(kwargs)
     # Nannies copy pre-spawn-environ into os.environ before they spawn, and prefer a
     # value already in os.environ (left there by an earlier cluster) to the config's.

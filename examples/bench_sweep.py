@@ -85,39 +85,42 @@ def main(argv=None) -> int:
           f" ms, instance build median "
           f"{statistics.median(r['build_time_s'] for r in ref) * 1e3:.2f} ms")
 
-    results = {}
-    for w in (1, 2):
-        chunk = args.chunk_size or _auto_chunk(n, w)
-        t0 = time.perf_counter()
-        with local_cluster(w) as cluster, \
-                Client(cluster, set_as_default=False) as client:
-            t_start = time.perf_counter() - t0
-            cold, _ = _timed(lambda c=chunk: solve_many(tasks, scene=spec, scheduler=client,
-                                                        progress=False, chunk_size=c))
+    # Both clusters stay up and their runs alternate, so that a change in the
+    # machine's load hits 1 and 2 workers alike.
+    with local_cluster(1) as c1, Client(c1, set_as_default=False) as cl1, \
+            local_cluster(2) as c2, Client(c2, set_as_default=False) as cl2:
+        clients = {1: cl1, 2: cl2}
+        for w, client in clients.items():
+            cold, _ = _timed(lambda cl=client, w=w: solve_many(
+                tasks, scene=spec, scheduler=cl, progress=False,
+                chunk_size=args.chunk_size or _auto_chunk(n, w)))
             client.run(_warm, spec)
-            runs = {}
-            for label, size in (("chunked", chunk), ("one task per call", 1)):
-                meas = []
-                for _ in range(args.repeats if label == "chunked" else 1):
-                    cpu0 = sum(client.run(time.process_time).values())
-                    main0 = time.process_time()
-                    dt, rows = _timed(lambda s=size: solve_many(
-                        tasks, scene=spec, scheduler=client, progress=False, chunk_size=s))
-                    cpu = sum(client.run(time.process_time).values()) - cpu0
-                    main_cpu = time.process_time() - main0
-                    assert _strip(rows) == _strip(ref), "rows differ from the serial run"
-                    comp = sum(r["wall_time_s"] + r["build_time_s"] for r in rows)
-                    meas.append({"wall": dt, "compute": comp / n,
-                                 "overhead": (w * dt - comp) / n, "cores": cpu / dt,
-                                 "main": main_cpu / dt})
-                med = sorted(meas, key=lambda m: m["wall"])[len(meas) // 2]
-                runs[label] = (med, [m["wall"] for m in meas], size)
-        results[w] = runs
-        print(f"{w} worker(s): cluster start {t_start:.2f} s, cold sweep (scene built in "
-              f"each worker) {cold:.2f} s")
-        for label, (m, times, size) in runs.items():
-            print(f"  {label:<18} (chunk {size:>2}): median {m['wall']:.2f} s [{_fmt(times)}];"
-                  f" compute {m['compute'] * 1e3:.2f} ms/task, overhead "
+            print(f"{w} worker(s): cold sweep (scene built in each worker) {cold:.2f} s")
+        meas = {(w, label): [] for w in clients for label in ("chunked", "one task per call")}
+        plan = [("chunked", None)] * args.repeats + [("one task per call", 1)]
+        for label, size in plan:
+            for w, client in clients.items():
+                size_w = size or args.chunk_size or _auto_chunk(n, w)
+                cpu0 = sum(client.run(time.process_time).values())
+                main0 = time.process_time()
+                dt, rows = _timed(lambda cl=client, s=size_w: solve_many(
+                    tasks, scene=spec, scheduler=cl, progress=False, chunk_size=s))
+                cpu = sum(client.run(time.process_time).values()) - cpu0
+                main_cpu = time.process_time() - main0
+                assert _strip(rows) == _strip(ref), "rows differ from the serial run"
+                comp = sum(r["wall_time_s"] + r["build_time_s"] for r in rows)
+                meas[w, label].append({"wall": dt, "compute": comp / n, "size": size_w,
+                                       "overhead": (w * dt - comp) / n, "cores": cpu / dt,
+                                       "main": main_cpu / dt})
+    results = {1: {}, 2: {}}
+    for (w, label), ms in meas.items():
+        med = sorted(ms, key=lambda m: m["wall"])[len(ms) // 2]
+        results[w][label] = (med, [m["wall"] for m in ms])
+    for w in (1, 2):
+        print(f"{w} worker(s), warm:")
+        for label, (m, times) in results[w].items():
+            print(f"  {label:<18} (chunk {m['size']:>2}): median {m['wall']:.2f} s "
+                  f"[{_fmt(times)}]; compute {m['compute'] * 1e3:.2f} ms/task, overhead "
                   f"{m['overhead'] * 1e3:.2f} ms/task; CPU cores used by the workers "
                   f"{m['cores']:.2f}, by this process (scheduler, client) {m['main']:.2f}")
 
