@@ -433,6 +433,19 @@ def read_rows(path, *, allow_partial_last: bool = True) -> list[dict]:
     return rows
 
 
+def _ends_whole(path) -> bool:
+    """Whether the file is empty, missing, or ends with a newline."""
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            if fh.tell() == 0:
+                return True
+            fh.seek(-1, os.SEEK_END)
+            return fh.read(1) == b"\n"
+    except FileNotFoundError:
+        return True
+
+
 def _row_line(row: dict) -> str:
     from coverage_opt.io import jsonable
 
@@ -454,7 +467,7 @@ def _write_sorted(path, rows: Iterable[dict]) -> None:
 
 
 class _Appender:
-    """Append rows line by line; flush each, fsync at most once a second.
+    """Append rows as whole lines; flush each batch, fsync at most once a second.
 
     A process crash loses nothing flushed; a power cut loses at most the last
     second, and at worst leaves a partial last line, which :func:`read_rows` drops.
@@ -464,8 +477,8 @@ class _Appender:
         self.fh = open(path, "a", encoding="utf-8")
         self.synced = time.monotonic()
 
-    def write(self, row: dict) -> None:
-        self.fh.write(_row_line(row))
+    def write(self, rows: Iterable[dict]) -> None:
+        self.fh.write("".join(_row_line(r) for r in rows))
         self.fh.flush()
         if time.monotonic() - self.synced > 1.0:
             os.fsync(self.fh.fileno())
@@ -618,7 +631,8 @@ def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
             ring_poses(c, wall)
     ctx = _context(scene_ref, poses, time_limit, config, solver_options)
 
-    done: dict = {}
+    on_file: dict = {}  # every row of the output file, by task, the last one winning
+    tidy = True  # the file holds each task once, sorted, and ends on a whole line
     if output is not None:
         from coverage_opt.cli.common import require_output_folder
 
@@ -629,17 +643,18 @@ def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
             raise InvalidFileError(output, "holds rows of another sweep (different scene, "
                                            "poses, time limit, configuration or solver "
                                            "options); choose another output file")
-        for r in old:  # a later row of a task supersedes an earlier one
-            done[task_key(r)] = r
-        # Start from a clean file: whole rows only, so appends never follow a cut line.
-        if old or Path(output).exists():
-            _write_sorted(output, done.values())
-        done = {k: r for k, r in done.items() if r.get("error") is None}
-    wanted = {task_key(t) for t in tasks}
+        for r in old:
+            on_file[task_key(r)] = r
+        keys = [task_key(r) for r in old]
+        tidy = all(a < b for a, b in zip(keys, keys[1:], strict=False))
+        if not _ends_whole(output):
+            # Drop the cut line first, so that appended rows never follow it.
+            _write_sorted(output, on_file.values())
+    done = {k: r for k, r in on_file.items() if r.get("error") is None}
     todo = [t for t in tasks if task_key(t) not in done]
-
+    wanted = {task_key(t) for t in tasks}
     rows = {k: r for k, r in done.items() if k in wanted}
-    appender = _Appender(output) if output is not None else None
+    appender = _Appender(output) if output is not None and todo else None
     bar = _progress(len(tasks), len(tasks) - len(todo), progress)
     try:
         if todo:
@@ -649,9 +664,9 @@ def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
         if appender is not None:
             appender.close()
         bar.close()
-    if output is not None:
-        merged = {task_key(r): r for r in read_rows(output)}
-        _write_sorted(output, merged.values())
+    if output is not None and (todo or not tidy):
+        on_file.update(rows)
+        _write_sorted(output, on_file.values())
     return sorted(rows.values(), key=task_key)
 
 
@@ -756,8 +771,8 @@ def _execute(todo, scene_ref, ctx, workers, scheduler, chunk_size, retries, rows
     def record(batch):
         for r in batch:
             rows[task_key(r)] = r
-            if appender is not None:
-                appender.write(r)
+        if appender is not None:
+            appender.write(batch)
         bar.update(len(batch))
 
     default_workers = os.cpu_count() or 1

@@ -276,7 +276,9 @@ def test_cli_sweep(tmp_path, capsys):
     rows = read_rows(out)
     assert len(rows) == 3 * 2 * 2 and all(r["error"] is None for r in rows)
     assert "12 tasks, 0 failed" in capsys.readouterr().out
+    ino = os.stat(out).st_ino
     assert main(args) == 0 and read_rows(out) == rows  # nothing left to do
+    assert os.stat(out).st_ino == ino  # and the finished file was left alone
     api = solve_many(build_tasks(range(1, 7, 2), "exhaustive", cameras=[3, 4],
                                  budgets=[20.0, None]),
                      scene=scene, workers=0, progress=False)
