@@ -133,7 +133,8 @@ class _Search:
         ok = self.mask[rem] & (cost <= slack[:, None])
         if not ok.any(axis=1).all():
             return
-        Aok = np.where(ok[:, :, None], A, 0.0)
+        all_ok = bool(ok.all())
+        Aok = A if all_ok else np.where(ok[:, :, None], A, 0.0)
         u = Aok.max(axis=1)                                  # (R, P)
         U = u.sum(axis=0)
         if self.binary:
@@ -144,28 +145,37 @@ class _Search:
             sat = s >= 2.0
             live = ~sat & (U > 0)
             const = const + float(np.minimum(1.0, 0.5 * s[~live]) @ w[~live])
-        if not live.any():
+        n_live = int(live.sum())
+        if n_live == 0:
             # nothing left to gain: complete with the cheapest candidates
             local[rem] = self.cheapest[rem]
             self.offer(const, local)
             return
-        if not live.all():
-            A, Aok, s, w, u, U = A[:, :, live], Aok[:, :, live], s[live], w[live], \
-                u[:, live], U[live]
-        # cheap child bounds: the other unfixed cameras at their best for each point
-        reach = s[None, None, :] + Aok + (U[None, :] - u)[:, None, :]
+        if n_live < 0.75 * live.size:
+            A, s, w, u, U = A[:, :, live], s[live], w[live], u[:, live], U[live]
+            Aok = A if all_ok else Aok[:, :, live]
+        elif n_live < live.size:
+            # few points left the game: zero weights are cheaper than copies (and keep
+            # them out of the children's sums too)
+            w = np.where(live, w, 0.0)
         if self.binary:
-            psi = (reach >= self.thr) & ok[:, :, None]
-            cheap = const + (psi @ w)
-            counts = psi.sum(axis=1)
+            # candidate k keeps point j coverable (the other unfixed cameras at their
+            # best) iff a_kj >= u_j - (s_j + U_j - 2)
+            psi = Aok >= (u - (s + U - self.thr)[None, :])[:, None, :]
+            if not all_ok:
+                psi &= ok[:, :, None]
+            psi_f = psi.astype(float)
+            cheap = const + psi_f @ w
+            counts = psi_f.sum(axis=1)
             # each point is charged to the camera with the fewest candidates keeping
             # it coverable (cameras that cannot change it are never charged)
-            counts = np.where(u > 0, counts, np.iinfo(np.int64).max)
+            counts[u <= 0] = np.inf
             owner = np.argmin(counts, axis=0)
             charge = np.zeros_like(u)
             charge[owner, np.arange(u.shape[1])] = w
-            G = np.einsum("rkp,rp->rk", psi, charge)
+            G = np.matmul(psi_f, charge[:, :, None])[:, :, 0]
         else:
+            reach = s[None, None, :] + Aok + (U[None, :] - u)[:, None, :]
             cheap = const + np.minimum(1.0, 0.5 * reach) @ w
             base = np.minimum(1.0, 0.5 * s)
             G = (np.minimum(1.0, 0.5 * (s[None, None, :] + Aok)) - base) @ w

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from coverage_opt.errors import InvalidParameterError, SolverUnavailableError
-from coverage_opt.model import SolveStatus
+from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
 from solvers.presolve import greedy_start, presolve
 
@@ -124,4 +124,11 @@ class CpSatSolver(Solver):
         # rounding of the weights: widen the bound by the largest possible error
         slack = len(terms) * (0.5 / _W_SCALE + n_c / _SCALE) + 1e-9
         bound = float(solver.BestObjectiveBound()) / denom + pre.constant + slack
-        return pre.to_original(local), status, bound, stats
+        sel = pre.to_original(local)
+        ev = evaluate(instance, sel)
+        if not ev.feasible:  # cannot happen with costs rounded up; kept as a guard
+            return None, SolveStatus.ERROR, None, stats
+        if status == SolveStatus.OPTIMAL and ev.objective < bound - 2 * slack - 1e-9:
+            # the integer model's optimum is not the real one (rounding)
+            status = SolveStatus.FEASIBLE
+        return sel, status, bound, stats

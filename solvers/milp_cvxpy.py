@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
-from coverage_opt.model import SolveStatus
+from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
 from solvers.milp_highs import MilpModel, build_milp
 
@@ -71,6 +71,9 @@ def one_hot_selection(model: MilpModel, xval, tol: float = 1e-4):
         if abs(v.sum() - 1.0) > tol or np.sum(v > 0.5) != 1:
             return None
     sel = model.selection(xval)
+    # back-end tolerances may stretch the budget row; the budget here is exact
+    if not evaluate(model.pre.instance, sel).feasible:
+        return None
     return sel
 
 
@@ -158,4 +161,7 @@ class CvxpyMilpSolver(Solver):
                 bound = -dual + model.offset
         if sel is None and status in (SolveStatus.OPTIMAL, SolveStatus.FEASIBLE):
             status = SolveStatus.ERROR
+        if status == SolveStatus.OPTIMAL and bound is not None and \
+                evaluate(instance, sel).objective < bound - 1e-6 * max(1.0, abs(bound)):
+            status = SolveStatus.FEASIBLE
         return sel, status, bound, stats

@@ -23,7 +23,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from coverage_opt.errors import InvalidParameterError
-from coverage_opt.model import SolveStatus
+from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
 from solvers.presolve import Presolved, greedy_start, presolve
 
@@ -403,11 +403,16 @@ def solve_highs(model: MilpModel, deadline: Deadline, *, mip_gap: float = 0.0,
     has_sol = info.primal_solution_status == highspy.kSolutionStatusFeasible
     sel = None
     if has_sol:
-        x = np.asarray(h.getSolution().col_value)
-        sel = model.selection(x)
-    elif start is not None and mapped != SolveStatus.INFEASIBLE:
+        sel = model.selection(np.asarray(h.getSolution().col_value))
+        # HiGHS accepts rows within its feasibility tolerance; the budget here is exact
+        if not evaluate(pre.instance, sel).feasible:
+            sel = None
+    if start is not None and mapped != SolveStatus.INFEASIBLE:
         # HiGHS may drop a start it cannot verify; the greedy selection is still valid
-        sel = pre.to_original(start)
+        greedy = pre.to_original(start)
+        if sel is None or evaluate(pre.instance, greedy).objective > \
+                evaluate(pre.instance, sel).objective + 1e-12:
+            sel = greedy
     bound = None
     dual = info.mip_dual_bound
     if np.isfinite(dual) and abs(dual) < 1e300 and mapped != SolveStatus.ERROR:
@@ -416,4 +421,9 @@ def solve_highs(model: MilpModel, deadline: Deadline, *, mip_gap: float = 0.0,
         mapped = SolveStatus.FEASIBLE
     if sel is None and mapped in (SolveStatus.OPTIMAL, SolveStatus.FEASIBLE):
         mapped = SolveStatus.ERROR
+    if mapped == SolveStatus.OPTIMAL and bound is not None:
+        # tolerances can let HiGHS count a point the exact threshold does not
+        obj = evaluate(pre.instance, sel).objective
+        if obj < bound - 1e-6 * max(1.0, abs(bound)):
+            mapped = SolveStatus.FEASIBLE
     return sel, mapped, bound, stats

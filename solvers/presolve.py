@@ -5,8 +5,8 @@ Every reduction keeps the optimum and maps back to the original indices:
 - candidates that cannot keep the budget even with every other camera at its
   cheapest are dropped;
 - points that no selection can cover become nothing and points that every selection
-  covers become a constant (:func:`solvers.exhaustive.reduce_points`); points with
-  identical coverage columns are merged, their weights summed;
+  covers become a constant (as in :func:`solvers.exhaustive.reduce_points`); points
+  with identical coverage columns are merged, their weights summed;
 - a candidate is dropped when another candidate of the same camera has at least its
   coverage on every remaining point at no more cost (the objective is monotone in
   the coverage in both semantics, so the other one is never worse). Of exact twins
@@ -23,7 +23,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coverage_opt.model import BINARY_TOL, Instance
-from solvers.exhaustive import reduce_points
 
 __all__ = ["Presolved", "presolve", "greedy_start", "improve"]
 
@@ -104,6 +103,21 @@ class Presolved:
         return np.minimum(1.0, 0.5 * sums)
 
 
+def _merge_identical(a: np.ndarray, w: np.ndarray):
+    """Merge points whose coverage columns are identical, summing their weights."""
+    n_p = a.shape[2]
+    if n_p < 2:
+        return a, w
+    # one byte string per column: a 1-D unique is much faster than unique(axis=0)
+    cols = np.ascontiguousarray(a.reshape(-1, n_p).T) + 0.0  # + 0.0 turns -0.0 into 0.0
+    keys = cols.view(np.dtype((np.void, cols.dtype.itemsize * cols.shape[1]))).ravel()
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    if first.size == n_p:
+        return a, w
+    w = np.bincount(inverse.ravel(), weights=w, minlength=first.size)
+    return np.ascontiguousarray(a[:, :, first]), w
+
+
 def _point_reduce(a: np.ndarray, w: np.ndarray, mask: np.ndarray, semantics: str):
     """Drop never/always points and merge identical columns (masked candidates ignored)."""
     big = np.where(mask[:, :, None], a, -np.inf).max(axis=1)
@@ -116,13 +130,8 @@ def _point_reduce(a: np.ndarray, w: np.ndarray, mask: np.ndarray, semantics: str
     constant = float(w[always].sum())
     keep = ~(never | always)
     a, w = a[:, :, keep], w[keep]
-    if a.shape[2] > 1:
-        # masked entries are zeroed first so that they do not split equal columns
-        cols = np.where(mask[:, :, None], a, 0.0).reshape(-1, a.shape[2]).T
-        uniq, inverse = np.unique(cols, axis=0, return_inverse=True)
-        if uniq.shape[0] < cols.shape[0]:
-            w = np.bincount(inverse.ravel(), weights=w, minlength=uniq.shape[0])
-            a = uniq.T.reshape(a.shape[0], a.shape[1], -1)
+    # masked entries are zeroed first so that they do not split equal columns
+    a, w = _merge_identical(np.where(mask[:, :, None], a, 0.0), w)
     return np.ascontiguousarray(a), np.asarray(w, dtype=float), constant
 
 
@@ -174,10 +183,7 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
     >>> pre.n_points <= 50 and all(len(c) >= 1 for c in pre.candidates)
     True
     """
-    if points:
-        a0, w0, const0 = reduce_points(instance)
-    else:
-        a0, w0, const0 = np.asarray(instance.coverage), np.asarray(instance.weights), 0.0
+    a0, w0, const0 = np.asarray(instance.coverage), np.asarray(instance.weights), 0.0
     m = np.asarray(instance.motion_cost, dtype=float)
     n_c, n_k = m.shape
     alive = np.ones((n_c, n_k), dtype=bool)
@@ -186,20 +192,22 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
         slack = instance.budget + _FEAS_TOL - (cheapest.sum() - cheapest)
         alive &= m <= slack[:, None]
     a, w, constant = a0, w0, const0
-    for _ in range(max_rounds):
+    if points:
+        a, w, constant = _point_reduce(a, w, alive, instance.semantics)
+    for _ in range(max_rounds if dominance else 0):
         changed = False
-        if dominance:
-            for i in range(n_c):
-                dom = _dominated(a[i], m[i], alive[i])
-                if dom.any():
-                    alive[i] &= ~dom
-                    changed = True
-        if points:
-            a2, w2, c2 = _point_reduce(a, w, alive, instance.semantics)
-            if a2.shape[2] != a.shape[2]:
+        for i in range(n_c):
+            dom = _dominated(a[i], m[i], alive[i])
+            if dom.any():
+                alive[i] &= ~dom
                 changed = True
-            a, w, constant = a2, w2, constant + c2
-        if not changed:
+        if not (changed and points):
+            break
+        # fewer candidates can make points constant, and fewer points more dominance
+        n_before = a.shape[2]
+        a, w, c2 = _point_reduce(a, w, alive, instance.semantics)
+        constant += c2
+        if a.shape[2] == n_before:
             break
     candidates = [np.flatnonzero(alive[i]) for i in range(n_c)]
     stats = {"points": int(instance.n_points), "points_kept": int(w.shape[0]),
