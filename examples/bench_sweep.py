@@ -9,8 +9,8 @@ what 100,000 such tasks would take.
     python examples/bench_sweep.py                  # 562 frames, greedy, 3 repeats
     python examples/bench_sweep.py --frames 0:100 --repeats 1 --solver exhaustive
 
-Workers are warmed (the scene built once in each) before the timed repeats; the
-first, cold run is reported apart. The machine's load average is printed: on a
+Workers are warmed (the scene built once in each) before the timed runs, which
+alternate between 1 and 2 workers and come first, the serial reference last. The machine's load average is printed: on a
 shared machine the ratios are only as good as the quiet they were measured in.
 """
 
@@ -72,6 +72,31 @@ def main(argv=None) -> int:
           f"Table 1 poses; load average before: {os.getloadavg()[0]:.2f} "
           f"on {os.cpu_count()} cores")
 
+    # Both clusters stay up and their runs alternate, so that a change in the
+    # machine's load hits 1 and 2 workers alike.
+    with local_cluster(1) as c1, Client(c1, set_as_default=False) as cl1, \
+            local_cluster(2) as c2, Client(c2, set_as_default=False) as cl2:
+        clients = {1: cl1, 2: cl2}
+        for w, client in clients.items():
+            warm, _ = _timed(lambda cl=client: cl.run(_warm, spec))
+            print(f"{w} worker(s): scene built in each worker in {warm:.2f} s")
+        all_rows = []
+        meas = {(w, label): [] for w in clients for label in ("chunked", "one task per call")}
+        plan = [("chunked", None)] * args.repeats + [("one task per call", 1)]
+        for label, size in plan:
+            for w, client in clients.items():
+                size_w = size or args.chunk_size or _auto_chunk(n, w)
+                cpu0 = sum(client.run(time.process_time).values())
+                main0 = time.process_time()
+                dt, rows = _timed(lambda cl=client, s=size_w: solve_many(
+                    tasks, scene=spec, scheduler=cl, progress=False, chunk_size=s))
+                cpu = sum(client.run(time.process_time).values()) - cpu0
+                main_cpu = time.process_time() - main0
+                all_rows.append(rows)
+                comp = sum(r["wall_time_s"] + r["build_time_s"] for r in rows)
+                meas[w, label].append({"wall": dt, "compute": comp / n, "size": size_w,
+                                       "overhead": (w * dt - comp) / n, "cores": cpu / dt,
+                                       "main": main_cpu / dt})
     t_serial = []
     for _ in range(args.repeats):
         dt, ref = _timed(lambda: solve_many(tasks, scene=spec, workers=0, progress=False))
@@ -85,33 +110,8 @@ def main(argv=None) -> int:
           f" ms, instance build median "
           f"{statistics.median(r['build_time_s'] for r in ref) * 1e3:.2f} ms")
 
-    # Both clusters stay up and their runs alternate, so that a change in the
-    # machine's load hits 1 and 2 workers alike.
-    with local_cluster(1) as c1, Client(c1, set_as_default=False) as cl1, \
-            local_cluster(2) as c2, Client(c2, set_as_default=False) as cl2:
-        clients = {1: cl1, 2: cl2}
-        for w, client in clients.items():
-            cold, _ = _timed(lambda cl=client, w=w: solve_many(
-                tasks, scene=spec, scheduler=cl, progress=False,
-                chunk_size=args.chunk_size or _auto_chunk(n, w)))
-            client.run(_warm, spec)
-            print(f"{w} worker(s): cold sweep (scene built in each worker) {cold:.2f} s")
-        meas = {(w, label): [] for w in clients for label in ("chunked", "one task per call")}
-        plan = [("chunked", None)] * args.repeats + [("one task per call", 1)]
-        for label, size in plan:
-            for w, client in clients.items():
-                size_w = size or args.chunk_size or _auto_chunk(n, w)
-                cpu0 = sum(client.run(time.process_time).values())
-                main0 = time.process_time()
-                dt, rows = _timed(lambda cl=client, s=size_w: solve_many(
-                    tasks, scene=spec, scheduler=cl, progress=False, chunk_size=s))
-                cpu = sum(client.run(time.process_time).values()) - cpu0
-                main_cpu = time.process_time() - main0
-                assert _strip(rows) == _strip(ref), "rows differ from the serial run"
-                comp = sum(r["wall_time_s"] + r["build_time_s"] for r in rows)
-                meas[w, label].append({"wall": dt, "compute": comp / n, "size": size_w,
-                                       "overhead": (w * dt - comp) / n, "cores": cpu / dt,
-                                       "main": main_cpu / dt})
+    assert all(_strip(rows) == _strip(ref) for rows in all_rows), \
+        "rows differ from the serial run"
     results = {1: {}, 2: {}}
     for (w, label), ms in meas.items():
         med = sorted(ms, key=lambda m: m["wall"])[len(ms) // 2]
