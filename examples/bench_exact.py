@@ -8,7 +8,8 @@ Instances (binary semantics, budget 40, Table 1 initial poses unless said):
 - ``c``: large, 12 cameras on a ring x 9 candidates x 20,000 points.
 
 For each solver: the median wall time to a proven optimum over ``--repeats`` runs
-(or its status at the cap), and the ratio to CP-SAT's median on the same instance.
+(solvers under 0.5 s get four extra runs; runs go round-robin over the solvers), or
+its status at the cap, and the ratio to CP-SAT's median on the same instance.
 ``cpsat-raw`` is CP-SAT with 2 workers on the instance as built (no presolve, no
 hint), the baseline; ``cpsat`` is the registered solver (shared presolve, greedy
 hint, 1 worker).
@@ -101,15 +102,22 @@ def main(argv=None) -> None:
                   f"{inst.n_candidates} candidates x {inst.n_points} points "
                   f"(built in {time.perf_counter() - t0:.1f} s), cap {args.cap:g} s, "
                   f"{args.repeats} repeat(s)")
-            results = {}
-            for name, solver in table.items():
-                times, sol = [], None
-                for _ in range(args.repeats):
+            # repeats go round-robin over the solvers so that the load of a shared
+            # machine falls on all of them alike; fast solvers get extra runs
+            times = {name: [] for name in table}
+            last = {}
+            for rep in range(args.repeats):
+                for name, solver in table.items():
+                    if name in last and last[name].status.value != "optimal":
+                        continue  # a capped run is not repeated
                     sol = solver.solve(inst, time_limit=args.cap, seed=0)
-                    times.append(sol.wall_time_s)
-                    if sol.status.value != "optimal":
-                        break  # a capped run is not repeated
-                results[name] = (statistics.median(times), sol)
+                    times[name].append(sol.wall_time_s)
+                    last[name] = sol
+                    if rep == 0 and sol.wall_time_s < 0.5 and sol.status.value == "optimal":
+                        for _ in range(4):
+                            times[name].append(solver.solve(inst, time_limit=args.cap,
+                                                            seed=0).wall_time_s)
+            results = {name: (statistics.median(times[name]), last[name]) for name in table}
             base = results.get("cpsat-raw")
             ref = base[0] if base and base[1].status.value == "optimal" else None
             print(f"{'solver':<11} {'status':<10} {'objective':>12} {'bound':>12} "

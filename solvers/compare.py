@@ -88,8 +88,8 @@ def format_table(rows: list[dict]) -> str:
     --------
     >>> print(format_table([{"solver": "bnb", "status": "optimal", "objective": 1.5,
     ...                      "bound": 1.5, "gap": 0.0, "time_s": 0.01, "error": None}]))
-    solver      status         objective        bound      gap     time_s
-    bnb         optimal              1.5          1.5   0.000%      0.010
+    solver      status        objective        bound      gap     time_s
+    bnb         optimal             1.5          1.5   0.000%      0.010
     """
     def num(v, fmt):
         return "-" if v is None or (isinstance(v, float) and not np.isfinite(v)) else fmt % v
