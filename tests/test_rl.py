@@ -354,3 +354,31 @@ def test_shipped_policy_meets_the_bar(default_scene):
     assert rl["mean_vr"] >= sv["mean_vr"]
     assert rl["mean_vr"] >= 1.10 * st_["mean_vr"]
     assert rl["aggregate_reconstructed"] >= sv["aggregate_reconstructed"]
+
+
+@pytest.mark.parametrize("seed", [2, 4])
+def test_untrained_networks_still_reach_the_goal(default_scene, seed):
+    # Untrained networks favour one camera at a time, which walks cameras into each
+    # other; the finishing rules (sidesteps, holds, priority) must still bring every
+    # camera to its goal on the default scenario.
+    from coverage_opt.rl.interpolator import RLInterpolator
+
+    torch.manual_seed(seed)
+    shift, scale = observation_scaling(6)
+    net = dqn.QNetwork(69, 49, (512, 128, 64), shift, scale)
+    pol = dqn.to_policy(net, {"n_cameras": 6, "noop": True, "reserve": 12})
+    run = run_interpolation(RLInterpolator(pol), default_scene, initial_poses(), goal_poses())
+    assert run["summary"]["goal_reached"]
+
+
+def test_mask_tracker_holds_the_reverse_of_an_unblocking_move():
+    from coverage_opt.rl.policy import MaskTracker
+
+    tr = MaskTracker(2, hold_frames=3)
+    tr._unblock[:] = -1
+    tr._unblock[10] = 0  # camera 1 stepping +y unblocks camera 0
+    tr.update(10)
+    assert tr._hold[11] == 3 and tr._priority == 0
+    for _ in range(3):
+        tr.update(-1)
+    assert tr._hold[11] == 0

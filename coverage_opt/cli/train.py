@@ -40,6 +40,10 @@ def register(sub) -> None:
     p.add_argument("--eval-every", type=nonneg_int, default=10_000, metavar="N",
                    help="steps between greedy evaluations (default 10000)")
     p.add_argument("--checkpoint-dir", metavar="DIR", help="write policy checkpoints here")
+    p.add_argument("--init", metavar="POLICY.npz",
+                   help="start from this policy's weights (train further)")
+    p.add_argument("--eps-start", type=float, default=1.0, metavar="E",
+                   help="initial exploration rate (default 1; lower it with --init)")
     p.add_argument("-o", "--output", default="rl_policy.npz", metavar="POLICY.npz",
                    help="trained policy (default rl_policy.npz)")
     p.add_argument("--log", metavar="LOG.jsonl", help="JSON-lines metrics log")
@@ -79,15 +83,24 @@ def cmd_train(args) -> int:
                            learning_starts=min(5_000, args.steps // 10),
                            eval_every=args.eval_every, checkpoint_dir=args.checkpoint_dir,
                            log_path=args.log, progress=not args.no_progress,
-                           eval_episodes=5 if args.randomize else 1)
+                           eval_episodes=5 if args.randomize else 1,
+                           eps_start=args.eps_start, eps_end=min(0.02, args.eps_start))
+    init = None
+    if args.init:
+        from coverage_opt.rl.policy import load_policy
+
+        init = load_policy(args.init)
     command = "coverage-opt train " + " ".join(
         f"--{k.replace('_', '-')} {v}" for k, v in (("steps", args.steps), ("seed", args.seed))
-    ) + (" --randomize" if args.randomize else "")
+    ) + (" --randomize" if args.randomize else "") + (
+        f" --scene-seeds {args.scene_seeds}" if args.scene_seeds else "") + (
+        f" --init {args.init} --eps-start {args.eps_start}" if args.init else "")
     t0 = time.time()
     policy = dqn.train(config, env, meta={"command": command,
                                           "scene": {"name": scene.name,
                                                     "metadata": dict(scene.metadata)},
-                                          "randomize": bool(args.randomize)})
+                                          "randomize": bool(args.randomize),
+                                          "init": args.init}, init=init)
     dqn.save(policy, args.output)
     training = policy.meta.get("training", {})
     emit_json({"policy": args.output, "steps": args.steps, "seed": args.seed,

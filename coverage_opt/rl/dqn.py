@@ -314,7 +314,8 @@ def evaluate_policy(policy, env, seed: int | None = None) -> dict:
             "goal_reached": reached, "length": length}
 
 
-def train(config: DQNConfig, env, *, meta: dict | None = None) -> Policy:
+def train(config: DQNConfig, env, *, meta: dict | None = None,
+          init: Policy | None = None) -> Policy:
     """Train a double DQN on ``env`` and return the best evaluated policy.
 
     Parameters
@@ -324,6 +325,8 @@ def train(config: DQNConfig, env, *, meta: dict | None = None) -> Policy:
         Any env with ``info["action_mask"]``, ``info["vr"]`` and ``info["goal_reached"]``.
     meta : dict, optional
         Extra provenance stored in the policy file.
+    init : Policy, optional
+        Start from this policy's weights (to train further, e.g. from a checkpoint).
 
     Returns
     -------
@@ -340,6 +343,14 @@ def train(config: DQNConfig, env, *, meta: dict | None = None) -> Policy:
     n_act = int(env.action_space.n)
     shift, scale = observation_scaling(env.n_cameras)
     q_net = QNetwork(n_obs, n_act, cfg.hidden, shift, scale)
+    if init is not None:
+        start = network_from_policy(init)
+        if start.state_dict().keys() != q_net.state_dict().keys() or any(
+                a.shape != b.shape for a, b in zip(start.state_dict().values(),
+                                                   q_net.state_dict().values(), strict=True)):
+            raise InvalidParameterError("the initial policy's network does not match this "
+                                        "environment and config")
+        q_net.load_state_dict(start.state_dict())
     target = QNetwork(n_obs, n_act, cfg.hidden, shift, scale)
     target.load_state_dict(q_net.state_dict())
     optimizer = torch.optim.Adam(q_net.parameters(), lr=cfg.learning_rate, foreach=True)

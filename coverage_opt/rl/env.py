@@ -51,7 +51,7 @@ from coverage_opt.interpolation.base import (
 )
 from coverage_opt.rl.policy import (
     RESERVE,
-    action_mask,
+    MaskTracker,
     build_observation,
     n_actions,
     state_size,
@@ -297,18 +297,19 @@ class ViewpointInterpEnv(gym.Env):
     def _mask(self) -> np.ndarray:
         if self._frame >= self.horizon:
             return np.zeros(self.action_space.n, dtype=bool)
-        return action_mask(self._poses, self.goal, self.steps, self.horizon - self._frame,
-                           wall=self.scene.wall, offset=self._offset(self._frame),
-                           d_col=self.camera.d_col, noop=self.noop, reserve=self.reserve)
+        return self._tracker.mask(self._poses, self.goal, self.steps,
+                                  self.horizon - self._frame, wall=self.scene.wall,
+                                  offset=self._offset(self._frame), d_col=self.camera.d_col)
 
     def _info(self, **extra) -> dict:
-        return {"action_mask": self._mask(), "frame": self._frame,
+        self._last_mask = self._mask()
+        return {"action_mask": self._last_mask, "frame": self._frame,
                 "steps_to_goal": int(np.abs(steps_to_goal(self._poses, self.goal,
                                                           self.steps)).sum()), **extra}
 
     def action_masks(self) -> np.ndarray:
-        """Allowed actions in the current state."""
-        return self._mask()
+        """Allowed actions in the current state (as ``info["action_mask"]``)."""
+        return self._last_mask
 
     # -- Gymnasium API ---------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
@@ -334,6 +335,7 @@ class ViewpointInterpEnv(gym.Env):
         self._poses = self.scene.wall.place(start, self._offset(0))
         self._prev_m1 = np.zeros((self.n_cameras, 3))
         self._prev_m2 = np.ones(self.n_cameras)
+        self._tracker = MaskTracker(self.n_cameras, noop=self.noop, reserve=self.reserve)
         gw, gvr = self._scorer.terms(self._poses, 0)
         return self._obs(), self._info(gamma_r=float(gw.sum()), vr=float(gvr.sum() / self.n_cameras))
 
@@ -388,6 +390,7 @@ class ViewpointInterpEnv(gym.Env):
         reward = g_a + g_r + g_g
 
         self._prev_m1, self._prev_m2 = m1_now, m2_now
+        self._tracker.update(a)
         self._frame = f + 1
         self._poses = self.scene.wall.place(new, self._offset(self._frame))
         terminated = done

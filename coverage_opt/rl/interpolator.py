@@ -16,8 +16,8 @@ from coverage_opt.errors import InvalidParameterError
 from coverage_opt.interpolation.base import InterpolationContext, Interpolator, at_goal
 from coverage_opt.rl.policy import (
     RESERVE,
+    MaskTracker,
     Policy,
-    action_mask,
     build_observation,
     default_policy_path,
     load_policy,
@@ -70,16 +70,17 @@ class RLInterpolator(Interpolator):
                                         f"cameras, the poses have {n_c}")
         self._goal = np.asarray(ctx.goal, dtype=float)
         self._noop = self.policy.n_actions - 1 if self.policy.noop else None
+        self._tracker = MaskTracker(n_c, noop=self.policy.noop, reserve=self.reserve)
 
     def act(self, frame: int, poses: np.ndarray) -> int:
         ctx = self.ctx
         if np.all(at_goal(poses, self._goal, ctx.steps)):
             return -1
         scene = ctx.scene
-        mask = action_mask(poses, self._goal, ctx.steps, ctx.n_frames - frame,
-                           wall=scene.wall, offset=float(scene.wall_offset[frame]),
-                           d_col=ctx.camera.d_col, noop=self.policy.noop,
-                           reserve=self.reserve)
+        mask = self._tracker.mask(poses, self._goal, ctx.steps, ctx.n_frames - frame,
+                                  wall=scene.wall, offset=float(scene.wall_offset[frame]),
+                                  d_col=ctx.camera.d_col)
         obs = build_observation(poses, self._goal, scene, frame)
         action = self.policy.act(obs, mask)
+        self._tracker.update(action)
         return -1 if action == self._noop else action

@@ -49,6 +49,7 @@ __all__ = [
     "build_observation",
     "observation_scaling",
     "action_mask",
+    "MaskTracker",
     "Policy",
     "load_policy",
     "default_policy_path",
@@ -123,7 +124,8 @@ def observation_scaling(n_cameras: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def action_mask(poses, goal, steps: Steps, actions_left: int, *, wall, offset: float,
-                d_col: float = 15.0, noop: bool = True, reserve: int = 0) -> np.ndarray:
+                d_col: float = 15.0, noop: bool = True, reserve: int = 0,
+                hold=None) -> np.ndarray:
     """Allowed actions (bool, length ``8 N_C + noop``); see the module docstring.
 
     Parameters
@@ -147,6 +149,8 @@ def action_mask(poses, goal, steps: Steps, actions_left: int, *, wall, offset: f
         ``reserve`` actions to spare; after that only moves toward the goal along
         each camera's longest remaining coordinate, and sidesteps that still fit when
         no such move is legal.
+    hold : array_like of bool (8 N_C,), optional
+        Moves forbidden for now (see :class:`MaskTracker`).
 
     Examples
     --------
@@ -158,6 +162,13 @@ def action_mask(poses, goal, steps: Steps, actions_left: int, *, wall, offset: f
     >>> np.flatnonzero(m).tolist()  # only +x still reaches the goal in time
     [0]
     """
+    return _mask(poses, goal, steps, actions_left, wall, offset, d_col, noop, reserve,
+                 hold)[0]
+
+
+def _mask(poses, goal, steps, actions_left, wall, offset, d_col, noop, reserve, hold,
+          priority=-1):
+    """The action mask, and for each unblocking move the camera it lets pass (else -1)."""
     p = np.asarray(poses, dtype=float)
     n_c = p.shape[0]
     per_dof = steps.per_dof()
@@ -168,37 +179,50 @@ def action_mask(poses, goal, steps: Steps, actions_left: int, *, wall, offset: f
     new_dist = dist - np.abs(s_m) + np.abs(s_m - _MOVE_SIGN)
 
     legal = legal_mask(p, steps, wall, offset, d_col).reshape(n_c, N_MOVES)
+    if hold is not None:
+        legal = legal & ~np.asarray(hold, dtype=bool).reshape(n_c, N_MOVES)
     budget = actions_left - 1 - int(reserve)
     allowed = legal & (new_dist <= budget)
     noop_ok = noop and dist <= budget
+    unblock = np.full(n_c * N_MOVES, -1, dtype=np.int64)
     if not (allowed.any() or noop_ok):
-        allowed = _finishing_moves(p, s, legal, new_dist, dist, actions_left)
+        allowed, unblock = _finishing_moves(p, s, legal, new_dist, dist, actions_left,
+                                            d_col + 2 * steps.trans, priority)
         noop_ok = noop and not allowed.any()
     allowed = allowed.ravel()
     if noop:
-        return np.append(allowed, noop_ok)
+        return np.append(allowed, noop_ok), unblock
     if not allowed.any():
         allowed = legal.ravel() if legal.any() else np.ones(N_MOVES * n_c, dtype=bool)
-    return allowed
+    return allowed, unblock
 
 
-def _finishing_moves(p, s, legal, new_dist, dist, actions_left):
+def _finishing_moves(p, s, legal, new_dist, dist, actions_left, near, priority=-1):
     """Allowed moves once the reserve is reached (see :func:`action_mask`).
 
     Each camera moves along the coordinate it has most steps left in, so a camera that
     stepped aside to let another pass does not step back (and block it again) before
     the end. When every such move is blocked, the blocked cameras step aside,
-    perpendicular to their blocked translation and away from the nearest camera.
+    perpendicular to their blocked translation and away from the nearest camera; if
+    they cannot, the cameras within ``near`` of them move away (the blocked camera is
+    hemmed in). The camera that was let pass (``priority``) moves first while it
+    can. Returns the moves and, per move, the camera it unblocks (-1: none).
     """
     n_c = p.shape[0]
     remaining = np.abs(s)
     major = (remaining == remaining.max(axis=1, keepdims=True)) & (remaining > 0)
     toward = legal & (new_dist < dist)
     allowed = toward & major[:, _MOVE_DOF]
+    none = np.full(n_c * N_MOVES, -1, dtype=np.int64)
+    if 0 <= priority < n_c and allowed[priority].any():
+        first = np.zeros_like(allowed)
+        first[priority] = allowed[priority]
+        return first, none
     if allowed.any():
-        return allowed
+        return allowed, none
     fits = legal & (new_dist <= actions_left - 1)
     side = np.zeros_like(legal)
+    for_cam = np.full((n_c, N_MOVES), -1, dtype=np.int64)
     for i in range(n_c):
         for dof in np.flatnonzero(major[i, :2]):  # blocked translations of camera i
             perp = 1 - int(dof)
@@ -211,10 +235,61 @@ def _finishing_moves(p, s, legal, new_dist, dist, actions_left):
                 move = 2 * perp + (0 if sign > 0 else 1)
                 if fits[i, move]:
                     side[i, move] = True
+                    for_cam[i, move] = i
                     break
     if side.any():
-        return side
-    return fits
+        return side, for_cam.ravel()
+    push = np.zeros_like(legal)
+    moves_xy = np.array([[1, 0], [-1, 0], [0, 1], [0, -1]], dtype=float)
+    for i in np.flatnonzero(remaining.sum(axis=1) > 0):
+        for j in range(n_c):
+            gap = p[j, :2] - p[i, :2]
+            if j == i or np.linalg.norm(gap) > near:
+                continue
+            away = (moves_xy @ gap > 0) & fits[j, :4]  # translations of j widening the gap
+            push[j, :4] |= away
+            for_cam[j, :4][away] = i
+    if push.any():
+        return push, for_cam.ravel()
+    return fits, none
+
+
+class MaskTracker:
+    """The action mask of one episode, with holds on undoing unblocking moves.
+
+    A camera that stepped aside (or was pushed aside) to unblock another would, one
+    frame later, be offered the step back toward its goal and block it again; the
+    tracker forbids that reverse move for ``hold_frames`` frames, and lets the camera
+    that was unblocked move first for up to ``4 hold_frames`` frames.
+
+    Call :meth:`mask` once per frame, then :meth:`update` with the action taken.
+    """
+
+    def __init__(self, n_cameras: int, *, noop: bool = True, reserve: int = 0,
+                 hold_frames: int = 8):
+        self.n_cameras, self.noop, self.reserve = int(n_cameras), bool(noop), int(reserve)
+        self.hold_frames = int(hold_frames)
+        self.reset()
+
+    def reset(self) -> None:
+        self._hold = np.zeros(self.n_cameras * N_MOVES, dtype=np.int64)
+        self._unblock = np.full(self.n_cameras * N_MOVES, -1, dtype=np.int64)
+        self._priority, self._priority_left = -1, 0
+
+    def mask(self, poses, goal, steps: Steps, actions_left: int, *, wall, offset: float,
+             d_col: float = 15.0) -> np.ndarray:
+        allowed, self._unblock = _mask(poses, goal, steps, actions_left, wall, offset, d_col,
+                                       self.noop, self.reserve, self._hold > 0,
+                                       self._priority if self._priority_left > 0 else -1)
+        return allowed
+
+    def update(self, action) -> None:
+        np.maximum(self._hold - 1, 0, out=self._hold)
+        self._priority_left = max(0, self._priority_left - 1)
+        a = -1 if action is None else int(action)
+        if 0 <= a < self._unblock.size and self._unblock[a] >= 0:
+            self._hold[a ^ 1] = self.hold_frames  # moves pair up as (+, -): a ^ 1 undoes a
+            self._priority, self._priority_left = int(self._unblock[a]), 4 * self.hold_frames
 
 
 class Policy:
