@@ -316,6 +316,12 @@ def test_cli_train_smoke(tmp_path, tiny_scene):
     assert rc == 0
     assert load_policy(out).n_cameras == 2
     assert log.read_text().strip()
+    out2 = tmp_path / "pol2.npz"
+    rc = main(["train", "--scene", str(scene_path), "--start", str(tmp_path / "start.json"),
+               "--goal", str(tmp_path / "goal.json"), "--steps", "60", "--init", str(out),
+               "--eps-start", "0.1", "--eval-every", "0", "-o", str(out2), "--no-progress"])
+    assert rc == 0 and load_policy(out2).meta["init"] == str(out)
+    assert main(["train", "--init", str(out), "--steps", "10", "-o", str(out2)]) == 1  # 2 vs 6
     assert main(["train", "--start", str(tmp_path / "nope.json"), "-o", str(out)]) == 1
     assert main(["train", "--steps", "10", "-o", str(tmp_path / "no" / "dir.npz")]) == 1
 
