@@ -388,3 +388,19 @@ def test_mask_tracker_holds_the_reverse_of_an_unblocking_move():
     for _ in range(3):
         tr.update(-1)
     assert tr._hold[11] == 0
+
+
+@pytest.mark.slow
+def test_generalist_policy_on_held_out_pairs():
+    """The policy trained on random pairs reaches >= 90 % of the goals of 20 held-out
+    pairs (scene seeds and pairs never seen in training) with mean VR >= sv's."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "examples" / "train_rl.py"
+    spec = importlib.util.spec_from_file_location("train_rl", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    res = mod.held_out(default_policy_path().with_name("rl_policy_random.npz"), 20)
+    assert res["rl_goal_rate"] >= 0.9
+    assert res["rl_mean_vr"] >= res["sv_mean_vr"]
