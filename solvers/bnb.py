@@ -117,6 +117,21 @@ class _Search:
             local[rem] = ks
             self.offer(const + float(vals[ks]), local)
 
+    def _finish_batch(self, i, ks, A_i, rem, A, s, w, const, b_rem, local):
+        """Candidates ``ks`` of camera ``i`` with every pair of the last two cameras."""
+        i1, i2 = rem
+        c = (self.cost[i, ks][:, None, None] + self.cost[i1][None, :, None]
+             + self.cost[i2][None, None, :])
+        feas = (self.mask[i1][None, :, None] & self.mask[i2][None, None, :]) & (c <= b_rem)
+        if not feas.any():
+            return
+        sums = (s + A_i[:, None, None, :] + A[0][None, :, None, :]) + A[1][None, None, :, :]
+        vals = np.where(feas, self.value(sums, w), -np.inf)
+        t, k1, k2 = np.unravel_index(int(np.argmax(vals)), vals.shape)
+        if const + vals[t, k1, k2] > self.best_obj + 1e-12:
+            local[i], local[i1], local[i2] = ks[t], k1, k2
+            self.offer(const + float(vals[t, k1, k2]), local)
+
     # -- nodes -----------------------------------------------------------------------
     def _node(self, rem, A, s, w, const, b_rem, local):
         self.nodes += 1
@@ -207,6 +222,13 @@ class _Search:
         i = rem[r]
         rest = np.delete(np.arange(R), r)
         rem_child, A_child = rem[rest], A[rest]
+        ks = np.flatnonzero(alive[r])
+        if R == 3 and ks.size * A.shape[1] ** 2 * A.shape[2] <= self.tabulate_elems:
+            # the surviving children are all leaves: one vectorised step for them all
+            self._finish_batch(i, ks, A[r, ks], rem_child, A_child, s, w, const, b_rem,
+                               local)
+            local[i] = self.cheapest[i]
+            return
         for k in np.argsort(-child_ub[r], kind="stable"):
             if child_ub[r, k] <= self.best_obj + 1e-12:
                 break
