@@ -25,7 +25,7 @@ import scipy.sparse as sp
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
-from solvers.presolve import Presolved, greedy_start, presolve
+from solvers.presolve import Presolved, canonical_levels, greedy_start, presolve
 
 __all__ = ["HighsMilpSolver", "MilpModel", "build_milp"]
 
@@ -317,6 +317,9 @@ class HighsMilpSolver(Solver):
         Use the shared presolve (False: the plain model on all points).
     warm_start : bool
         Hand HiGHS a greedy selection as its first incumbent.
+    levels : bool
+        Binary semantics: lower coverage values to their canonical levels first
+        (:func:`solvers.presolve.canonical_levels`), which tightens the relaxation.
 
     Examples
     --------
@@ -330,7 +333,7 @@ class HighsMilpSolver(Solver):
     provides_bound = True
 
     def __init__(self, mip_gap: float = 0.0, threads: int = 1, strengthen: bool = True,
-                 presolve: bool = True, warm_start: bool = True):
+                 presolve: bool = True, warm_start: bool = True, levels: bool = True):
         if not (isinstance(mip_gap, (int, float)) and 0.0 <= mip_gap < 1.0):
             raise InvalidParameterError(f"mip_gap must be in [0, 1), got {mip_gap!r}")
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
@@ -340,13 +343,20 @@ class HighsMilpSolver(Solver):
         self.strengthen = bool(strengthen)
         self.presolve = bool(presolve)
         self.warm_start = bool(warm_start)
+        self.levels = bool(levels)
 
     @classmethod
     def available(cls):
         return module_available("highspy")
 
     def _solve(self, instance, deadline: Deadline, seed):
-        model = build_milp(instance, strengthen=self.strengthen, presolved=self.presolve)
+        if self.presolve:
+            pre = presolve(instance)
+            if self.levels and self.strengthen:
+                pre = canonical_levels(pre, deadline=deadline)
+            model = build_milp(pre, strengthen=self.strengthen)
+        else:
+            model = build_milp(instance, strengthen=self.strengthen, presolved=False)
         return solve_highs(model, deadline, mip_gap=self.mip_gap, threads=self.threads,
                            seed=seed, warm_start=self.warm_start)
 
@@ -368,8 +378,9 @@ def _ensure_threads(threads: int) -> None:
     import highspy
 
     if _THREADS[0] != threads:
-        if _THREADS[0] is not None or threads != 1:
-            highspy.Highs.resetGlobalScheduler(True)
+        # another HiGHS run in this process (an LP through cvxpy, say) may have
+        # started the scheduler with its own count
+        highspy.Highs.resetGlobalScheduler(True)
         _THREADS[0] = threads
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from coverage_opt.model import BINARY_TOL, Instance
 
-__all__ = ["Presolved", "presolve", "greedy_start", "improve"]
+__all__ = ["Presolved", "presolve", "greedy_start", "improve", "canonical_levels"]
 
 _FEAS_TOL = 1e-9
 
@@ -307,3 +307,63 @@ def improve(pre: Presolved, local) -> np.ndarray:
         sel[best[0]] = best[1]
         cur_obj = best[2]
     return sel
+
+
+def _reachable_sums(value_sets, limit: float, cap: int):
+    """Sums below ``limit`` of one value from each set (None past ``cap`` sums)."""
+    sums = np.zeros(1)
+    for vals in value_sets:
+        sums = np.unique((sums[:, None] + vals[None, :]).ravel())
+        sums = sums[sums < limit]
+        if sums.size > cap:
+            return None
+    return sums
+
+
+def canonical_levels(pre: Presolved, *, cap: int = 2000, deadline=None) -> Presolved:
+    """Binary semantics: lower every coverage value to the least one that covers the
+    same combinations, then merge the points that become identical.
+
+    For camera ``i`` at point ``j``, a value ``a`` matters only through the sums
+    ``S`` of the other cameras that it lifts over the threshold: with ``S*`` the
+    smallest such sum below 2, ``a`` may become ``2 - S*`` (or 0 when no such sum
+    exists) without changing any selection's objective. Cameras are treated one
+    after the other, each against the others' current values. Lower values make the
+    LP relaxation tighter and let more points merge. Points whose reachable sums
+    exceed ``cap`` are left as they are, and so are the points not reached before
+    ``deadline`` (a :class:`~solvers.base.Deadline`; each step is exact on its own).
+    Soft instances come back unchanged.
+    """
+    if pre.semantics != "binary" or pre.n_points == 0:
+        return pre
+    limit = 2.0 - BINARY_TOL
+    a = [x.copy() for x in pre.a]
+    n_c = pre.n_cameras
+    for j in range(pre.n_points):
+        if deadline is not None and j % 16 == 0 and deadline.expired():
+            break
+        for i in range(n_c):
+            col = a[i][:, j]
+            if not np.any((col > 0) & (col < 1.0)):
+                continue
+            others = _reachable_sums([np.unique(a[t][:, j]) for t in range(n_c) if t != i],
+                                     limit, cap)
+            if others is None:
+                break
+            vals = np.unique(col)
+            new = vals.copy()
+            for q, v in enumerate(vals):
+                if v <= 0.0 or v >= 1.0:
+                    continue
+                lifted = others[others >= limit - v]
+                new[q] = 0.0 if lifted.size == 0 else max(0.0, 2.0 - lifted.min())
+                new[q] = min(new[q], v)
+            a[i][:, j] = new[np.searchsorted(vals, col)]
+    stack = np.zeros((n_c, max(len(c) for c in pre.candidates), pre.n_points))
+    for i in range(n_c):
+        stack[i, :len(pre.candidates[i])] = a[i]
+    merged, w = _merge_identical(stack, pre.weights)
+    out_a = [np.ascontiguousarray(merged[i, :len(pre.candidates[i])]) for i in range(n_c)]
+    stats = dict(pre.stats, points_kept=int(w.shape[0]))
+    return Presolved(pre.instance, pre.candidates, out_a, pre.cost, np.asarray(w, dtype=float),
+                     pre.constant, stats)

@@ -102,6 +102,40 @@ def test_presolve_keeps_objectives(inst, data):
     assert abs(REF.solve(sub).objective - best) <= 1e-9 * max(1.0, best)
 
 
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(inst=instances, data=st.data())
+def test_canonical_levels_keep_objectives(inst, data):
+    from solvers.presolve import canonical_levels
+
+    pre = presolve(inst)
+    can = canonical_levels(pre)
+    assert can.n_points <= pre.n_points
+    for _ in range(5):
+        local = [data.draw(st.integers(0, len(c) - 1)) for c in pre.candidates]
+        value = 0.0
+        if can.n_points:
+            value = float(can.values(sum(can.a[i][local[i]] for i in range(can.n_cameras)))
+                          @ can.weights)
+        assert abs(value + can.constant - evaluate(inst, pre.to_original(local)).objective) \
+            <= 1e-9 * max(1.0, value)
+
+
+def test_highs_after_another_highs_run():
+    """A HiGHS run elsewhere in the process (default threads) must not break ours."""
+    import highspy
+
+    from solvers import milp_highs
+    from solvers.milp_highs import HighsMilpSolver, build_milp, highs_model
+
+    inst = random_instance(3, 4, 20, seed=6)
+    h = highs_model(build_milp(inst), relax=True)
+    h.setOptionValue("threads", 2)
+    highspy.Highs.resetGlobalScheduler(True)
+    h.run()
+    milp_highs._THREADS[0] = None
+    assert HighsMilpSolver().solve(inst).status == SolveStatus.OPTIMAL
+
+
 def test_presolve_drops_dominated_and_keeps_stay():
     a = np.zeros((2, 4, 3))
     a[:, 0] = [1.0, 1.0, 0.0]      # stay
