@@ -4,11 +4,14 @@
     python examples/train_rl.py --policy P.npz        # evaluate another policy
     python examples/train_rl.py --held-out 20         # also random held-out pairs
     python examples/train_rl.py --json OUT.json       # write the figures as JSON
+    python examples/train_rl.py --policy coverage_opt/data/rl_policy_random.npz --held-out 20
 
 The shipped policy was trained with ``coverage-opt train --steps 200000 --seed 0``
 (see ``coverage_opt/data/rl_policy.json``). Everything printed is measured in this
 run: the default scene (562 frames), Table 1 initial to goal poses, ``rl`` against
 ``st`` and ``sv``; inference time is the median of the per-frame decision times.
+``rl_policy_random.npz`` is the generalist trained on random start and goal pairs
+over scene seeds 0 to 3; ``--held-out`` draws pairs on scene seeds 100 to 104.
 """
 
 from __future__ import annotations
