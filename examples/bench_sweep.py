@@ -50,6 +50,8 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", default="0:562")
     ap.add_argument("--solver", default="greedy")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--no-single", action="store_true",
+                    help="skip the one-task-per-call runs (a shorter benchmark)")
     ap.add_argument("--chunk-size", type=int, default=None,
                     help="tasks per worker call for the chunked runs (default: automatic)")
     args = ap.parse_args(argv)
@@ -82,7 +84,9 @@ def main(argv=None) -> int:
             print(f"{w} worker(s): scene built in each worker in {warm:.2f} s")
         all_rows = []
         meas = {(w, label): [] for w in clients for label in ("chunked", "one task per call")}
-        plan = [("chunked", None)] * args.repeats + [("one task per call", 1)]
+        plan = [("chunked", None)] * args.repeats
+        if not args.no_single:
+            plan.append(("one task per call", 1))
         for label, size in plan:
             for w, client in clients.items():
                 size_w = size or args.chunk_size or _auto_chunk(n, w)
@@ -114,6 +118,8 @@ def main(argv=None) -> int:
         "rows differ from the serial run"
     results = {1: {}, 2: {}}
     for (w, label), ms in meas.items():
+        if not ms:
+            continue
         med = sorted(ms, key=lambda m: m["wall"])[len(ms) // 2]
         results[w][label] = (med, [m["wall"] for m in ms])
     for w in (1, 2):
@@ -124,18 +130,28 @@ def main(argv=None) -> int:
                   f"{m['overhead'] * 1e3:.2f} ms/task; CPU cores used by the workers "
                   f"{m['cores']:.2f}, by this process (scheduler, client) {m['main']:.2f}")
 
-    for label in ("chunked", "one task per call"):
+    for label in results[1]:
         m1, m2 = results[1][label][0], results[2][label][0]
         print(f"speed-up 2 workers over 1, {label}: {m1['wall'] / m2['wall']:.2f} "
               f"(CPU cores the workers got: {m1['cores']:.2f} -> {m2['cores']:.2f}; "
               f"compute per task {m1['compute'] * 1e3:.1f} -> {m2['compute'] * 1e3:.1f} ms)")
+    # Each pair ran back to back: its ratio is the least disturbed by a load that
+    # comes and goes on a shared machine.
+    pairs = [a["wall"] / b["wall"] for a, b in zip(meas[1, "chunked"], meas[2, "chunked"],
+                                                  strict=True)]
+    cores = [f"{a['cores']:.2f}/{b['cores']:.2f}"
+             for a, b in zip(meas[1, "chunked"], meas[2, "chunked"], strict=True)]
+    print(f"speed-up of each back-to-back pair, chunked: [{_fmt(pairs)}] (CPU cores the "
+          f"workers got, 1/2 workers: {' '.join(cores)})")
     m1 = results[1]["chunked"][0]
-    s1 = results[1]["one task per call"][0]
     c_task, o_chunk = m1["compute"], max(0.0, m1["overhead"])
-    print(f"task overhead vs compute (1 worker): chunked {o_chunk * 1e3:.2f} ms vs "
-          f"{c_task * 1e3:.2f} ms ({o_chunk / c_task:.0%}); one task per call "
-          f"{s1['overhead'] * 1e3:.2f} ms vs {s1['compute'] * 1e3:.2f} ms "
-          f"({s1['overhead'] / s1['compute']:.0%})")
+    line = (f"task overhead vs compute (1 worker): chunked {o_chunk * 1e3:.2f} ms vs "
+            f"{c_task * 1e3:.2f} ms ({o_chunk / c_task:.0%})")
+    if "one task per call" in results[1]:
+        s1 = results[1]["one task per call"][0]
+        line += (f"; one task per call {s1['overhead'] * 1e3:.2f} ms vs "
+                 f"{s1['compute'] * 1e3:.2f} ms ({s1['overhead'] / s1['compute']:.0%})")
+    print(line)
     c_quiet = statistics.median(compute)
     for workers in (2, 16, 64):
         est = 1e5 * (c_quiet + o_chunk) / workers
