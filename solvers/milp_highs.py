@@ -11,8 +11,11 @@ needs ``sum_i y_ij >= 2``, so for every set ``T`` of cameras with
     (2 - sum_{i in T} u_ij) v_j <= sum_{i not in T} y_ij
 
 (``T`` empty is the plain row; ``T = {i}`` says that some other camera must see the
-point). Together they describe ``conv{(y, v)}`` exactly, which is what makes the
-model solve in well under a second at paper scale.
+point). Together they describe ``conv{(y, v)}`` exactly for each point on its own.
+Before that, coverage values are lowered to their canonical levels
+(:func:`solvers.presolve.canonical_levels`), which shrinks ``u`` and tightens the
+relaxation further. What is left of the gap comes from interactions between points
+(and the budget), which only the search closes.
 """
 
 from __future__ import annotations
