@@ -20,7 +20,7 @@ test: $(STAMP)
 	$(PY) -m pytest -q -m "not slow" --doctest-modules coverage_opt solvers problems tests
 
 test-all: $(STAMP)
-	$(PY) -m pytest -q --doctest-modules coverage_opt solvers problems tests
+	$(PY) -m pytest -q -m "slow or not slow" --doctest-modules coverage_opt solvers problems tests
 
 lint: $(STAMP)
 	$(PY) -m ruff check coverage_opt solvers problems tests examples
