@@ -756,7 +756,10 @@ def local_cluster(n_workers: int, **kwargs):
     os.environ.update(WORKER_ENV)
     try:
         env = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ENV}
-        with dask.config.set({"distributed.nanny.pre-spawn-environ": env}):
+        # The workers' statistical profiler samples every stack every 10 ms: time the
+        # solvers would otherwise get (it feeds a dashboard a sweep does not show).
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": env,
+                              "distributed.worker.profile.enabled": False}):
             return LocalCluster(n_workers=n_workers, **opts)
     finally:
         for k, v in saved.items():
