@@ -153,34 +153,41 @@ def coverage_matrix(
     threads = min(2, os.cpu_count() or 1) if threads is None else int(threads)
     cos_fov = float(np.cos(camera.fov_half))
     near2, far2 = camera.near**2, camera.far**2
-    pp = np.einsum("pk,pk->p", p, p)
-    pn = np.einsum("pk,pk->p", p, n)
+    # Augmented factors turn each of |p - c|^2, (p - c).d and (c - p).n into a single
+    # matrix product: [c, 1, |c|^2] . [-2p, |p|^2, 1], [d, -c.d] . [p, 1], [c, -1] . [n, p.n]
+    ones = np.ones((n_p, 1))
+    p_dist = np.hstack([-2.0 * p, np.einsum("pk,pk->p", p, p)[:, None], ones]).T.copy()
+    p_axis = np.hstack([p, ones]).T.copy()
+    p_norm = np.hstack([n, np.einsum("pk,pk->p", p, n)[:, None]]).T.copy()
+    c_dist = np.hstack([c, np.ones((m, 1)), np.einsum("mk,mk->m", c, c)[:, None]])
+    c_axis = np.hstack([d, -np.einsum("mk,mk->m", c, d)[:, None]])
+    c_norm = np.hstack([c, -np.ones((m, 1))])
+    # Depth range: skip the per-pair test for cameras whose whole distance range to the
+    # points' bounding box lies inside [near, far] (the usual case).
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    d_min = np.linalg.norm(np.maximum(np.maximum(lo - c, c - hi), 0.0), axis=1)
+    d_max = np.linalg.norm(np.maximum(np.abs(c - lo), np.abs(c - hi)), axis=1)
+    range_ok = (d_min >= camera.near) & (d_max <= camera.far)
     rows = max(1, _BLOCK_ELEMS // max(n_p, 1))
 
     def block(s: int) -> None:
-        cb, db = c[s : s + rows], d[s : s + rows]
-        dist2 = cb @ p.T
-        dist2 *= -2.0
-        dist2 += pp[None, :]
-        dist2 += np.einsum("mk,mk->m", cb, cb)[:, None]
+        sl = slice(s, s + rows)
+        dist2 = c_dist[sl] @ p_dist
         np.maximum(dist2, 0.0, out=dist2)
         inv = np.sqrt(dist2)
         np.divide(1.0, inv, out=inv, where=inv > 0)
-        # cos gamma = (p - c).d / |p - c|
-        cos_g = db @ p.T
-        cos_g -= np.einsum("mk,mk->m", cb, db)[:, None]
+        cos_g = c_axis[sl] @ p_axis
         cos_g *= inv
-        # cos beta = -(p - c).n / |p - c| = (c.n - p.n) / |p - c|
-        cos_b = cb @ n.T
-        cos_b -= pn[None, :]
+        cos_b = c_norm[sl] @ p_norm
         cos_b *= inv
         # keep = V and not specular (beta >= 0.1); R's middle case is 1
         keep = cos_g >= cos_fov
         keep &= cos_b > 0.0
         keep &= cos_b <= _COS_01
-        keep &= dist2 >= near2
-        keep &= dist2 <= far2
-        blk = out[s : s + rows]
+        if not np.all(range_ok[sl]):
+            keep &= dist2 >= near2
+            keep &= dist2 <= far2
+        blk = out[sl]
         np.minimum(cos_b, cos_g, out=blk)
         np.copyto(blk, 1.0, where=(cos_b >= _COS_1) & (cos_g >= _COS_1))
         blk *= keep
