@@ -19,9 +19,24 @@ from coverage_opt.errors import InvalidParameterError, ProblemTooLargeError
 from coverage_opt.model import BINARY_TOL, Instance, SolveStatus
 from solvers.base import Deadline, Solver
 
-__all__ = ["ExhaustiveSolver", "reduce_points"]
+__all__ = ["ExhaustiveSolver", "reduce_points", "constant_points"]
 
 _BLOCK_ELEMS = 6_000_000
+
+
+def constant_points(instance: Instance):
+    """Masks of the points no selection can cover and of those every selection covers.
+
+    Returns
+    -------
+    never, always : ndarray of bool (N_P,)
+    """
+    a = np.asarray(instance.coverage)
+    hi = a.max(axis=1).sum(axis=0)
+    lo = a.min(axis=1).sum(axis=0)
+    if instance.semantics == "binary":
+        return hi < 2.0 - BINARY_TOL, lo >= 2.0 - BINARY_TOL
+    return hi <= 0.0, lo >= 2.0
 
 
 def reduce_points(instance: Instance):
@@ -38,14 +53,7 @@ def reduce_points(instance: Instance):
     """
     a = np.asarray(instance.coverage)
     w = np.asarray(instance.weights)
-    hi = a.max(axis=1).sum(axis=0)
-    lo = a.min(axis=1).sum(axis=0)
-    if instance.semantics == "binary":
-        never = hi < 2.0 - BINARY_TOL
-        always = lo >= 2.0 - BINARY_TOL
-    else:
-        never = hi <= 0.0
-        always = lo >= 2.0
+    never, always = constant_points(instance)
     constant = float(w[always].sum())
     keep = ~(never | always)
     a, w = a[:, :, keep], w[keep]

@@ -22,7 +22,7 @@ import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import BINARY_TOL, Instance
-from solvers.exhaustive import reduce_points
+from solvers.exhaustive import constant_points, reduce_points
 
 __all__ = ["CoverageState", "best_assignment", "better", "subsets", "REDUCTIONS"]
 
@@ -35,14 +35,7 @@ _BLOCK_ELEMS = 1000000
 def _light_reduce(instance: Instance):
     a = np.asarray(instance.coverage)
     w = np.asarray(instance.weights)
-    hi = a.max(axis=1).sum(axis=0)
-    lo = a.min(axis=1).sum(axis=0)
-    if instance.semantics == "binary":
-        never = hi < 2.0 - BINARY_TOL
-        always = lo >= 2.0 - BINARY_TOL
-    else:
-        never = hi <= 0.0
-        always = lo >= 2.0
+    never, always = constant_points(instance)
     keep = ~(never | always)
     return np.ascontiguousarray(a[:, :, keep]), w[keep].copy(), float(w[always].sum())
 

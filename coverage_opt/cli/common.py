@@ -11,7 +11,7 @@ import numpy as np
 from coverage_opt.errors import InvalidFileError, InvalidParameterError
 
 __all__ = ["add_scene_arg", "scene_from_args", "poses_from_arg", "emit_json",
-           "parse_vector", "positive_float", "nonneg_int"]
+           "parse_vector", "positive_float", "nonneg_int", "positive_int"]
 
 
 def positive_float(text: str) -> float:
@@ -41,6 +41,13 @@ def nonneg_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
     if v < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return v
+
+
+def positive_int(text: str) -> int:
+    v = nonneg_int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
     return v
 
 

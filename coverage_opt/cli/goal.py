@@ -10,19 +10,11 @@ from coverage_opt.cli.common import (
     nonneg_int,
     poses_from_arg,
     positive_float,
+    positive_int,
     require_output_folder,
     scene_from_args,
 )
 from coverage_opt.errors import InvalidParameterError
-
-
-def _positive_int(text: str) -> int:
-    v = nonneg_int(text)
-    if v < 1:
-        import argparse
-
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return v
 
 
 def register(sub) -> None:
@@ -38,7 +30,7 @@ def register(sub) -> None:
     p.add_argument("--frame", type=nonneg_int, required=True, metavar="F")
     p.add_argument("--solver", required=True, metavar="NAME",
                    help="solver name (coverage-opt solvers lists them)")
-    p.add_argument("--max-iter", type=_positive_int, default=200, metavar="N",
+    p.add_argument("--max-iter", type=positive_int, default=200, metavar="N",
                    help="iteration limit (default 200)")
     p.add_argument("--time-limit", type=positive_float, metavar="S", help="per solve")
     p.add_argument("--seed", type=nonneg_int)

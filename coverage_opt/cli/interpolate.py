@@ -13,6 +13,7 @@ from coverage_opt.cli.common import (
     emit_json,
     nonneg_int,
     poses_from_arg,
+    positive_int,
     require_output_folder,
     scene_from_args,
 )
@@ -25,14 +26,6 @@ _SUMMARY = ("mean_vr", "aggregate_reconstructed", "goal_reached", "goal_frame",
             "final_pose_error", "median_step_time_s")
 
 
-def _positive_int(text: str) -> int:
-    import argparse
-
-    v = nonneg_int(text)
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return v
-
 
 def register(sub) -> None:
     p = sub.add_parser("interpolate", help="move the cameras from start to goal poses, one "
@@ -44,7 +37,7 @@ def register(sub) -> None:
                                                        "poses)")
     p.add_argument("--method", required=True, metavar="NAME",
                    help="interpolator: st, sd, sv, rh, graph, rl, or a plugin's name")
-    p.add_argument("--frames", type=_positive_int, metavar="N",
+    p.add_argument("--frames", type=positive_int, metavar="N",
                    help="frames to run (default: all frames of the scene)")
     p.add_argument("--policy", metavar="FILE", help="policy weights (method rl only)")
     p.add_argument("--seed", type=nonneg_int)

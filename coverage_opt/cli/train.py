@@ -9,19 +9,11 @@ from coverage_opt.cli.common import (
     emit_json,
     nonneg_int,
     poses_from_arg,
+    positive_int,
     require_output_folder,
     scene_from_args,
 )
 from coverage_opt.errors import InvalidParameterError, SolverUnavailableError
-
-
-def _positive_int(text: str) -> int:
-    v = nonneg_int(text)
-    if v < 1:
-        import argparse
-
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}")
-    return v
 
 
 def register(sub) -> None:
@@ -29,14 +21,14 @@ def register(sub) -> None:
     add_scene_arg(p)
     p.add_argument("--start", metavar="POSES.json", help="start poses (default: Table 1 initial)")
     p.add_argument("--goal", metavar="POSES.json", help="goal poses (default: Table 1 goal)")
-    p.add_argument("--steps", type=_positive_int, default=200_000, metavar="N",
+    p.add_argument("--steps", type=positive_int, default=200_000, metavar="N",
                    help="environment steps of training (default 200000)")
     p.add_argument("--seed", type=nonneg_int, default=0, help="seed (default 0)")
     p.add_argument("--randomize", action="store_true",
                    help="train on random start and goal pairs (and --scene-seeds scenes)")
     p.add_argument("--scene-seeds", metavar="A,B,...",
                    help="with --randomize: seeds of built-in scenes to draw from")
-    p.add_argument("--threads", type=_positive_int, default=1, help="torch threads (default 1)")
+    p.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
     p.add_argument("--eval-every", type=nonneg_int, default=10_000, metavar="N",
                    help="steps between greedy evaluations (default 10000)")
     p.add_argument("--checkpoint-dir", metavar="DIR", help="write policy checkpoints here")
