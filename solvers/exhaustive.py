@@ -153,19 +153,25 @@ class ExhaustiveSolver(Solver):
         timed_out = False
         starts = list(range(0, head_cost.shape[0], rows))
         done = 0
-        with ThreadPoolExecutor(max_workers=self.threads) as pool:
-            for b0 in range(0, len(starts), self.threads):
-                batch = starts[b0:b0 + self.threads]
+        n_threads = min(self.threads, len(starts))
+        # a pool only pays for several blocks; small instances (sweeps) skip its start-up
+        pool = ThreadPoolExecutor(max_workers=n_threads) if n_threads > 1 else None
+        try:
+            for b0 in range(0, len(starts), max(1, n_threads)):
+                batch = starts[b0:b0 + max(1, n_threads)]
                 if deadline.expired():
                     timed_out = True
                     break
-                for res in pool.map(block, batch):
+                for res in (pool.map(block, batch) if pool else map(block, batch)):
                     done += 1
                     if res is None:
                         continue
                     if (best is None or res[0] > best[0] + 1e-12
                             or (abs(res[0] - best[0]) <= 1e-12 and res[1] < best[1] - 1e-12)):
                         best = res
+        finally:
+            if pool is not None:
+                pool.shutdown()
         stats = {"selections": total, "points_after_reduction": int(a.shape[2]),
                  "blocks_done": done, "blocks": len(starts)}
         if best is None:
