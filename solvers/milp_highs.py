@@ -323,6 +323,14 @@ class HighsMilpSolver(Solver):
     levels : bool
         Binary semantics: lower coverage values to their canonical levels first
         (:func:`solvers.presolve.canonical_levels`), which tightens the relaxation.
+    max_subset : {1, 2}
+        Largest camera set of the hull inequalities (:func:`build_milp`). The rows
+        for pairs tighten the root a little but cost more per LP than they save in
+        nodes on the paper-scale instances, so they are off by default.
+    tuned : bool
+        HiGHS options for this model (:data:`TUNED_OPTIONS`): the greedy start is
+        usually already optimal, so primal heuristics and root restarts only cost
+        time; the search is left to prove the bound.
 
     Examples
     --------
@@ -336,7 +344,8 @@ class HighsMilpSolver(Solver):
     provides_bound = True
 
     def __init__(self, mip_gap: float = 0.0, threads: int = 1, strengthen: bool = True,
-                 presolve: bool = True, warm_start: bool = True, levels: bool = True):
+                 presolve: bool = True, warm_start: bool = True, levels: bool = True,
+                 max_subset: int = 1, tuned: bool = True):
         if not (isinstance(mip_gap, (int, float)) and 0.0 <= mip_gap < 1.0):
             raise InvalidParameterError(f"mip_gap must be in [0, 1), got {mip_gap!r}")
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
@@ -347,6 +356,10 @@ class HighsMilpSolver(Solver):
         self.presolve = bool(presolve)
         self.warm_start = bool(warm_start)
         self.levels = bool(levels)
+        if max_subset not in (1, 2):
+            raise InvalidParameterError(f"max_subset must be 1 or 2, got {max_subset!r}")
+        self.max_subset = max_subset
+        self.tuned = bool(tuned)
 
     @classmethod
     def available(cls):
@@ -357,11 +370,13 @@ class HighsMilpSolver(Solver):
             pre = presolve(instance)
             if self.levels and self.strengthen:
                 pre = canonical_levels(pre, deadline=deadline)
-            model = build_milp(pre, strengthen=self.strengthen)
+            model = build_milp(pre, strengthen=self.strengthen, max_subset=self.max_subset)
         else:
-            model = build_milp(instance, strengthen=self.strengthen, presolved=False)
+            model = build_milp(instance, strengthen=self.strengthen, presolved=False,
+                               max_subset=self.max_subset)
         return solve_highs(model, deadline, mip_gap=self.mip_gap, threads=self.threads,
-                           seed=seed, warm_start=self.warm_start)
+                           seed=seed, warm_start=self.warm_start,
+                           options=TUNED_OPTIONS if self.tuned else None)
 
 
 def _seed_int(seed) -> int:
@@ -387,9 +402,26 @@ def _ensure_threads(threads: int) -> None:
         _THREADS[0] = threads
 
 
+#: HiGHS options of ``milp-highs`` (``tuned=True``). None of them changes what is
+#: proven (the gap stays 0); on the paper-scale instances they halve the time.
+TUNED_OPTIONS = {
+    "mip_heuristic_effort": 0.0,
+    "mip_heuristic_run_feasibility_jump": False,
+    "mip_heuristic_run_rins": False,
+    "mip_heuristic_run_rens": False,
+    "mip_heuristic_run_root_reduced_cost": False,
+    "mip_allow_restart": False,
+    "mip_pscost_minreliable": 0,
+}
+
+
 def solve_highs(model: MilpModel, deadline: Deadline, *, mip_gap: float = 0.0,
-                threads: int = 1, seed=None, warm_start: bool = True):
-    """Solve a :class:`MilpModel` with HiGHS; returns the ``_solve`` tuple."""
+                threads: int = 1, seed=None, warm_start: bool = True, options=None):
+    """Solve a :class:`MilpModel` with HiGHS; returns the ``_solve`` tuple.
+
+    ``options`` are extra HiGHS options (name to value); a name this HiGHS does not
+    know is skipped.
+    """
     import highspy
 
     pre = model.pre
@@ -400,6 +432,9 @@ def solve_highs(model: MilpModel, deadline: Deadline, *, mip_gap: float = 0.0,
     # the default absolute gap (1e-6) is not small against point weights of ~1e-2
     h.setOptionValue("mip_abs_gap", 1e-10 if mip_gap == 0.0 else 1e-6)
     h.setOptionValue("random_seed", _seed_int(seed))
+    for key, value in (options or {}).items():
+        # an option this HiGHS lacks returns an error status (no exception): it only tunes
+        h.setOptionValue(key, value)
     remaining = deadline.remaining()
     if remaining is not None:
         h.setOptionValue("time_limit", max(1e-3, remaining))
