@@ -38,7 +38,7 @@ from solvers.presolve import greedy_start, presolve
 
 __all__ = ["BranchAndBoundSolver"]
 
-_LAMBDA_STEPS = np.array([0.0, 0.03, 0.1, 0.3, 1.0, 3.0])
+_LAMBDA_STEPS = np.array([0.0, 0.01, 0.03, 0.06, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 3.0])
 
 
 class _Search:
@@ -67,6 +67,10 @@ class _Search:
         self.best_obj = -np.inf
         self.best_sel = None
         self.root_bound = None
+        self.has_budget = bool(np.isfinite(self.budget))
+        self.ones = np.ones(A.shape[1])
+        # rest[R][r]: positions 0..R-1 without r
+        self.rest = [[np.delete(np.arange(n), r) for r in range(n)] for n in range(self.n_c + 1)]
 
     def value(self, sums, w) -> np.ndarray:
         if self.binary:
@@ -92,7 +96,7 @@ class _Search:
             i = rem[0]
             feas = self.mask[i] & (self.cost[i] <= b_rem)
             vals = np.where(feas, self.value(s[None, :] + A[0], w), -np.inf)
-            k = int(np.argmax(vals))
+            k = int(vals.argmax())
             if feas[k] and const + vals[k] > self.best_obj + 1e-12:
                 local[i] = k
                 self.offer(const + float(vals[k]), local)
@@ -112,7 +116,7 @@ class _Search:
         if not feas.any():
             return
         vals = np.where(feas, self.value(sums, w), -np.inf)
-        ks = np.unravel_index(int(np.argmax(vals)), vals.shape)
+        ks = np.unravel_index(int(vals.argmax()), vals.shape)
         if const + vals[ks] > self.best_obj + 1e-12:
             local[rem] = ks
             self.offer(const + float(vals[ks]), local)
@@ -125,15 +129,24 @@ class _Search:
         feas = (self.mask[i1][None, :, None] & self.mask[i2][None, None, :]) & (c <= b_rem)
         if not feas.any():
             return
-        sums = (s + A_i[:, None, None, :] + A[0][None, :, None, :]) + A[1][None, None, :, :]
-        vals = np.where(feas, self.value(sums, w), -np.inf)
-        t, k1, k2 = np.unravel_index(int(np.argmax(vals)), vals.shape)
+        if self.binary:
+            # compare the last camera against what the others leave to the threshold:
+            # one pass over the (ks, K, K, P) block instead of a sum and a compare
+            need = self.thr - (s + A_i[:, None, :] + A[0][None, :, :])
+            vals = (A[1][None, None, :, :] >= need[:, :, None, :]) @ w
+        else:
+            sums = (s + A_i[:, None, None, :] + A[0][None, :, None, :]) + A[1][None, None, :, :]
+            vals = self.value(sums, w)
+        vals = np.where(feas, vals, -np.inf)
+        t, k1, k2 = np.unravel_index(int(vals.argmax()), vals.shape)
         if const + vals[t, k1, k2] > self.best_obj + 1e-12:
             local[i], local[i1], local[i2] = ks[t], k1, k2
             self.offer(const + float(vals[t, k1, k2]), local)
 
     # -- nodes -----------------------------------------------------------------------
     def _node(self, rem, A, s, w, const, b_rem, local):
+        # nodes are small (a few thousand entries), so the number of numpy calls, not
+        # the arithmetic, sets the cost: the steps below are arranged to keep it low
         self.nodes += 1
         if self.nodes % 32 == 0 and self.deadline.expired():
             self.timed_out = True
@@ -142,52 +155,61 @@ class _Search:
         if R == 1 or (R == 2 and A.shape[1] ** 2 * A.shape[2] <= self.tabulate_elems):
             self._finish(rem, A, s, w, const, b_rem, local)
             return
-        cmin = self.cmin[rem]
-        slack = b_rem - (cmin.sum() - cmin)
         cost = self.cost[rem]
-        ok = self.mask[rem] & (cost <= slack[:, None])
-        if not ok.any(axis=1).all():
-            return
+        if self.has_budget:
+            cmin = self.cmin[rem]
+            cmin_sum = float(cmin.sum())
+            # every camera has a candidate within its slack iff the cheapest ones fit
+            if cmin_sum > b_rem:
+                return
+            ok = cost <= (b_rem - cmin_sum + cmin)[:, None]    # padding costs inf
+        else:
+            ok = self.mask[rem]
         all_ok = bool(ok.all())
         Aok = A if all_ok else np.where(ok[:, :, None], A, 0.0)
         u = Aok.max(axis=1)                                  # (R, P)
         U = u.sum(axis=0)
+        sU = s + U
         if self.binary:
             covered = s >= self.thr
-            live = ~covered & (s + U >= self.thr)
-            const = const + float(w[covered].sum())
+            live = sU >= self.thr
+            live &= ~covered
+            const = const + float(np.dot(w, covered))
         else:
             sat = s >= 2.0
             live = ~sat & (U > 0)
-            const = const + float(np.minimum(1.0, 0.5 * s[~live]) @ w[~live])
-        n_live = int(live.sum())
+            dead = ~live
+            const = const + float(np.minimum(1.0, 0.5 * s[dead]) @ w[dead])
+        n_live = int(np.count_nonzero(live))
         if n_live == 0:
             # nothing left to gain: complete with the cheapest candidates
             local[rem] = self.cheapest[rem]
             self.offer(const, local)
             return
         if n_live < 0.75 * live.size:
-            A, s, w, u, U = A[:, :, live], s[live], w[live], u[:, live], U[live]
-            Aok = A if all_ok else Aok[:, :, live]
+            A, s, w, u, sU = A[:, :, live], s[live], w[live], u[:, live], sU[live]
+            if not self.binary:
+                Aok = A if all_ok else Aok[:, :, live]
+                U = U[live]
         elif n_live < live.size:
             # few points left the game: zero weights are cheaper than copies (and keep
             # them out of the children's sums too)
-            w = np.where(live, w, 0.0)
+            w = w * live
         if self.binary:
             # candidate k keeps point j coverable (the other unfixed cameras at their
             # best) iff a_kj >= u_j - (s_j + U_j - 2)
-            psi = Aok >= (u - (s + U - self.thr)[None, :])[:, None, :]
+            # (A, not Aok: the candidates outside ok are masked out next)
+            psi = A >= (u - (sU - self.thr))[:, None, :]
             if not all_ok:
                 psi &= ok[:, :, None]
             psi_f = psi.astype(float)
-            cheap = const + psi_f @ w
-            counts = psi_f.sum(axis=1)
+            cheap = psi_f @ w
+            cheap += const
             # each point is charged to the camera with the fewest candidates keeping
             # it coverable (cameras that cannot change it are never charged)
-            counts[u <= 0] = np.inf
-            owner = np.argmin(counts, axis=0)
+            counts = np.where(u > 0, self.ones[:psi_f.shape[1]] @ psi_f, np.inf)
             charge = np.zeros_like(u)
-            charge[owner, np.arange(u.shape[1])] = w
+            charge[counts.argmin(axis=0), np.arange(u.shape[1])] = w
             G = np.matmul(psi_f, charge[:, :, None])[:, :, 0]
         else:
             reach = s[None, None, :] + Aok + (U[None, :] - u)[:, None, :]
@@ -195,42 +217,52 @@ class _Search:
             base = np.minimum(1.0, 0.5 * s)
             G = (np.minimum(1.0, 0.5 * (s[None, None, :] + Aok)) - base) @ w
             const_soft = float(base @ w)
-        crel = np.where(ok, cost - cmin[:, None], 0.0)
-        b_rel = b_rem - cmin.sum()
-        if np.isfinite(b_rel):
-            scale = max(float(G.max()), 1e-12) / max(b_rel, 1e-9)
-            lams = _LAMBDA_STEPS * scale
+        Gm = G if all_ok else np.where(ok, G, -np.inf)
+        if self.has_budget:
+            crel = cost - cmin[:, None]
+            if not all_ok:
+                crel = np.where(ok, crel, 0.0)
+            b_rel = b_rem - cmin_sum
+            lams = _LAMBDA_STEPS * (max(float(G.max()), 1e-12) / max(b_rel, 1e-9))
+            red = Gm[None] - lams[:, None, None] * crel[None]
+            best_red = red.max(axis=2)                        # (L, R)
+            tot = best_red.sum(axis=1)
+            tot += lams * b_rel
+            t = int(tot.argmin())
+            red, best_red, tot_t = red[t], best_red[t], float(tot[t])
         else:
-            lams = np.zeros(1)
-        red = np.where(ok[None], G[None] - lams[:, None, None] * crel[None], -np.inf)
-        best_red = red.max(axis=2)                            # (L, R)
-        tot = best_red.sum(axis=1) + (lams * b_rel if np.isfinite(b_rel) else 0.0)
-        t = int(np.argmin(tot))
-        ub = const + (0.0 if self.binary else const_soft) + float(tot[t])
+            red = Gm
+            best_red = red.max(axis=1)
+            tot_t = float(best_red.sum())
+        ub = const + (0.0 if self.binary else const_soft) + tot_t
         if self.root_bound is None:
             self.root_bound = ub
         if ub <= self.best_obj + 1e-12:
             self.pruned += 1
             return
-        strong = ub - best_red[t][:, None] + red[t]          # (R, K)
-        child_ub = np.where(ok, np.minimum(strong, cheap), -np.inf)
+        strong = ub - best_red[:, None] + red
+        child_ub = np.minimum(strong, cheap)
+        if not all_ok:
+            child_ub[~ok] = -np.inf
         alive = child_ub > self.best_obj + 1e-12
         n_alive = alive.sum(axis=1)
         # branch where the fewest children survive (then the most decisive camera)
-        r = int(np.lexsort((-(child_ub.max(axis=1) - np.where(ok, child_ub, np.inf)
-                              .min(axis=1)), n_alive))[0])
+        spread = child_ub.max(axis=1) - (child_ub if all_ok else
+                                         np.where(ok, child_ub, np.inf)).min(axis=1)
+        r = int(np.lexsort((-spread, n_alive))[0])
         i = rem[r]
-        rest = np.delete(np.arange(R), r)
+        rest = self.rest[R][r]
         rem_child, A_child = rem[rest], A[rest]
-        ks = np.flatnonzero(alive[r])
+        ks = alive[r].nonzero()[0]
         if R == 3 and ks.size * A.shape[1] ** 2 * A.shape[2] <= self.tabulate_elems:
             # the surviving children are all leaves: one vectorised step for them all
             self._finish_batch(i, ks, A[r, ks], rem_child, A_child, s, w, const, b_rem,
                                local)
             local[i] = self.cheapest[i]
             return
-        for k in np.argsort(-child_ub[r], kind="stable"):
-            if child_ub[r, k] <= self.best_obj + 1e-12:
+        cub = child_ub[r]
+        for k in (-cub).argsort(kind="stable"):
+            if cub[k] <= self.best_obj + 1e-12:
                 break
             local[i] = k
             self._node(rem_child, A_child, s + A[r, k], w, const, b_rem - self.cost[i, k],
