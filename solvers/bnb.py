@@ -186,14 +186,16 @@ class _Search:
             local[rem] = self.cheapest[rem]
             self.offer(const, local)
             return
-        if n_live < 0.75 * live.size:
+        # copies of A cost more than the dead points they drop until most are gone
+        # (measured on the paper-scale and 20,000-point instances)
+        if n_live < 0.3 * live.size:
             A, s, w, u, sU = A[:, :, live], s[live], w[live], u[:, live], sU[live]
             if not self.binary:
                 Aok = A if all_ok else Aok[:, :, live]
                 U = U[live]
         elif n_live < live.size:
-            # few points left the game: zero weights are cheaper than copies (and keep
-            # them out of the children's sums too)
+            # zero weights keep the dead points out of this node's and the children's
+            # sums without a copy
             w = w * live
         if self.binary:
             # candidate k keeps point j coverable (the other unfixed cameras at their
