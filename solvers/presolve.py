@@ -309,11 +309,24 @@ def improve(pre: Presolved, local) -> np.ndarray:
     return sel
 
 
+def _unique(x: np.ndarray) -> np.ndarray:
+    """``np.unique`` of a float array without its per-call overhead (same result:
+    sort, then keep each value that differs from its predecessor)."""
+    x = x.flatten()
+    x.sort()
+    if x.size > 1:
+        keep = np.empty(x.size, dtype=bool)
+        keep[0] = True
+        np.not_equal(x[1:], x[:-1], out=keep[1:])
+        x = x[keep]
+    return x
+
+
 def _reachable_sums(value_sets, limit: float, cap: int):
     """Sums below ``limit`` of one value from each set (None past ``cap`` sums)."""
     sums = np.zeros(1)
     for vals in value_sets:
-        sums = np.unique((sums[:, None] + vals[None, :]).ravel())
+        sums = _unique(sums[:, None] + vals[None, :])
         sums = sums[sums < limit]
         if sums.size > cap:
             return None
@@ -342,23 +355,24 @@ def canonical_levels(pre: Presolved, *, cap: int = 2000, deadline=None) -> Preso
     for j in range(pre.n_points):
         if deadline is not None and j % 16 == 0 and deadline.expired():
             break
+        # each camera's distinct values at j, kept current as the cameras are lowered
+        uniq = [_unique(a[t][:, j]) for t in range(n_c)]
         for i in range(n_c):
             col = a[i][:, j]
             if not np.any((col > 0) & (col < 1.0)):
                 continue
-            others = _reachable_sums([np.unique(a[t][:, j]) for t in range(n_c) if t != i],
-                                     limit, cap)
+            others = _reachable_sums([uniq[t] for t in range(n_c) if t != i], limit, cap)
             if others is None:
                 break
-            vals = np.unique(col)
-            new = vals.copy()
-            for q, v in enumerate(vals):
-                if v <= 0.0 or v >= 1.0:
-                    continue
-                lifted = others[others >= limit - v]
-                new[q] = 0.0 if lifted.size == 0 else max(0.0, 2.0 - lifted.min())
-                new[q] = min(new[q], v)
+            vals = uniq[i]
+            # others is sorted: the least sum that a value lifts over the threshold is
+            # the first one at or above limit - v
+            at = np.searchsorted(others, limit - vals)
+            lifted = others[np.minimum(at, others.size - 1)]
+            new = np.where(at < others.size, np.maximum(0.0, 2.0 - lifted), 0.0)
+            new = np.where((vals <= 0.0) | (vals >= 1.0), vals, np.minimum(new, vals))
             a[i][:, j] = new[np.searchsorted(vals, col)]
+            uniq[i] = _unique(a[i][:, j])
     stack = np.zeros((n_c, max(len(c) for c in pre.candidates), pre.n_points))
     for i in range(n_c):
         stack[i, :len(pre.candidates[i])] = a[i]
