@@ -17,6 +17,7 @@ from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
 from solvers.milp_highs import MilpModel, build_milp
+from solvers.presolve import canonical_levels, presolve
 
 __all__ = ["CvxpyMilpSolver", "cvxpy_problem", "one_hot_selection"]
 
@@ -126,14 +127,16 @@ class CvxpyMilpSolver(Solver):
     def _solve(self, instance, deadline: Deadline, seed):
         import cvxpy as cp
 
-        from solvers.milp_highs import _ensure_threads, new_highs
+        from solvers.milp_highs import TUNED_OPTIONS, _ensure_threads, new_highs
 
         new_highs()  # HiGHS's start-up banner goes nowhere
 
-        model = build_milp(instance)
+        # the model and options of milp-highs (see HighsMilpSolver)
+        model = build_milp(canonical_levels(presolve(instance), deadline=deadline),
+                           max_subset=1)
         prob, x, inv = cvxpy_problem(model)
         opts = {"mip_rel_gap": self.mip_gap, "mip_abs_gap": 1e-10 if self.mip_gap == 0 else 1e-6,
-                "threads": self.threads, "random_seed": 0}
+                "threads": self.threads, "random_seed": 0, **TUNED_OPTIONS}
         remaining = deadline.remaining()
         if remaining is not None:
             opts["time_limit"] = max(1e-3, remaining)
