@@ -7,7 +7,7 @@ load lazily: listing names imports nothing.
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from importlib.metadata import EntryPoint, entry_points
 
 from coverage_opt.errors import CoverageOptError, SolverUnavailableError, UnknownNameError
@@ -22,7 +22,7 @@ class DuplicateNameError(CoverageOptError, RuntimeError):
     """Two distributions register the same name in one entry-point group."""
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_group(group: str) -> dict[str, EntryPoint]:
     """Entry points of ``group`` by name; refuses a duplicate name."""
     found: dict[str, EntryPoint] = {}

@@ -3,7 +3,7 @@ import json
 import numpy as np
 import pytest
 
-from coverage_opt.errors import InvalidFileError
+from coverage_opt.errors import CoverageOptError, InvalidFileError
 from coverage_opt.io import (
     instance_to_dict,
     load_instance,
@@ -104,7 +104,7 @@ def test_nan_and_truncated_files(tmp_path):
 def test_write_json_is_atomic(tmp_path):
     path = tmp_path / "out.json"
     write_json(path, {"a": 1})
-    with pytest.raises(Exception):
+    with pytest.raises(CoverageOptError, match="NaN"):
         write_json(path, {"a": float("nan")})
     assert json.loads(path.read_text()) == {"a": 1}
     assert [p.name for p in tmp_path.iterdir()] == ["out.json"]
