@@ -10,20 +10,19 @@ from __future__ import annotations
 import enum
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from coverage_opt.errors import CoverageOptError, InvalidFileError
+from coverage_opt.files import atomic_path, atomic_write
 from coverage_opt.geometry import camera_to_world, quaternion
 from coverage_opt.model import Instance, Solution, SolveStatus
 
 __all__ = [
     "INSTANCE_SCHEMA", "SOLUTION_SCHEMA", "POSES_SCHEMA", "RUN_SCHEMA",
-    "atomic_write", "write_json", "read_json",
+    "atomic_path", "atomic_write", "write_json", "read_json",
     "instance_to_dict", "instance_from_dict", "save_instance", "load_instance",
     "solution_from_dict", "save_solution", "load_solution",
     "poses_to_dict", "poses_from_dict", "save_poses", "load_poses",
@@ -33,29 +32,6 @@ INSTANCE_SCHEMA = "coverage-opt/instance@1"
 SOLUTION_SCHEMA = "coverage-opt/solution@1"
 POSES_SCHEMA = "coverage-opt/goal-poses@1"
 RUN_SCHEMA = "coverage-opt/run@1"
-
-
-def atomic_write(path, write, *, binary: bool = False) -> None:
-    """Call ``write(fh)`` on a temporary file beside ``path``, then rename it over."""
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InvalidFileError(path, f"folder {str(folder)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "wb" if binary else "w") as fh:
-            write(fh)
-        # mkstemp creates 0600; give the file the permissions open() would have
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
 
 
 def _clean(obj):

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from coverage_opt.errors import InvalidFileError, InvalidParameterError, UnknownNameError
+from coverage_opt.files import atomic_write
 from coverage_opt.geometry import Wall
 
 __all__ = ["Scene", "make_scene", "SCENES", "load_scene", "save_scene", "DEFAULT_SCENE"]
@@ -210,8 +211,6 @@ SCENES = {DEFAULT_SCENE: _deforming_abdomen_v0}
 
 def save_scene(scene: Scene, path) -> None:
     """Write a scene ``.npz`` (SPEC section 9 keys), atomically."""
-    from coverage_opt.io import atomic_write
-
     meta = {"schema": SCENE_SCHEMA, "name": scene.name, "metadata": scene.metadata,
             "wall": {"radius": scene.wall.radius, "center_z": scene.wall.center_z,
                      "amplitude": scene.wall.amplitude, "period": scene.wall.period,

@@ -10,10 +10,10 @@ candidate binaries with the original camera and candidate indices; ``v_j`` are t
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 
 from coverage_opt.errors import InvalidFileError, InvalidParameterError
+from coverage_opt.files import atomic_path
 from coverage_opt.model import Instance
 
 __all__ = ["export_model", "FORMATS"]
@@ -54,23 +54,11 @@ def export_model(instance: Instance, path, *, strengthen: bool = True) -> Path:
     suffix = path.suffix.lower()
     if suffix not in FORMATS:
         raise InvalidFileError(path, f"unknown model format {path.suffix!r}; use .mps or .lp")
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InvalidFileError(path, f"folder {str(folder)!r} does not exist")
     instance.check_feasible()
     h = highs_model(build_milp(instance, strengthen=strengthen), maximize=True)
     # HiGHS picks the format from the suffix, so the temporary file keeps it
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=suffix, dir=folder)
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=suffix) as tmp:
         status = h.writeModel(tmp)
         if "Error" in str(status) or os.path.getsize(tmp) == 0:
             raise InvalidFileError(path, "HiGHS could not write the model")
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
     return path
