@@ -13,7 +13,6 @@ import warnings
 
 import numpy as np
 
-from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
 from solvers.milp_highs import MilpModel, build_milp
@@ -113,12 +112,9 @@ class CvxpyMilpSolver(Solver):
     provides_bound = True
 
     def __init__(self, mip_gap: float = 0.0, threads: int = 1):
-        if not (isinstance(mip_gap, (int, float)) and 0.0 <= mip_gap < 1.0):
-            raise InvalidParameterError(f"mip_gap must be in [0, 1), got {mip_gap!r}")
-        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
-            raise InvalidParameterError(f"threads must be an integer >= 1, got {threads!r}")
-        self.mip_gap = float(mip_gap)
-        self.threads = threads
+        from solvers.milp_highs import check_mip_params
+
+        self.mip_gap, self.threads = check_mip_params(mip_gap, threads)
 
     @classmethod
     def available(cls):

@@ -304,6 +304,16 @@ def _status_map():
     }
 
 
+def check_mip_params(mip_gap, threads) -> tuple[float, int]:
+    """Validate the HiGHS MIP gap and thread count shared by the MILP solvers."""
+    if isinstance(mip_gap, bool) or not (isinstance(mip_gap, (int, float))
+                                         and 0.0 <= mip_gap < 1.0):
+        raise InvalidParameterError(f"mip_gap must be in [0, 1), got {mip_gap!r}")
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise InvalidParameterError(f"threads must be an integer >= 1, got {threads!r}")
+    return float(mip_gap), threads
+
+
 class HighsMilpSolver(Solver):
     """The strengthened coverage MILP solved by HiGHS (through highspy).
 
@@ -346,12 +356,7 @@ class HighsMilpSolver(Solver):
     def __init__(self, mip_gap: float = 0.0, threads: int = 1, strengthen: bool = True,
                  presolve: bool = True, warm_start: bool = True, levels: bool = True,
                  max_subset: int = 1, tuned: bool = True):
-        if not (isinstance(mip_gap, (int, float)) and 0.0 <= mip_gap < 1.0):
-            raise InvalidParameterError(f"mip_gap must be in [0, 1), got {mip_gap!r}")
-        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
-            raise InvalidParameterError(f"threads must be an integer >= 1, got {threads!r}")
-        self.mip_gap = float(mip_gap)
-        self.threads = threads
+        self.mip_gap, self.threads = check_mip_params(mip_gap, threads)
         self.strengthen = bool(strengthen)
         self.presolve = bool(presolve)
         self.warm_start = bool(warm_start)
