@@ -13,7 +13,7 @@ from importlib.metadata import EntryPoint, entry_points
 from coverage_opt.errors import CoverageOptError, SolverUnavailableError, UnknownNameError
 
 __all__ = ["GROUP", "solver_names", "get_solver_class", "make_solver", "solver_info",
-           "DuplicateNameError", "load_group"]
+           "DuplicateNameError", "load_group", "load_class"]
 
 GROUP = "coverage_opt.solvers"
 
@@ -36,6 +36,27 @@ def load_group(group: str) -> dict[str, EntryPoint]:
     return found
 
 
+def load_class(group: str, name: str, what: str, plural: str):
+    """Load the class registered as ``name`` in ``group``; ``what`` names it in errors.
+
+    Shared by the solver and interpolator registries.
+    """
+    eps = load_group(group)
+    if name not in eps:
+        raise UnknownNameError(
+            f"unknown {what} {name!r}; known {plural}: {', '.join(sorted(eps))}"
+        )
+    try:
+        cls = eps[name].load()
+    except ImportError as exc:
+        raise SolverUnavailableError(f"{what} {name!r} is unavailable: {exc}") from exc
+    if getattr(cls, "name", None) != name:
+        raise CoverageOptError(
+            f"entry point {name!r} loads {cls!r}, whose name is {getattr(cls, 'name', None)!r}"
+        )
+    return cls
+
+
 def solver_names() -> list[str]:
     """Names of all registered solvers, sorted."""
     return sorted(load_group(GROUP))
@@ -51,20 +72,7 @@ def get_solver_class(name: str):
     SolverUnavailableError
         The module cannot be imported (a missing optional back-end).
     """
-    eps = load_group(GROUP)
-    if name not in eps:
-        raise UnknownNameError(
-            f"unknown solver {name!r}; known solvers: {', '.join(sorted(eps))}"
-        )
-    try:
-        cls = eps[name].load()
-    except ImportError as exc:
-        raise SolverUnavailableError(f"solver {name!r} is unavailable: {exc}") from exc
-    if getattr(cls, "name", None) != name:
-        raise CoverageOptError(
-            f"entry point {name!r} loads {cls!r}, whose name is {getattr(cls, 'name', None)!r}"
-        )
-    return cls
+    return load_class(GROUP, name, "solver", "solvers")
 
 
 def make_solver(name: str, **options):

@@ -11,7 +11,6 @@ from coverage_opt.errors import (
     CoverageOptError,
     InvalidParameterError,
     SolverUnavailableError,
-    UnknownNameError,
 )
 
 __all__ = ["GROUP", "interpolator_names", "get_interpolator_class", "make_interpolator",
@@ -47,21 +46,9 @@ def get_interpolator_class(name: str):
     SolverUnavailableError
         Its module cannot be imported (a missing optional dependency).
     """
-    eps = _group()
-    if name not in eps:
-        raise UnknownNameError(
-            f"unknown interpolation method {name!r}; known methods: {', '.join(sorted(eps))}"
-        )
-    try:
-        cls = eps[name].load()
-    except ImportError as exc:
-        raise SolverUnavailableError(f"interpolation method {name!r} is unavailable: "
-                                     f"{exc}") from exc
-    if getattr(cls, "name", None) != name:
-        raise CoverageOptError(
-            f"entry point {name!r} loads {cls!r}, whose name is {getattr(cls, 'name', None)!r}"
-        )
-    return cls
+    from solvers.registry import load_class
+
+    return load_class(GROUP, name, "interpolation method", "methods")
 
 
 def make_interpolator(name: str, **options):
