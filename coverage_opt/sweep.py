@@ -814,6 +814,10 @@ def _execute(todo, scene_ref, ctx, workers, scheduler, chunk_size, retries, rows
             cluster.close()
 
 
+#: Submissions of a lone task whose worker died before it is reported as at fault.
+_LONE_ATTEMPTS = 3
+
+
 def _run_on(client, todo, scene_ref, ctx, size, retries, record) -> None:
     _chunk_fn = _CHUNK_FN
     from distributed import as_completed
@@ -823,6 +827,7 @@ def _run_on(client, todo, scene_ref, ctx, size, retries, record) -> None:
     ref = client.scatter(scene_ref, broadcast=True) if isinstance(scene_ref, Scene) \
         else scene_ref
     futures = {}
+    lone_tries: dict[int, int] = {}
     for chunk in _chunks(todo, size):
         fut = client.submit(_chunk_fn, ref, ctx, chunk, retries=retries, pure=False)
         futures[fut] = chunk
@@ -840,6 +845,15 @@ def _run_on(client, todo, scene_ref, ctx, size, retries, record) -> None:
                     futures[f1] = [t]
                     queue.add(f1)
             else:
-                record([_failed_row(ctx, chunk[0], f"worker: {_error_text(exc)}")])
+                # A task on the worker that a culprit killed dies with it: try a lone
+                # task again (it lands beside other work) before calling it at fault.
+                key = id(chunk[0])
+                lone_tries[key] = lone_tries.get(key, 0) + 1
+                if lone_tries[key] < _LONE_ATTEMPTS:
+                    f1 = client.submit(_chunk_fn, ref, ctx, chunk, retries=retries, pure=False)
+                    futures[f1] = chunk
+                    queue.add(f1)
+                else:
+                    record([_failed_row(ctx, chunk[0], f"worker: {_error_text(exc)}")])
         finally:
             fut.release()
