@@ -1,7 +1,7 @@
 """Poses, rotations, quaternions, the breathing abdominal wall and the camera cone.
 
-Conventions (SPEC section 2): millimetres and radians; world Z points up out of the
-patient. A pose is the 5-vector ``(x, y, z, Q_X, Q_Y)``; ``z`` is not free but the
+Conventions (see the documentation's conventions page): millimetres and radians;
+world Z points up out of the patient. A pose is the 5-vector ``(x, y, z, Q_X, Q_Y)``; ``z`` is not free but the
 wall's height above ``(x, y)`` at the current frame. Arrays of poses have shape
 ``(..., 5)``.
 """
@@ -93,6 +93,16 @@ class CameraModel:
     """A camera's view cone: half-angle ``fov_half`` and depth range [near, far].
 
     ``d_col`` is the distance below which two cameras collide.
+
+    Examples
+    --------
+    >>> cam = CameraModel()
+    >>> round(float(np.rad2deg(cam.fov_half)), 6), cam.near, cam.far, cam.d_col
+    (35.0, 10.0, 600.0, 15.0)
+    >>> CameraModel(near=700.0)
+    Traceback (most recent call last):
+    ...
+    coverage_opt.errors.InvalidParameterError: need 0 <= near < far, got near=700.0, far=600.0
     """
 
     fov_half: float = np.deg2rad(35.0)
@@ -175,12 +185,31 @@ def quaternion(qx, qy) -> np.ndarray:
 
 
 def quaternion_dot(q1, q2) -> np.ndarray:
-    """``|Q1 . Q2|`` along the last axis, clipped to [0, 1]."""
+    """Absolute dot product of quaternions along the last axis, clipped to [0, 1].
+
+    The ``m2`` term of the motion penalty: 1 when the two rotations are equal.
+
+    Examples
+    --------
+    >>> q0, q1 = quaternion(0.0, 0.0), quaternion(0.0, np.pi / 100)
+    >>> float(quaternion_dot(q0, q0)), round(float(quaternion_dot(q0, q1)), 6)
+    (1.0, 0.999877)
+    """
     return np.clip(np.abs(np.sum(np.asarray(q1) * np.asarray(q2), axis=-1)), 0.0, 1.0)
 
 
 def camera_to_world(pose) -> np.ndarray:
-    """4 x 4 camera-to-world matrix of a pose (x, y, z, Q_X, Q_Y)."""
+    """4 x 4 camera-to-world matrix of a pose (x, y, z, Q_X, Q_Y).
+
+    The rotation :func:`rotation_matrix` in the upper-left block, the position in the
+    last column; poses of shape ``(..., 5)`` give ``(..., 4, 4)``.
+
+    Examples
+    --------
+    >>> m = camera_to_world([0.0, 40.0, 281.8, 0.0, 0.0])
+    >>> m[:3, 3].tolist(), m[3].tolist()
+    ([0.0, 40.0, 281.8], [0.0, 0.0, 0.0, 1.0])
+    """
     pose = np.asarray(pose, dtype=float)
     m = np.zeros(pose.shape[:-1] + (4, 4))
     m[..., :3, :3] = rotation_matrix(pose[..., 3], pose[..., 4])
@@ -190,11 +219,23 @@ def camera_to_world(pose) -> np.ndarray:
 
 
 def positions(poses) -> np.ndarray:
-    """The (x, y, z) part of poses ``(..., 5)``."""
+    """The (x, y, z) part of poses ``(..., 5)``.
+
+    Examples
+    --------
+    >>> positions([[0.0, 40.0, 281.8, -0.019, 0.37]]).tolist()
+    [[0.0, 40.0, 281.8]]
+    """
     return np.asarray(poses, dtype=float)[..., :3]
 
 
 def in_bounds(poses, bound: float = XY_BOUND) -> np.ndarray:
-    """Whether each pose's x and y lie in ``[-bound, bound]``."""
+    """Whether each pose's x and y lie in ``[-bound, bound]``.
+
+    Examples
+    --------
+    >>> in_bounds([[0.0, 0, 280, 0, 0], [250.0, 0, 170, 0, 0]]).tolist()
+    [True, False]
+    """
     p = np.asarray(poses, dtype=float)
     return (np.abs(p[..., 0]) <= bound + 1e-9) & (np.abs(p[..., 1]) <= bound + 1e-9)

@@ -57,7 +57,20 @@ def _labels(runs):
 
 
 def fig_actions(runs, path):
-    """Fig. 4: the action chosen on every frame, one panel per method."""
+    """Fig. 4: the action chosen on every frame, one panel per method.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from coverage_opt.interpolation import make_interpolator, run_interpolation
+    >>> from problems import goal_poses, initial_poses, make_scene
+    >>> scene = make_scene(frames=12, points=100)
+    >>> run = run_interpolation(make_interpolator("st"), scene, initial_poses(), goal_poses())
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     fig_actions([run], Path(tmp) / "fig4.png").name
+    'fig4.png'
+    """
     n_c = int(np.asarray(runs[0]["poses"]).shape[1])
     n_a = n_c * 8
     fig, axes = plt.subplots(1, len(runs), figsize=(3.2 * len(runs) + 1, 6), sharey=True,
@@ -90,7 +103,20 @@ def fig_actions(runs, path):
 
 
 def fig_step_times(runs, path):
-    """Fig. 5: distributions of the per-step time, per method and on one log axis."""
+    """Fig. 5: distributions of the per-step time, per method and on one log axis.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from coverage_opt.interpolation import make_interpolator, run_interpolation
+    >>> from problems import goal_poses, initial_poses, make_scene
+    >>> scene = make_scene(frames=12, points=100)
+    >>> run = run_interpolation(make_interpolator("st"), scene, initial_poses(), goal_poses())
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     fig_step_times([run], Path(tmp) / "fig5.png").name
+    'fig5.png'
+    """
     ms = [np.maximum(np.asarray(r["step_time_s"]) * 1e3, 1e-4) for r in runs]
     cols = _colors(len(runs))
     fig = plt.figure(figsize=(3.0 * len(runs) + 1, 6))
@@ -120,7 +146,20 @@ def fig_step_times(runs, path):
 
 
 def fig_vr(runs, path):
-    """Fig. 6: normalised VR score on every frame and its distribution."""
+    """Fig. 6: normalised VR score on every frame and its distribution.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from coverage_opt.interpolation import make_interpolator, run_interpolation
+    >>> from problems import goal_poses, initial_poses, make_scene
+    >>> scene = make_scene(frames=12, points=100)
+    >>> run = run_interpolation(make_interpolator("st"), scene, initial_poses(), goal_poses())
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     fig_vr([run], Path(tmp) / "fig6.png").stat().st_size > 0
+    True
+    """
     cols = _colors(len(runs))
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(12, 4.2), width_ratios=[3, 1])
     for run, c in zip(runs, cols, strict=True):
@@ -147,7 +186,20 @@ def fig_vr(runs, path):
 
 
 def fig_scores(runs, path):
-    """Fig. 7: the four normalised scores V, R, VR and W per method."""
+    """Fig. 7: the four normalised scores V, R, VR and W per method.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from coverage_opt.interpolation import make_interpolator, run_interpolation
+    >>> from problems import goal_poses, initial_poses, make_scene
+    >>> scene = make_scene(frames=12, points=100)
+    >>> run = run_interpolation(make_interpolator("st"), scene, initial_poses(), goal_poses())
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     fig_scores([run], Path(tmp) / "fig7.png").name
+    'fig7.png'
+    """
     keys = [("v", "V score", "tab:green"), ("r", "R score", "tab:orange"),
             ("vr", "VR score", "tab:blue"), ("w", "W score", "tab:pink")]
     fig, axes = plt.subplots(1, 4, figsize=(14, 0.6 * len(runs) + 2.4), sharey=True)
@@ -184,7 +236,20 @@ def _cone(ax, pose, color, fov, length=55.0):
 
 def fig_scene(scene, runs, path, frame=0, fov=None):
     """Fig. 8: the scene, the breathing wall and the camera cones (start green, goal
-    red)."""
+    red).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from coverage_opt.interpolation import make_interpolator, run_interpolation
+    >>> from problems import goal_poses, initial_poses, make_scene
+    >>> scene = make_scene(frames=12, points=100)
+    >>> run = run_interpolation(make_interpolator("st"), scene, initial_poses(), goal_poses())
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     fig_scene(scene, [run], Path(tmp) / "fig8.png").name
+    'fig8.png'
+    """
     if fov is None:
         fov = CameraModel().fov_half
     fig = plt.figure(figsize=(9, 7.5))
@@ -224,7 +289,20 @@ def _point_terms(scene, run, frame, eps=10.0):
 
 
 def fig_weight_vs_ovr(scene, runs, path, frame=222):
-    """Fig. 9: heat map of point weight W(p_j) against O_VR(p_j) on one frame."""
+    """Fig. 9: heat map of point weight W(p_j) against O_VR(p_j) on one frame.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from coverage_opt.interpolation import make_interpolator, run_interpolation
+    >>> from problems import goal_poses, initial_poses, make_scene
+    >>> scene = make_scene(frames=12, points=100)
+    >>> run = run_interpolation(make_interpolator("st"), scene, initial_poses(), goal_poses())
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     fig_weight_vs_ovr(scene, [run], Path(tmp) / "fig9.png", frame=5).name
+    'fig9.png'
+    """
     fig, axes = plt.subplots(1, len(runs), figsize=(3.4 * len(runs) + 1, 3.8), sharey=True,
                              squeeze=False)
     n_c = int(np.asarray(runs[0]["poses"]).shape[1])
@@ -245,7 +323,20 @@ def fig_weight_vs_ovr(scene, runs, path, frame=222):
 
 
 def fig_reconstructed(scene, runs, path, frame=222):
-    """Fig. 10: reconstructed points (red) on one frame, and their count per frame."""
+    """Fig. 10: reconstructed points (red) on one frame, and their count per frame.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from coverage_opt.interpolation import make_interpolator, run_interpolation
+    >>> from problems import goal_poses, initial_poses, make_scene
+    >>> scene = make_scene(frames=12, points=100)
+    >>> run = run_interpolation(make_interpolator("st"), scene, initial_poses(), goal_poses())
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     fig_reconstructed(scene, [run], Path(tmp) / "fig10.png", frame=5).name
+    'fig10.png'
+    """
     cols = _colors(len(runs))
     fig = plt.figure(figsize=(3.4 * len(runs) + 1, 7))
     gs = fig.add_gridspec(2, len(runs), height_ratios=[1.3, 1])
@@ -277,7 +368,20 @@ def fig_reconstructed(scene, runs, path, frame=222):
 
 def fig_trajectories(runs, path):
     """Fig. A.1: every pose component of every camera over frames, normalised to
-    [0, 1] per component; shaded: each method's normalised VR score."""
+    [0, 1] per component; shaded: each method's normalised VR score.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from coverage_opt.interpolation import make_interpolator, run_interpolation
+    >>> from problems import goal_poses, initial_poses, make_scene
+    >>> scene = make_scene(frames=12, points=100)
+    >>> run = run_interpolation(make_interpolator("st"), scene, initial_poses(), goal_poses())
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     fig_trajectories([run], Path(tmp) / "figA1.png").name
+    'figA1.png'
+    """
     P = [np.asarray(r["poses"]) for r in runs]
     n_c = P[0].shape[1]
     allp = np.concatenate([p.reshape(-1, 5) for p in P])
@@ -333,6 +437,18 @@ def plot_runs(runs, scene, out_dir, frame: int | None = None) -> list[Path]:
     Returns
     -------
     list of Path
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from coverage_opt.interpolation import make_interpolator, run_interpolation
+    >>> from problems import goal_poses, initial_poses, make_scene
+    >>> scene = make_scene(frames=12, points=100)
+    >>> run = run_interpolation(make_interpolator("st"), scene, initial_poses(), goal_poses())
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     [p.name for p in plot_runs([run], scene, tmp)][:2]
+    ['fig4_actions.png', 'fig5_step_times.png']
     """
     out = Path(out_dir)
     n_f = min(int(r["n_frames"]) for r in runs)

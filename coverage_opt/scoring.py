@@ -1,6 +1,7 @@
 """Visibility V, reconstructability R, weights W, candidates, motion penalty, metrics.
 
-Everything here follows SPEC sections 3, 4 and 7 (paper eq. 1 to 7). The angle tests
+Everything here follows the conventions of the documentation (visibility, motion
+penalty, metrics; paper eq. 1 to 7). The angle tests
 are done on cosines (``gamma <= fov`` iff ``cos gamma >= cos fov``), which is exact
 and avoids ``arccos`` on the hot path.
 """
@@ -45,7 +46,7 @@ _BLOCK_ELEMS = 4_000_000
 
 @dataclass(frozen=True)
 class MotionParams:
-    """Motion penalty weights and budget (SPEC section 4).
+    """Motion penalty weights and budget.
 
     Parameters
     ----------
@@ -54,6 +55,13 @@ class MotionParams:
         step and the rotation change against the previous step.
     budget : float or None
         Budget ``T_M`` on the summed motion cost (None: no budget).
+
+    Examples
+    --------
+    >>> MotionParams()
+    MotionParams(a1=20000.0, a2=0.5, a3=10000.0, budget=40.0)
+    >>> MotionParams(budget=None).budget is None
+    True
     """
 
     a1: float = 2e4
@@ -87,6 +95,18 @@ def visibility_terms(cam_pos, cam_axis, points, normals, camera: CameraModel = C
     V : ndarray of bool, shape (M, N_P)
     R : ndarray of float, shape (M, N_P)
         The reconstructability score, computed regardless of V.
+
+    Examples
+    --------
+    A camera 280 mm above the origin looking straight down; a point right below it
+    (seen, but in the glare: R = 0), one 100 mm to the side (seen well) and one that
+    faces away:
+
+    >>> pts = [[0, 0, 0], [100, 0, 0], [0, 0, 0]]
+    >>> nrm = [[0, 0, 1], [0, 0, 1], [0, 0, -1]]
+    >>> V, R = visibility_terms([[0, 0, 280]], [[0, 0, -1]], pts, nrm)
+    >>> V.tolist(), R.tolist()
+    ([[True, True, False]], [[0.0, 1.0, -1.0]])
     """
     c = np.atleast_2d(np.asarray(cam_pos, dtype=float))
     d = np.atleast_2d(np.asarray(cam_axis, dtype=float))
@@ -107,7 +127,7 @@ def visibility_terms(cam_pos, cam_axis, points, normals, camera: CameraModel = C
 
 
 def _r_score(cos_g, cos_b):
-    # SPEC 3: R = 0 if beta < 0.1; else min(cos b, cos g) if beta > 1 or gamma > 1; else 1
+    # R = 0 if beta < 0.1; else min(cos b, cos g) if beta > 1 or gamma > 1; else 1
     out = np.where((cos_b < _COS_1) | (cos_g < _COS_1), np.minimum(cos_b, cos_g), 1.0)
     out[cos_b > _COS_01] = 0.0
     return out
@@ -219,6 +239,14 @@ def coverage_tensor(
 
     ``occlusion=True`` also zeroes pairs hidden behind other scene points
     (:func:`occlusion_mask`).
+
+    Examples
+    --------
+    >>> from problems import initial_poses, make_scene
+    >>> frame = make_scene(frames=1, points=300).frame(0)
+    >>> a = coverage_tensor(candidate_poses(initial_poses()), frame["points"], frame["normals"])
+    >>> a.shape, bool(a.min() >= 0.0 and a.max() <= 1.0)
+    ((6, 9, 300), True)
     """
     cand = np.asarray(candidates, dtype=float)
     if cand.ndim != 3 or cand.shape[-1] != 5:
@@ -239,6 +267,13 @@ def occlusion_mask(cam_pos, points, camera: CameraModel = CameraModel(), *, pixe
     Each camera projects all points onto a spherical grid of angular cells of size
     ``pixel_rad`` (direction from the camera); in each cell, a point farther than the
     nearest one by more than ``depth_tol`` mm is hidden. Returns bool (M, N_P).
+
+    Examples
+    --------
+    Seen from straight above, a floor point right below a raised one is hidden:
+
+    >>> occlusion_mask([[0, 0, 280]], [[0, 0, 0], [0, 0, 100], [100, 0, 0]]).tolist()
+    [[True, False, False]]
     """
     c = np.atleast_2d(np.asarray(cam_pos, dtype=float))
     p = np.asarray(points, dtype=float)
@@ -259,7 +294,13 @@ def occlusion_mask(cam_pos, points, camera: CameraModel = CameraModel(), *, pixe
 
 
 def tool_weights(points, tool_tip, eps: float = 10.0) -> np.ndarray:
-    """Point weights ``W(p) = 1 / max(|p - q|, eps)`` (eq. 2)."""
+    """Point weights ``W(p) = 1 / max(|p - q|, eps)`` (eq. 2).
+
+    Examples
+    --------
+    >>> tool_weights([[0, 0, 0], [0, 0, 5], [0, 0, 100]], tool_tip=[0, 0, 0]).tolist()
+    [0.1, 0.1, 0.01]
+    """
     if eps <= 0:
         raise InvalidParameterError(f"eps must be > 0, got {eps!r}")
     p = np.asarray(points, dtype=float)
@@ -272,6 +313,14 @@ def candidate_lattice(step: float = 10.0, rot_step: float = np.pi / 100, scales=
 
     Index 0 is stay; then, for each scale s, +x, -x, +y, -y by ``s * step`` and
     +Q_X, -Q_X, +Q_Y, -Q_Y by ``s * rot_step``. The default gives N_K = 9.
+
+    Examples
+    --------
+    >>> moves = candidate_lattice()
+    >>> moves.shape, moves[0].tolist(), moves[2].tolist()
+    ((9, 4), [0.0, 0.0, 0.0, 0.0], [-10.0, 0.0, 0.0, 0.0])
+    >>> candidate_lattice(scales=(1, 2)).shape
+    (17, 4)
     """
     moves = [np.zeros(4)]
     for s in scales:
@@ -289,6 +338,15 @@ def candidate_poses(poses, wall_offset: float = 0.0, *, wall: Wall = Wall(), mov
 
     z follows the wall at ``wall_offset``; a candidate outside ``|x|, |y| <= bound``
     is replaced by a copy of stay (index 0), so index k always means the same move.
+
+    Examples
+    --------
+    >>> from problems import initial_poses
+    >>> cand = candidate_poses(initial_poses())
+    >>> cand.shape, cand[0, 1].round(2).tolist()  # camera 0, move +x: z follows the wall
+    ((6, 9, 5), [10.0, 40.0, 281.62, -0.02, 0.37])
+    >>> candidate_poses([[195.0, 0, 0, 0, 0], [0.0, 0, 0, 0, 0]])[0, 1, 0]  # +x: past the bound
+    np.float64(195.0)
     """
     poses = np.asarray(poses, dtype=float)
     if poses.ndim != 2 or poses.shape[1] != 5:
@@ -305,7 +363,19 @@ def candidate_poses(poses, wall_offset: float = 0.0, *, wall: Wall = Wall(), mov
 
 
 def motion_terms(current, candidates):
-    """``m1 = P(c) - P(n)`` (N_C, N_K, 3) and ``m2 = |Q(c) . Q(n)|`` (N_C, N_K)."""
+    """The motion terms ``m1`` (N_C, N_K, 3) and ``m2`` (N_C, N_K) of every candidate.
+
+    ``m1 = P(c) - P(n)`` is the change of position and ``m2 = |Q(c) . Q(n)|`` the
+    absolute dot product of the quaternions of the current pose ``c`` and candidate ``n``.
+
+    Examples
+    --------
+    >>> from problems import initial_poses
+    >>> cur = initial_poses()
+    >>> m1, m2 = motion_terms(cur, candidate_poses(cur))
+    >>> m1[0, 1].round(3).tolist(), round(float(m2[0, 5]), 6)  # +x, and +Q_X by pi/100
+    ([-10.0, 0.0, 0.179], 0.999877)
+    """
     cur = np.asarray(current, dtype=float)
     cand = np.asarray(candidates, dtype=float)
     m1 = cur[:, None, :3] - cand[:, :, :3]
@@ -317,10 +387,20 @@ def motion_terms(current, candidates):
 
 def motion_cost(current, candidates, prev_m1=None, prev_m2=None,
                 params: MotionParams = MotionParams()) -> np.ndarray:
-    """Motion penalty ``M(i, k)`` (eq. 4, 5; SPEC section 4), shape (N_C, N_K).
+    """Motion penalty ``M(i, k)`` (eq. 4, 5), shape (N_C, N_K).
 
     ``M = |m1| + a1 |m2 - 1| + a2 |m1 - m1*| + a3 |m2 - m2*|`` with ``m1*``, ``m2*``
     camera i's values from its previous step (default 0 and 1: the start).
+
+    Examples
+    --------
+    From a standstill a 10 mm move costs 15 (10, plus half of it again for the
+    change from standing still) and a turn by ``pi / 100`` about 3.7:
+
+    >>> from problems import initial_poses
+    >>> cur = initial_poses()
+    >>> motion_cost(cur, candidate_poses(cur))[0].round(2).tolist()
+    [0.0, 15.0, 15.0, 15.2, 15.12, 3.7, 3.7, 3.7, 3.7]
     """
     m1, m2 = motion_terms(current, candidates)
     n_c = m1.shape[0]
@@ -336,10 +416,19 @@ def motion_cost(current, candidates, prev_m1=None, prev_m2=None,
 
 def frame_metrics(poses, points, normals, tool_tip, d_m: float,
                   camera: CameraModel = CameraModel(), eps: float = 10.0) -> dict:
-    """The per-frame metrics of SPEC section 7 at the current poses ``(N_C, 5)``.
+    """The per-frame metrics of a run at the current poses ``(N_C, 5)``.
 
     Returns a dict with ``vr``, ``v``, ``r``, ``w`` (normalised scores) and
     ``reconstructed`` (points with ``sum_i A[i, j] >= 2``).
+
+    Examples
+    --------
+    >>> from problems import initial_poses, make_scene
+    >>> scene = make_scene(frames=1, points=300)
+    >>> f = scene.frame(0)
+    >>> m = frame_metrics(initial_poses(), f["points"], f["normals"], f["tool_tip"], scene.d_m)
+    >>> sorted(m), m["reconstructed"], round(m["vr"], 4)
+    (['r', 'reconstructed', 'v', 'vr', 'w'], 207, 0.6093)
     """
     poses = np.asarray(poses, dtype=float)
     axis = optical_axis(poses[:, 3], poses[:, 4])

@@ -1,6 +1,7 @@
 """Scenes: point clouds over time, the tool, and the breathing wall.
 
-The built-in synthetic scene ``deforming-abdomen-v0`` (SPEC section 1) is a tissue
+The built-in synthetic scene ``deforming-abdomen-v0`` (the default scene of the
+conventions) is a tissue
 height field over x, y in [-150, 150] with organ-like bumps that breathe and dent
 under the tool, sampled at fixed parameter locations (so point j is the same piece
 of tissue in every frame), with analytic normals. It is fully determined by its
@@ -29,7 +30,7 @@ _KEYS = ("points", "normals", "tool_tip", "tool_velocity", "tool_rotation", "wal
 
 @dataclass(frozen=True, eq=False)
 class Scene:
-    """A sequence of frames and the wall (SPEC section 1).
+    """A sequence of frames and the wall.
 
     Attributes
     ----------
@@ -44,6 +45,19 @@ class Scene:
     wall : Wall
     name : str
     metadata : dict
+
+    Examples
+    --------
+    A scene of your own: two frames of three points on a flat floor, the tool above
+    the middle one.
+
+    >>> import numpy as np
+    >>> pts = np.array([[[-50.0, 0, 0], [0, 0, 0], [50, 0, 0]]] * 2)
+    >>> up = np.tile([0.0, 0, 1], (2, 3, 1))
+    >>> tip = np.array([[0.0, 0, 20]] * 2)
+    >>> scene = Scene(pts, up, tip, np.zeros((2, 3)), np.zeros((2, 2)), np.zeros(2))
+    >>> scene.n_frames, scene.n_points, scene.d_m
+    (2, 3, 100.0)
     """
 
     points: np.ndarray
@@ -210,7 +224,19 @@ SCENES = {DEFAULT_SCENE: _deforming_abdomen_v0}
 
 
 def save_scene(scene: Scene, path) -> None:
-    """Write a scene ``.npz`` (SPEC section 9 keys), atomically."""
+    """Write a scene ``.npz`` (its arrays and a JSON header), atomically.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> scene = make_scene(frames=2, points=50)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     save_scene(scene, Path(tmp) / "scene.npz")
+    ...     back = load_scene(Path(tmp) / "scene.npz")
+    >>> back.name, bool((back.points == scene.points).all())
+    ('deforming-abdomen-v0', True)
+    """
     meta = {"schema": SCENE_SCHEMA, "name": scene.name, "metadata": scene.metadata,
             "wall": {"radius": scene.wall.radius, "center_z": scene.wall.center_z,
                      "amplitude": scene.wall.amplitude, "period": scene.wall.period,
@@ -224,7 +250,25 @@ def save_scene(scene: Scene, path) -> None:
 
 
 def load_scene(path) -> Scene:
-    """Read a scene ``.npz``; a clear :class:`InvalidFileError` on anything wrong."""
+    """Read a scene ``.npz``; a clear :class:`InvalidFileError` on anything wrong.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = Path(tmp) / "scene.npz"
+    ...     save_scene(make_scene(frames=3, points=40, seed=2), path)
+    ...     scene = load_scene(path)
+    ...     _ = path.write_bytes(b"not a zip")
+    ...     try:
+    ...         load_scene(path)
+    ...     except InvalidFileError as exc:
+    ...         print("refused:", "not a readable scene .npz" in str(exc))
+    refused: True
+    >>> scene.points.shape, scene.metadata["seed"]
+    ((3, 40, 3), 2)
+    """
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as z:

@@ -1,6 +1,6 @@
 """The paper's Table 1: initial and goal poses of its six cameras.
 
-z is not free (SPEC section 2): it is recomputed on the wall from x and y, so the
+z is not free (see the pose conventions): it is recomputed on the wall from x and y, so the
 z column of Table 1 is reproduced to within about 0.1 mm by the fitted wall (for
 the initial poses) and kept here only for reference.
 """
@@ -44,5 +44,11 @@ def initial_poses(wall: Wall = Wall(), offset: float = 0.0) -> np.ndarray:
 
 
 def goal_poses(wall: Wall = Wall(), offset: float = 0.0) -> np.ndarray:
-    """Table 1 goal poses (6, 5), z on the wall at breathing offset ``offset``."""
+    """Table 1 goal poses (6, 5), z on the wall at breathing offset ``offset``.
+
+    Examples
+    --------
+    >>> goal_poses()[0].round(2).tolist()
+    [43.6, 82.19, 268.84, 0.48, 0.57]
+    """
     return wall.place(TABLE1_GOAL, offset)

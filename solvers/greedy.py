@@ -1,4 +1,4 @@
-"""``greedy``: the paper's G, cost-effective single camera changes (SPEC section 5).
+"""``greedy``: the paper's G, cost-effective single camera changes.
 
 From all-stay, repeatedly make the single camera change with the best gain per added
 motion cost that keeps the budget; stop when no change gains. Changes that do not
@@ -27,7 +27,18 @@ __all__ = ["GreedySolver", "greedy_search", "start_selection"]
 
 
 def start_selection(instance: Instance) -> np.ndarray:
-    """All-stay if it keeps the budget, else every camera's cheapest candidate."""
+    """All-stay if it keeps the budget, else every camera's cheapest candidate.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from coverage_opt.model import Instance
+    >>> a = np.full((2, 2, 1), 0.5)
+    >>> start_selection(Instance(a, [1.0], [[0.0, 1.0], [0.0, 1.0]], budget=0)).tolist()
+    [0, 0]
+    >>> start_selection(Instance(a, [1.0], [[3.0, 1.0], [0.0, 1.0]], budget=1)).tolist()
+    [1, 0]
+    """
     stay = np.zeros(instance.n_cameras, dtype=np.int64)
     if instance.fits_budget(float(instance.motion_cost[:, 0].sum())):
         return stay
@@ -123,7 +134,7 @@ def greedy_selection(instance: Instance, *, reduce: str = "light",
 
 
 class GreedySolver(Solver):
-    """The paper's G (SPEC section 5): cost-effective single changes from all-stay.
+    """The paper's G: cost-effective single changes from all-stay.
 
     Parameters
     ----------

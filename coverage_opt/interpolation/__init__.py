@@ -1,4 +1,4 @@
-"""Moving the cameras from start to goal poses, one step a frame (SPEC section 6).
+"""Moving the cameras from start to goal poses, one step a frame.
 
 Interpolators are found through the entry-point group ``coverage_opt.interpolators``
 (:func:`make_interpolator`, :func:`interpolator_names`); :func:`run_interpolation`

@@ -1,4 +1,4 @@
-"""Actions, legality, the interpolator protocol and the run loop (SPEC sections 6, 7).
+"""Actions, legality, the interpolator protocol and the run loop.
 
 An action moves one camera by one step: index ``camera * 8 + move`` with moves in the
 order +x, -x, +y, -y, +Q_X, -Q_X, +Q_Y, -Q_Y; -1 is no action. Translation steps are
@@ -7,8 +7,8 @@ or brings the moved camera closer than ``d_col`` to another is illegal and leave
 the poses unchanged.
 
 Interpolators only choose actions; :func:`run_interpolation` applies them, keeps z
-on the breathing wall, measures the metrics of SPEC section 7 on every frame and
-times each decision.
+on the breathing wall, measures the run metrics on every frame and times each
+decision (the interpolation and metrics conventions of the documentation).
 """
 
 from __future__ import annotations
@@ -40,7 +40,15 @@ _DEFAULT_CAMERA = CameraModel()  # frozen, so sharing it is safe
 
 @dataclass(frozen=True)
 class Steps:
-    """Unit step sizes: translation (mm) and rotation (rad)."""
+    """Unit step sizes: translation (mm) and rotation (rad).
+
+    Examples
+    --------
+    >>> from problems import make_scene
+    >>> steps = Steps.for_scene(make_scene(frames=2, points=100))  # d_M / 100 and pi / 100
+    >>> steps.per_dof().round(4).tolist()
+    [4.4677, 4.4677, 0.0314, 0.0314]
+    """
 
     trans: float
     rot: float = float(np.pi / 100)
@@ -55,13 +63,32 @@ class Steps:
 
 
 def move_delta(move: int, steps: Steps) -> tuple[int, float]:
-    """Pose column and signed change of a move index in [0, 8)."""
+    """Pose column and signed change of a move index in [0, 8).
+
+    Examples
+    --------
+    >>> move_delta(1, Steps(trans=5.0))  # -x: column 0
+    (0, -5.0)
+    >>> col, delta = move_delta(4, Steps(trans=5.0))  # +Q_X: column 3, by pi / 100
+    >>> col, round(delta, 4)
+    (3, 0.0314)
+    """
     size = steps.trans if move < 4 else steps.rot
     return int(_MOVE_COL[move]), float(_MOVE_SIGN[move] * size)
 
 
 def is_legal(poses, camera: int, new_pose, *, bound: float, d_col: float) -> bool:
-    """Whether moving ``camera`` to ``new_pose`` keeps bounds and avoids collisions."""
+    """Whether moving ``camera`` to ``new_pose`` keeps bounds and avoids collisions.
+
+    Examples
+    --------
+    >>> from coverage_opt.geometry import Wall
+    >>> poses = Wall().place(np.array([[0.0, 0, 0, 0, 0], [20.0, 0, 0, 0, 0]]))
+    >>> is_legal(poses, 0, poses[0] + [10.0, 0, 0, 0, 0], bound=200.0, d_col=15.0)
+    False
+    >>> is_legal(poses, 0, poses[0] - [10.0, 0, 0, 0, 0], bound=200.0, d_col=15.0)
+    True
+    """
     if abs(new_pose[0]) > bound + 1e-9 or abs(new_pose[1]) > bound + 1e-9:
         return False
     others = np.delete(np.asarray(poses)[:, :3], camera, axis=0)
@@ -76,6 +103,19 @@ def apply_action(poses, action: int, steps: Steps, wall, offset: float,
 
     Poses (N_C, 5) are returned as a new array; an illegal action or -1 leaves x, y,
     Q_X, Q_Y unchanged (z still follows the wall).
+
+    Examples
+    --------
+    Camera 0 moving +x (action 0) would come within 15 mm of camera 1; -x is legal:
+
+    >>> from coverage_opt.geometry import Wall
+    >>> poses = Wall().place(np.array([[0.0, 0, 0, 0, 0], [20.0, 0, 0, 0, 0]]))
+    >>> new, legal = apply_action(poses, 0, Steps(trans=10.0), Wall(), 0.0)
+    >>> legal, new[:, 0].tolist()
+    (False, [0.0, 20.0])
+    >>> new, legal = apply_action(poses, 1, Steps(trans=10.0), Wall(), 0.0)
+    >>> legal, new[:, 0].tolist()
+    (True, [-10.0, 20.0])
     """
     cur = wall.place(poses, offset)
     n_c = cur.shape[0]
@@ -99,7 +139,13 @@ def apply_action(poses, action: int, steps: Steps, wall, offset: float,
 
 def move_index(dof: int, sign) -> int:
     """Move index of one step along free coordinate ``dof`` (0..3 over x, y, Q_X, Q_Y)
-    in the direction of ``sign`` (> 0: plus)."""
+    in the direction of ``sign`` (> 0: plus).
+
+    Examples
+    --------
+    >>> move_index(0, +1), move_index(2, -1), MOVE_NAMES[move_index(2, -1)]
+    (0, 5, '-QX')
+    """
     return 2 * int(dof) + (0 if sign > 0 else 1)
 
 
@@ -112,6 +158,14 @@ def action_poses(poses, steps: Steps, wall, offset: float) -> tuple[np.ndarray, 
         Row ``a`` is the pose of camera ``a // 8`` after action ``a`` (z on the wall
         at ``offset``; rows that leave the bounds keep the old pose).
     inside : ndarray of bool (N_C * 8,)
+
+    Examples
+    --------
+    >>> from coverage_opt.geometry import Wall
+    >>> poses = Wall().place(np.array([[0.0, 0, 0, 0, 0], [20.0, 0, 0, 0, 0]]))
+    >>> new, inside = action_poses(poses, Steps(trans=10.0), Wall(), 0.0)
+    >>> new.shape, bool(inside.all()), new[9, 0]  # action 9: camera 1, -x
+    ((16, 5), True, np.float64(10.0))
     """
     cur = np.asarray(poses, dtype=float)
     n_c = cur.shape[0]
@@ -148,19 +202,47 @@ def legal_mask(poses, steps: Steps, wall, offset: float, d_col: float = 15.0) ->
 
 def steps_to_goal(poses, goal, steps: Steps) -> np.ndarray:
     """Signed number of unit steps from poses to goal per camera and free coordinate,
-    shape (N_C, 4) over (x, y, Q_X, Q_Y), rounded to the nearest step."""
+    shape (N_C, 4) over (x, y, Q_X, Q_Y), rounded to the nearest step.
+
+    Examples
+    --------
+    >>> from coverage_opt.geometry import Wall
+    >>> poses = Wall().place(np.array([[0.0, 0, 0, 0, 0], [20.0, 0, 0, 0, 0]]))
+    >>> goal = poses + [[30.0, 0, 0, 0, 0], [0, -20.0, 0, 0, 0.0628]]
+    >>> steps_to_goal(poses, goal, Steps(trans=10.0)).tolist()
+    [[3, 0, 0, 0], [0, -2, 0, 2]]
+    """
     diff = np.asarray(goal)[:, _DOF_COLS] - np.asarray(poses)[:, _DOF_COLS]
     return np.rint(diff / steps.per_dof()).astype(np.int64)
 
 
 def at_goal(poses, goal, steps: Steps) -> np.ndarray:
-    """Per camera: every free coordinate within half a step of the goal."""
+    """Per camera: every free coordinate within half a step of the goal.
+
+    Examples
+    --------
+    >>> from coverage_opt.geometry import Wall
+    >>> poses = Wall().place(np.array([[0.0, 0, 0, 0, 0], [20.0, 0, 0, 0, 0]]))
+    >>> at_goal(poses, poses + [[4.0, 0, 0, 0, 0], [6.0, 0, 0, 0, 0]], Steps(trans=10.0)).tolist()
+    [True, False]
+    """
     diff = np.abs(np.asarray(goal)[:, _DOF_COLS] - np.asarray(poses)[:, _DOF_COLS])
     return np.all(diff <= 0.5 * steps.per_dof() + 1e-9, axis=1)
 
 
 def pose_error(poses, goal, d_m: float) -> np.ndarray:
-    """Per-camera goal distance ``O_G = |P - P_goal| / d_M + ||Q . Q_goal| - 1|`` (eq. 26)."""
+    """Per-camera goal distance ``O_G`` of eq. 26.
+
+    ``O_G = |P - P_goal| / d_M + | |Q . Q_goal| - 1 |``: the position error relative
+    to the scene size plus the rotation error.
+
+    Examples
+    --------
+    >>> from coverage_opt.geometry import Wall
+    >>> poses = Wall().place(np.array([[0.0, 0, 0, 0, 0], [20.0, 0, 0, 0, 0]]))
+    >>> pose_error(poses, poses + [[44.68, 0, 0, 0, 0], [0, 0, 0, 0, 0]], 446.8).round(4).tolist()
+    [0.1, 0.0]
+    """
     p, g = np.asarray(poses), np.asarray(goal)
     dq = quaternion_dot(quaternion(p[:, 3], p[:, 4]), quaternion(g[:, 3], g[:, 4]))
     return np.linalg.norm(p[:, :3] - g[:, :3], axis=1) / d_m + np.abs(dq - 1.0)
@@ -168,7 +250,21 @@ def pose_error(poses, goal, d_m: float) -> np.ndarray:
 
 @dataclass
 class InterpolationContext:
-    """What an interpolator is told at reset."""
+    """What an interpolator is told at reset.
+
+    :func:`run_interpolation` builds it: the scene, the start poses (z on the first
+    frame's wall), the goal poses, the unit steps, the camera model, the number of
+    frames and the weight cap ``eps``.
+
+    Examples
+    --------
+    >>> from problems import goal_poses, initial_poses, make_scene
+    >>> scene = make_scene(frames=5, points=100)
+    >>> ctx = InterpolationContext(scene, initial_poses(), goal_poses(),
+    ...                            Steps.for_scene(scene), CameraModel(), scene.n_frames)
+    >>> ctx.n_frames, ctx.eps
+    (5, 10.0)
+    """
 
     scene: object
     start: np.ndarray
@@ -184,6 +280,20 @@ class Interpolator:
 
     Subclasses set ``name`` and implement :meth:`act`; :meth:`reset` is called once
     per run before the first frame.
+
+    Examples
+    --------
+    An interpolator that always moves camera 0 toward -x:
+
+    >>> from problems import goal_poses, initial_poses, make_scene
+    >>> class Drift(Interpolator):
+    ...     name = "drift"
+    ...     def act(self, frame, poses):
+    ...         return move_index(0, -1)
+    >>> scene = make_scene(frames=4, points=100)
+    >>> run = run_interpolation(Drift(), scene, initial_poses(), goal_poses())
+    >>> run["actions"], run["method"]
+    ([1, 1, 1, 1], 'drift')
     """
 
     name: ClassVar[str] = ""
@@ -220,6 +330,15 @@ def run_interpolation(interpolator: Interpolator, scene, start, goal, *,
     seed : int, optional
     progress : bool
         Show a progress bar on stderr.
+
+    Examples
+    --------
+    >>> from coverage_opt.interpolation import make_interpolator
+    >>> from problems import goal_poses, initial_poses, make_scene
+    >>> scene = make_scene(frames=10, points=200)
+    >>> run = run_interpolation(make_interpolator("st"), scene, initial_poses(), goal_poses())
+    >>> run["schema"], run["n_frames"], len(run["vr"]), sorted(run["summary"])[:3]
+    ('coverage-opt/run@1', 10, 10, ['aggregate_reconstructed', 'final_pose_error', 'goal_frame'])
     """
     from coverage_opt.io import RUN_SCHEMA
 

@@ -8,7 +8,7 @@ changes, so a frame needs the rows of the current poses once and one row per
 candidate; everything that depends on the points alone (``|p|^2``, ``p . n``,
 the transposed arrays and the weights) is computed once per frame and cached.
 
-The coverage values follow SPEC section 3 exactly as
+The coverage values follow the visibility conventions exactly as
 :func:`coverage_opt.scoring.coverage_matrix` does (same cosine tests and
 thresholds); they drive decisions only. The metrics written to run files are
 computed by :func:`coverage_opt.scoring.frame_metrics`.
@@ -38,7 +38,7 @@ class FrameScorer:
     scene : problems.scene.Scene
     camera : CameraModel
     eps : float
-        Weight cap distance of ``W`` (SPEC section 3).
+        Weight cap distance of ``W`` (mm).
     cache_frames : int
         How many frames' precomputed arrays to keep (frames are visited in order,
         so a small number suffices).
@@ -110,7 +110,7 @@ class FrameScorer:
         cos_b *= inv
         vis &= cos_g >= self._cos_fov
         vis &= cos_b > 0.0
-        # SPEC 3: R = 0 if beta < 0.1; min(cos b, cos g) if beta > 1 or gamma > 1; else 1
+        # R = 0 if beta < 0.1; min(cos b, cos g) if beta > 1 or gamma > 1; else 1
         out = np.where((cos_b < _COS_1) | (cos_g < _COS_1), np.minimum(cos_b, cos_g), 1.0)
         out[(cos_b > _COS_01) | ~vis] = 0.0
         return out

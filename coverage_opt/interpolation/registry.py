@@ -45,6 +45,11 @@ def get_interpolator_class(name: str):
         No interpolator has that name.
     SolverUnavailableError
         Its module cannot be imported (a missing optional dependency).
+
+    Examples
+    --------
+    >>> get_interpolator_class("st").__name__
+    'StraightTurns'
     """
     from solvers.registry import load_class
 
@@ -71,7 +76,14 @@ def make_interpolator(name: str, **options):
 
 
 def interpolator_info() -> list[dict]:
-    """One row per registered interpolator: name, available and why not."""
+    """One row per registered interpolator: name, available and why not.
+
+    Examples
+    --------
+    >>> rows = {r["name"]: r for r in interpolator_info()}
+    >>> {"st", "sd", "sv", "rh", "graph"} <= set(rows), rows["st"]["available"]
+    (True, True)
+    """
     rows = []
     for name in interpolator_names():
         try:

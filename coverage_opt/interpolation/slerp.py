@@ -1,4 +1,4 @@
-"""The paper's slerp baselines (Sec. 2.3.1; SPEC section 6): ``st``, ``sd``, ``sv``.
+"""The paper's slerp baselines (Sec. 2.3.1): ``st``, ``sd``, ``sv``.
 
 Each camera's plan is the straight line from its start to its goal in
 ``(x, y, Q_X, Q_Y)``, cut into unit steps. With ``n`` the signed step counts of
