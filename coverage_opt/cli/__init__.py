@@ -24,6 +24,8 @@ COMMAND_MODULES = [
     "coverage_opt.cli.sweep",
     "coverage_opt.cli.train",
     "coverage_opt.cli.interpolate",
+    "coverage_opt.cli.interpolators",
+    "coverage_opt.cli.view",
 ]
 
 

@@ -189,6 +189,8 @@ class Interpolator:
     name: ClassVar[str] = ""
     #: The interpolator may leave the straight-line plans (rh, graph, rl).
     free_moves: ClassVar[bool] = False
+    #: One line for ``coverage-opt interpolators`` (default: the docstring's first line).
+    description: ClassVar[str] = ""
 
     @classmethod
     def available(cls) -> tuple[bool, str]:

@@ -58,6 +58,8 @@ class GraphPlanner(_SlerpBase):
     """
 
     name = "graph"
+    description = ("per-camera routes on the pose lattice (networkx), rewarding points the "
+                   "others miss")
     free_moves = True
 
     def __init__(self, corridor=(3, 3, 0, 0), margin: int = 6, time_bins: int = 8,

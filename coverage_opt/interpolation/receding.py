@@ -52,6 +52,8 @@ class RecedingHorizon(Interpolator):
     """
 
     name = "rh"
+    description = ("receding-horizon greedy: the legal move maximising eq. 3 that leaves "
+                   "the goal reachable")
     free_moves = True
 
     def __init__(self, margin: int = 8, allow_stay: bool = True):

@@ -14,7 +14,7 @@ from coverage_opt.errors import (
 )
 
 __all__ = ["GROUP", "interpolator_names", "get_interpolator_class", "make_interpolator",
-           "interpolator_info"]
+           "interpolator_info", "describe"]
 
 GROUP = "coverage_opt.interpolators"
 
@@ -71,12 +71,33 @@ def make_interpolator(name: str, **options):
 
 
 def interpolator_info() -> list[dict]:
-    """One row per registered interpolator: name, available and why not."""
+    """One row per registered interpolator: name, available and why not, description.
+
+    Examples
+    --------
+    >>> row = next(r for r in interpolator_info() if r["name"] == "st")
+    >>> row["available"], bool(row["description"])
+    (True, True)
+    """
     rows = []
     for name in interpolator_names():
+        description = ""
         try:
-            ok, why = get_interpolator_class(name).available()
+            cls = get_interpolator_class(name)
+            description = describe(cls)
+            ok, why = cls.available()
         except CoverageOptError as exc:
             ok, why = False, str(exc)
-        rows.append({"name": name, "available": bool(ok), "why": why})
+        rows.append({"name": name, "available": bool(ok), "why": why,
+                     "description": description})
     return rows
+
+
+def describe(cls) -> str:
+    """An interpolator's one-line description: its ``description`` attribute, else the
+    first line of its docstring."""
+    text = getattr(cls, "description", "") or ""
+    if not text:
+        doc = (cls.__doc__ or "").strip()
+        text = doc.splitlines()[0].strip() if doc else ""
+    return text

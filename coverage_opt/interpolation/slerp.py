@@ -243,6 +243,8 @@ class StraightTurns(_SlerpBase):
     """
 
     name = "st"
+    description = ("straight-line plans in (x, y, Q_X, Q_Y) cut into unit steps, "
+                   "round-robin over cameras")
 
     def reset(self, ctx, seed=None):
         super().reset(ctx, seed)
@@ -277,6 +279,7 @@ class FurthestDistance(_SlerpBase):
     """
 
     name = "sd"
+    description = "the camera and coordinate furthest from its goal (eq. 13, 14)"
 
     def act(self, frame, poses):
         plist = poses.tolist()
@@ -314,6 +317,7 @@ class GreedyVisibility(_SlerpBase):
     """
 
     name = "sv"
+    description = "among every camera's next planned step, the one maximising eq. 3"
 
     def reset(self, ctx, seed=None):
         from coverage_opt.interpolation.fastscore import FrameScorer

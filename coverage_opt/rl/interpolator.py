@@ -48,6 +48,7 @@ class RLInterpolator(Interpolator):
     """
 
     name = "rl"
+    description = "a trained double-DQN policy (numpy inference; the shipped policy by default)"
     free_moves = True
 
     def __init__(self, policy: Policy | str | Path | None = None):

@@ -1,0 +1,21 @@
+"""Command ``interpolators``: the interpolation methods, like ``solvers``."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("interpolators",
+                       help="list interpolation methods: available or why not, what they do")
+    p.set_defaults(func=cmd_interpolators)
+
+
+def cmd_interpolators(args) -> int:
+    from coverage_opt.interpolation.registry import interpolator_info
+
+    rows = interpolator_info()
+    avail = ["yes" if r["available"] else f"no: {r['why']}" for r in rows]
+    width = max(len("available"), *(len(a) for a in avail))
+    print(f"{'name':<8} {'available':<{width}} description")
+    for r, a in zip(rows, avail, strict=True):
+        print(f"{r['name']:<8} {a:<{width}} {r['description']}")
+    return 0

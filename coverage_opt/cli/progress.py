@@ -1,0 +1,44 @@
+"""The manners every command shares: one progress flag, and where output goes.
+
+Long commands take ``--progress`` / ``--no-progress``; with neither, a progress bar
+is drawn only when stderr is a terminal, so pipes, files and CI logs get none.
+Results and summaries go to stdout; progress bars, per-step logs and warnings go to
+stderr.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+__all__ = ["add_progress_arg", "want_progress", "log"]
+
+
+def add_progress_arg(p: argparse.ArgumentParser) -> None:
+    """Add ``--progress`` / ``--no-progress`` (default: on when stderr is a terminal)."""
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bar on stderr (default: only when stderr is a terminal)")
+
+
+def want_progress(args) -> bool:
+    """Whether to draw a progress bar for the parsed ``args``.
+
+    Examples
+    --------
+    >>> want_progress(argparse.Namespace(progress=False))
+    False
+    >>> want_progress(argparse.Namespace(progress=True))
+    True
+    """
+    value = getattr(args, "progress", None)
+    if value is None:
+        isatty = getattr(sys.stderr, "isatty", None)
+        return bool(isatty and isatty())
+    return bool(value)
+
+
+def log(line: str) -> None:
+    """One log line on stderr, written so that it does not break a progress bar."""
+    from tqdm import tqdm
+
+    tqdm.write(line, file=sys.stderr)
