@@ -316,7 +316,8 @@ FIGURES = {
 }
 
 
-def plot_runs(runs, scene, out_dir, frame: int | None = None) -> list[Path]:
+def plot_runs(runs, scene, out_dir, frame: int | None = None,
+              progress: bool = False) -> list[Path]:
     """Write every figure for ``runs`` (run@1 dicts) into the folder ``out_dir``.
 
     Parameters
@@ -329,6 +330,8 @@ def plot_runs(runs, scene, out_dir, frame: int | None = None) -> list[Path]:
     frame : int, optional
         Frame of Fig. 9 and 10 (default 222 as in the paper, or the last frame of
         shorter runs).
+    progress : bool
+        A progress bar over the figures on stderr.
 
     Returns
     -------
@@ -337,13 +340,18 @@ def plot_runs(runs, scene, out_dir, frame: int | None = None) -> list[Path]:
     out = Path(out_dir)
     n_f = min(int(r["n_frames"]) for r in runs)
     f = min(222, n_f - 1) if frame is None else int(frame)
-    return [
-        fig_actions(runs, out / FIGURES["fig4"]),
-        fig_step_times(runs, out / FIGURES["fig5"]),
-        fig_vr(runs, out / FIGURES["fig6"]),
-        fig_scores(runs, out / FIGURES["fig7"]),
-        fig_scene(scene, runs, out / FIGURES["fig8"]),
-        fig_weight_vs_ovr(scene, runs, out / FIGURES["fig9"], f),
-        fig_reconstructed(scene, runs, out / FIGURES["fig10"], f),
-        fig_trajectories(runs, out / FIGURES["figA1"]),
+    jobs = [
+        lambda: fig_actions(runs, out / FIGURES["fig4"]),
+        lambda: fig_step_times(runs, out / FIGURES["fig5"]),
+        lambda: fig_vr(runs, out / FIGURES["fig6"]),
+        lambda: fig_scores(runs, out / FIGURES["fig7"]),
+        lambda: fig_scene(scene, runs, out / FIGURES["fig8"]),
+        lambda: fig_weight_vs_ovr(scene, runs, out / FIGURES["fig9"], f),
+        lambda: fig_reconstructed(scene, runs, out / FIGURES["fig10"], f),
+        lambda: fig_trajectories(runs, out / FIGURES["figA1"]),
     ]
+    if progress:
+        from tqdm import tqdm
+
+        jobs = tqdm(jobs, desc="plot", unit="figure")
+    return [job() for job in jobs]

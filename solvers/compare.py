@@ -19,7 +19,7 @@ def _default_names() -> list[str]:
 
 
 def compare_solvers(instance: Instance, names=None, time_limit: float | None = None,
-                    seed=None) -> list[dict]:
+                    seed=None, progress: bool = False) -> list[dict]:
     """Solve ``instance`` with each solver and compare them.
 
     Parameters
@@ -32,6 +32,8 @@ def compare_solvers(instance: Instance, names=None, time_limit: float | None = N
     time_limit : float, optional
         Seconds per solver.
     seed : int, optional
+    progress : bool
+        A progress bar over the solvers on stderr.
 
     Returns
     -------
@@ -59,7 +61,12 @@ def compare_solvers(instance: Instance, names=None, time_limit: float | None = N
         raise InvalidParameterError(f"solver names repeat: {', '.join(names)}")
     solvers = [make_solver(n) for n in names]  # unknown or unavailable: fail before work
     rows = []
-    for name, solver in zip(names, solvers, strict=True):
+    pairs = zip(names, solvers, strict=True)
+    if progress:
+        from tqdm import tqdm
+
+        pairs = tqdm(pairs, total=len(names), desc="compare", unit="solver")
+    for name, solver in pairs:
         row = {"solver": name, "status": "error", "objective": None, "bound": None,
                "gap": None, "motion_cost": None, "time_s": None, "selection": None,
                "error": None}

@@ -214,7 +214,8 @@ def test_cli_interpolate_writes_run_file(tmp_path, capsys):
         assert len(run[k]) == 25
     assert set(run["summary"]) >= {"mean_vr", "aggregate_reconstructed", "goal_reached",
                                    "goal_frame", "final_pose_error", "median_step_time_s"}
-    assert "mean VR" in capsys.readouterr().err
+    cap = capsys.readouterr()  # the summary is a result: stdout
+    assert "mean VR" in cap.out and "mean VR" not in cap.err
 
 
 def test_cli_interpolate_pose_files(tmp_path):
@@ -276,4 +277,5 @@ def test_cli_warns_about_colliding_goal_poses(tmp_path, capsys):
     save_poses(goal, tmp_path / "goal.json")
     assert main(["interpolate", "--goal", str(tmp_path / "goal.json"), "--method", "st",
                  "--frames", "3", "-o", str(tmp_path / "run.json")]) == 0
-    assert "goal poses of cameras 2 and 3 are 1." in capsys.readouterr().err
+    err = capsys.readouterr().err  # the file, and the cameras by their ids in it
+    assert f"goal poses ({tmp_path / 'goal.json'}): cameras 1 and 2 are 1." in err

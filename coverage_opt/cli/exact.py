@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from coverage_opt.cli.common import nonneg_int, positive_float, require_output_folder
+from coverage_opt.cli.progress import add_progress_arg, want_progress
 from coverage_opt.errors import InvalidFileError, InvalidParameterError
 
 
@@ -14,6 +15,7 @@ def register(sub) -> None:
                    help="comma-separated solver names (default: every available solver)")
     p.add_argument("--time-limit", type=positive_float, metavar="S", help="seconds per solver")
     p.add_argument("--seed", type=nonneg_int)
+    add_progress_arg(p)
     p.add_argument("-o", "--output", metavar="OUT.json")
     p.set_defaults(func=cmd_compare)
 
@@ -42,7 +44,8 @@ def cmd_compare(args) -> int:
     names = _names(args.solvers)
     inst = load_instance(args.instance)
     inst.check_feasible()
-    rows = compare_solvers(inst, names, time_limit=args.time_limit, seed=args.seed)
+    rows = compare_solvers(inst, names, time_limit=args.time_limit, seed=args.seed,
+                           progress=want_progress(args))
     print(format_table(rows))
     if args.output:
         write_json(args.output, {"schema": COMPARE_SCHEMA, "instance": str(args.instance),

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-
 from coverage_opt.cli.common import (
     add_scene_arg,
     emit_json,
@@ -14,6 +12,8 @@ from coverage_opt.cli.common import (
     require_output_folder,
     scene_from_args,
 )
+from coverage_opt.cli.progress import add_progress_arg, want_progress
+from coverage_opt.cli.progress import log as progress_log
 from coverage_opt.errors import InvalidParameterError
 
 
@@ -35,8 +35,8 @@ def register(sub) -> None:
     p.add_argument("--time-limit", type=positive_float, metavar="S", help="per solve")
     p.add_argument("--seed", type=nonneg_int)
     p.add_argument("--semantics", choices=["binary", "soft"], default="binary")
-    p.add_argument("--quiet", action="store_true",
-                   help="no progress bar and no per-iteration log on stderr")
+    p.add_argument("--quiet", action="store_true", help="no per-iteration log on stderr")
+    add_progress_arg(p)
     p.add_argument("-o", "--output", metavar="GOAL.json")
     p.set_defaults(func=cmd_goal)
 
@@ -55,17 +55,12 @@ def cmd_goal(args) -> int:
     poses = poses_from_arg(args.poses, lambda: initial_poses(scene.wall), scene.wall.bound)
     if poses.shape[0] < 2:  # pragma: no cover - load_poses already refuses
         raise InvalidParameterError("need at least 2 cameras")
-    log = None
-    if not args.quiet:
-        from tqdm import tqdm
-
-        def log(line: str) -> None:
-            tqdm.write(line, file=sys.stderr)
+    log = None if args.quiet else progress_log
 
     res = find_goal_poses(scene, args.frame, poses, solver=solver, max_iter=args.max_iter,
                           config=InstanceConfig(semantics=args.semantics),
                           time_limit=args.time_limit, seed=args.seed,
-                          progress=not args.quiet, log=log)
+                          progress=want_progress(args), log=log)
     data = poses_to_dict(res.poses, frame=res.frame, solver=res.solver,
                          objective=res.objective_goal, extra=res.summary())
     emit_json(data, args.output)

@@ -17,6 +17,7 @@ from coverage_opt.cli.common import (
     require_output_folder,
     scene_from_args,
 )
+from coverage_opt.cli.progress import add_progress_arg, want_progress
 from coverage_opt.errors import InvalidFileError, InvalidParameterError
 
 __all__ = ["register", "load_run", "scene_of_run"]
@@ -35,13 +36,12 @@ def register(sub) -> None:
                                                          "initial poses)")
     p.add_argument("--goal", metavar="GOAL.json", help="goal poses (default: Table 1 goal "
                                                        "poses)")
-    p.add_argument("--method", required=True, metavar="NAME",
-                   help="interpolator: st, sd, sv, rh, graph, rl, or a plugin's name")
+    p.add_argument("--method", required=True, metavar="NAME", help=_method_help())
     p.add_argument("--frames", type=positive_int, metavar="N",
                    help="frames to run (default: all frames of the scene)")
     p.add_argument("--policy", metavar="FILE", help="policy weights (method rl only)")
     p.add_argument("--seed", type=nonneg_int)
-    p.add_argument("--progress", action="store_true", help="progress bar on stderr")
+    add_progress_arg(p)
     p.add_argument("-o", "--output", metavar="RUN.json")
     p.set_defaults(func=cmd_interpolate)
 
@@ -53,7 +53,16 @@ def register(sub) -> None:
                    help="scene of the runs (default: the one named in the first run file)")
     p.add_argument("--frame", type=nonneg_int, metavar="F",
                    help="frame of the per-point figures 9 and 10 (default 222)")
+    add_progress_arg(p)
     p.set_defaults(func=cmd_plot)
+
+
+def _method_help() -> str:
+    """--method's help from the interpolator registry (names only: imports nothing)."""
+    from coverage_opt.interpolation.registry import interpolator_names
+
+    return (f"interpolator: {', '.join(interpolator_names())} "
+            "(coverage-opt interpolators describes them)")
 
 
 def _make(method: str, policy):
@@ -85,23 +94,27 @@ def cmd_interpolate(args) -> int:
     start = poses_from_arg(args.start, lambda: initial_poses(scene.wall), bound)
     goal = poses_from_arg(args.goal, lambda: goal_poses(scene.wall), bound)
     if start.shape != goal.shape:
-        raise InvalidParameterError(f"start poses have {start.shape[0]} cameras but goal "
-                                    f"poses have {goal.shape[0]}")
-    _warn_collisions(scene, start, "start", 0)
-    _warn_collisions(scene, goal, "goal", scene.n_frames - 1)
+        raise InvalidParameterError(
+            f"start poses ({args.start or 'Table 1 initial'}) have {start.shape[0]} cameras "
+            f"but goal poses ({args.goal or 'Table 1 goal'}) have {goal.shape[0]}")
+    _warn_collisions(scene, start, f"start poses ({args.start or 'Table 1 initial'})", 0)
+    _warn_collisions(scene, goal, f"goal poses ({args.goal or 'Table 1 goal'})",
+                     scene.n_frames - 1)
     run = run_interpolation(interp, scene, start, goal, n_frames=args.frames, seed=args.seed,
-                            progress=args.progress)
+                            progress=want_progress(args))
     if args.scene:
         run["scene"]["path"] = str(Path(args.scene).resolve())
     else:
         run["scene"]["metadata"]["seed"] = int(getattr(args, "scene_seed", 0))
     emit_json(run, args.output)
+    if not args.output:  # stdout holds the run itself, summary included
+        return 0
     s = run["summary"]
     reached = (f"all goals reached at frame {s['goal_frame']}" if s["goal_reached"]
                else f"goals NOT reached (final pose error {s['final_pose_error']:.3g})")
     print(f"{run['method']}: mean VR {s['mean_vr']:.4f}, aggregate reconstructed "
           f"{s['aggregate_reconstructed']:,}, {reached}, median step "
-          f"{s['median_step_time_s'] * 1e3:.3g} ms", file=sys.stderr)
+          f"{s['median_step_time_s'] * 1e3:.3g} ms -> {args.output}")
     return 0
 
 
@@ -116,7 +129,7 @@ def _warn_collisions(scene, poses, what, frame, d_col=None):
     i, j = np.triu_indices(len(p), 1)
     close = dist[i, j] < d_col
     for a, b in zip(i[close], j[close], strict=True):
-        print(f"coverage-opt: warning: {what} poses of cameras {a + 1} and {b + 1} are "
+        print(f"coverage-opt: warning: {what}: cameras {a} and {b} are "
               f"{dist[a, b]:.1f} mm apart, closer than d_col = {d_col:g} mm; steps that keep "
               "them that close are illegal", file=sys.stderr)
 
@@ -183,12 +196,13 @@ def cmd_plot(args) -> int:
     runs = [load_run(p) for p in args.runs]
     n_c = {np.asarray(r["poses"]).shape[1] for r in runs}
     if len(n_c) > 1:
-        raise InvalidParameterError(f"the run files have different numbers of cameras: "
-                                    f"{sorted(n_c)}")
+        each = ", ".join(f"{p}: {np.asarray(r['poses']).shape[1]}"
+                         for p, r in zip(args.runs, runs, strict=True))
+        raise InvalidParameterError(f"the run files have different numbers of cameras ({each})")
     scene = scene_of_run(runs[0], args.scene)
-    n_f = max(int(r["n_frames"]) for r in runs)
+    n_f, longest = max((int(r["n_frames"]), p) for p, r in zip(args.runs, runs, strict=True))
     if scene.n_frames < n_f:
-        raise InvalidParameterError(f"the scene has {scene.n_frames} frames but a run has "
+        raise InvalidParameterError(f"the scene has {scene.n_frames} frames but {longest} has "
                                     f"{n_f}; pass the runs' scene with --scene")
     if args.frame is not None and args.frame >= min(int(r["n_frames"]) for r in runs):
         raise InvalidParameterError(f"--frame {args.frame} is beyond the runs' frames")
@@ -200,6 +214,6 @@ def cmd_plot(args) -> int:
     out.mkdir(exist_ok=True)
     from coverage_opt.plotting import plot_runs  # late: matplotlib only for this command
 
-    for path in plot_runs(runs, scene, out, frame=args.frame):
+    for path in plot_runs(runs, scene, out, frame=args.frame, progress=want_progress(args)):
         print(path)
     return 0

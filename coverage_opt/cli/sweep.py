@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 
 from coverage_opt.cli.common import add_scene_arg, nonneg_int, poses_from_arg, positive_float
+from coverage_opt.cli.progress import add_progress_arg, want_progress
 from coverage_opt.errors import InvalidParameterError
 
 
@@ -35,7 +36,7 @@ def register(sub) -> None:
                    help="use a running Dask scheduler, e.g. tcp://10.0.0.5:8786")
     p.add_argument("--chunk-size", type=nonneg_int, metavar="K",
                    help="tasks per worker call (default: about 8 calls per worker, <= 16)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_progress_arg(p)
     p.add_argument("-o", "--output", required=True, metavar="FILE.jsonl")
     p.set_defaults(func=cmd_sweep)
 
@@ -89,7 +90,7 @@ def cmd_sweep(args) -> int:
     rows = solve_many(tasks, scene=ref, poses=poses,
                       time_limit=args.time_limit, workers=args.workers,
                       scheduler=args.scheduler, output=args.output,
-                      progress=not args.no_progress, chunk_size=args.chunk_size)
+                      progress=want_progress(args), chunk_size=args.chunk_size)
     failed = sum(r["error"] is not None for r in rows)
     print(f"sweep: {len(rows)} tasks, {failed} failed -> {args.output}")
     if failed:

@@ -13,6 +13,7 @@ from coverage_opt.cli.common import (
     require_output_folder,
     scene_from_args,
 )
+from coverage_opt.cli.progress import add_progress_arg, want_progress
 from coverage_opt.errors import InvalidParameterError, SolverUnavailableError
 
 
@@ -39,7 +40,7 @@ def register(sub) -> None:
     p.add_argument("-o", "--output", default="rl_policy.npz", metavar="POLICY.npz",
                    help="trained policy (default rl_policy.npz)")
     p.add_argument("--log", metavar="LOG.jsonl", help="JSON-lines metrics log")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_progress_arg(p)
     p.set_defaults(func=cmd_train)
 
 
@@ -58,6 +59,10 @@ def cmd_train(args) -> int:
     bound = scene.wall.bound
     start = poses_from_arg(args.start, lambda: initial_poses(scene.wall), bound)
     goal = poses_from_arg(args.goal, lambda: goal_poses(scene.wall), bound)
+    if start.shape != goal.shape:
+        raise InvalidParameterError(
+            f"start poses ({args.start or 'Table 1 initial'}) have {start.shape[0]} cameras "
+            f"but goal poses ({args.goal or 'Table 1 goal'}) have {goal.shape[0]}")
     scenes = None
     if args.scene_seeds:
         if not args.randomize:
@@ -74,7 +79,7 @@ def cmd_train(args) -> int:
     config = dqn.DQNConfig(total_steps=args.steps, seed=args.seed, threads=args.threads,
                            learning_starts=min(5_000, args.steps // 10),
                            eval_every=args.eval_every, checkpoint_dir=args.checkpoint_dir,
-                           log_path=args.log, progress=not args.no_progress,
+                           log_path=args.log, progress=want_progress(args),
                            eval_episodes=5 if args.randomize else 1,
                            eps_start=args.eps_start, eps_end=min(0.02, args.eps_start))
     init = None
