@@ -229,6 +229,13 @@ def test_page_renders_in_headless_chromium(chromium, page, tmp_path):
             recon_1 = dt.evaluate("window.coverageView.data.runs[1].reconstructed_shown")
             assert dt.evaluate("document.getElementById('scene3d').data[1].x.length") == \
                 recon_1[-1]
+            # play steps through the frames; a second click pauses
+            dt.evaluate("window.coverageView.setFrame(0);"
+                        " document.getElementById('play').click()")
+            dt.wait_for("Number(document.body.dataset.frame) > 0", timeout=30)
+            dt.evaluate("document.getElementById('play').click()")
+            assert dt.evaluate("document.getElementById('play').textContent") == "play"
+            assert dt.evaluate("window.coverageView.state.timer") is None
             # back to the first frame for the picture
             dt.evaluate("window.coverageView.setRun(0); window.coverageView.setFrame(0)")
             time.sleep(1.0)  # let WebGL draw the last state
