@@ -45,7 +45,13 @@ _PALETTE = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#
 @dataclass
 class RunView:
     """A run to show: a label, its ``coverage-opt/run@1`` object and where it came
-    from (named in errors)."""
+    from (named in errors).
+
+    Examples
+    --------
+    >>> RunView("st", {"method": "st"}, source="st.json").label
+    'st'
+    """
 
     label: str
     run: dict
@@ -54,7 +60,14 @@ class RunView:
 
 @dataclass
 class GoalView:
-    """Goal poses to show beside the runs: a label and poses (N_C, 5)."""
+    """Goal poses to show beside the runs: a label and poses (N_C, 5).
+
+    Examples
+    --------
+    >>> from problems.table1 import goal_poses
+    >>> GoalView("table 1", goal_poses()).poses.shape
+    (6, 5)
+    """
 
     label: str
     poses: np.ndarray = field(repr=False)
@@ -374,7 +387,7 @@ def _figures(data: dict):
                                             "line": {"width": 1.5, "color": "black"}}),
                          1, col)
     curves.update_xaxes(title_text="frame")
-    curves.update_layout(margin={"l": 50, "r": 10, "t": 30, "b": 40}, height=300,
+    curves.update_layout(margin={"l": 50, "r": 10, "t": 45, "b": 40}, height=300,
                          legend={"orientation": "h", "y": -0.25},
                          shapes=[{"type": "line", "xref": x, "yref": f"{y} domain",
                                   "x0": 0, "x1": 0, "y0": 0, "y1": 1,
@@ -389,7 +402,19 @@ def _script_json(obj) -> str:
 
 
 def render_html(data: dict, title: str = "coverage-opt view") -> str:
-    """The page for :func:`view_data`'s output, plotly's JavaScript inlined."""
+    """The page for :func:`view_data`'s output, plotly's JavaScript inlined.
+
+    Examples
+    --------
+    >>> from problems.scene import make_scene
+    >>> from problems.table1 import goal_poses, initial_poses
+    >>> from coverage_opt.interpolation import make_interpolator, run_interpolation
+    >>> scene = make_scene(frames=3, points=40)
+    >>> run = run_interpolation(make_interpolator("st"), scene, initial_poses(), goal_poses())
+    >>> page = render_html(view_data([RunView("st", run)], scene))
+    >>> page.startswith("<!DOCTYPE html>"), "<script src=" in page
+    (True, False)
+    """
     from plotly.offline import get_plotlyjs
 
     fig3d, figcurves = _figures(data)
@@ -404,7 +429,22 @@ def write_view(path, runs, scene, goals=(), *, title: str | None = None, **optio
     """Write the page for ``runs`` (atomically); returns facts about it.
 
     ``options`` go to :func:`view_data`. Returns ``path``, ``bytes``, ``frames``
-    (shown), ``every`` (k), ``points`` (drawn of each cloud) and ``runs``.
+    (shown), ``every`` (k), ``points`` (drawn of each cloud), ``scene_points`` and
+    ``runs``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from problems.scene import make_scene
+    >>> from problems.table1 import goal_poses, initial_poses
+    >>> from coverage_opt.interpolation import make_interpolator, run_interpolation
+    >>> scene = make_scene(frames=20, points=40)
+    >>> run = run_interpolation(make_interpolator("st"), scene, initial_poses(), goal_poses())
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     info = write_view(pathlib.Path(d) / "view.html", [RunView("st", run)], scene,
+    ...                       max_frames=8)
+    >>> info["frames"], info["every"], info["points"]
+    (8, 3, 40)
     """
     from coverage_opt.files import atomic_write
 

@@ -15,7 +15,15 @@ __all__ = ["add_progress_arg", "want_progress", "log"]
 
 
 def add_progress_arg(p: argparse.ArgumentParser) -> None:
-    """Add ``--progress`` / ``--no-progress`` (default: on when stderr is a terminal)."""
+    """Add ``--progress`` / ``--no-progress`` (default: on when stderr is a terminal).
+
+    Examples
+    --------
+    >>> p = argparse.ArgumentParser()
+    >>> add_progress_arg(p)
+    >>> p.parse_args([]).progress, p.parse_args(["--no-progress"]).progress
+    (None, False)
+    """
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
                    help="progress bar on stderr (default: only when stderr is a terminal)")
 
@@ -38,7 +46,12 @@ def want_progress(args) -> bool:
 
 
 def log(line: str) -> None:
-    """One log line on stderr, written so that it does not break a progress bar."""
+    """One log line on stderr, written so that it does not break a progress bar.
+
+    Examples
+    --------
+    >>> log("iteration 1: objective 2.5")  # on stderr, so nothing shows here
+    """
     from tqdm import tqdm
 
     tqdm.write(line, file=sys.stderr)

@@ -95,7 +95,15 @@ def interpolator_info() -> list[dict]:
 
 def describe(cls) -> str:
     """An interpolator's one-line description: its ``description`` attribute, else the
-    first line of its docstring."""
+    first line of its docstring.
+
+    Examples
+    --------
+    >>> class Mine:
+    ...     "Walks straight to the goal."
+    >>> describe(Mine)
+    'Walks straight to the goal.'
+    """
     text = getattr(cls, "description", "") or ""
     if not text:
         doc = (cls.__doc__ or "").strip()
