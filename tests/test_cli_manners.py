@@ -219,3 +219,13 @@ def test_plot_errors_name_the_run_files(inputs, tmp_path, capsys):
                  "-o", str(tmp_path / "figs")]) == 1
     err = capsys.readouterr().err
     assert f"{inputs / 'run.json'}: 6" in err and f"{tmp_path / 'five.json'}: 5" in err
+
+
+@pytest.mark.parametrize("command", ["instance", "goal"])
+def test_frame_errors_name_the_scene(command, inputs, capsys):
+    extra = ["--solver", "greedy"] if command == "goal" else []
+    assert main([command, "--scene", str(inputs / "scene.npz"), "--frame", "8", *extra]) == 1
+    err = capsys.readouterr().err
+    assert f"{inputs / 'scene.npz'}: frame 8 is out of range" in err
+    assert main([command, "--frame", "600", *extra]) == 1
+    assert "the built-in scene (seed 0): frame 600" in capsys.readouterr().err

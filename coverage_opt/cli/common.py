@@ -78,6 +78,17 @@ def scene_from_args(args):
     return make_scene(seed=getattr(args, "scene_seed", 0))
 
 
+def check_frame(scene, frame, args) -> int:
+    """``scene.check_frame(frame)``, the error naming the scene (its file, if any)."""
+    try:
+        return scene.check_frame(frame)
+    except InvalidParameterError as exc:
+        where = getattr(args, "scene", None) or getattr(args, "points", None)
+        if not where:
+            where = f"the built-in scene (seed {getattr(args, 'scene_seed', 0)})"
+        raise InvalidParameterError(f"{where}: {exc}") from None
+
+
 def poses_from_arg(path, default, bound: float = 200.0):
     """Poses from a pose file, or ``default()`` when no path is given."""
     from coverage_opt.io import load_poses

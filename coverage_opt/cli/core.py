@@ -6,6 +6,7 @@ import numpy as np
 
 from coverage_opt.cli.common import (
     add_scene_arg,
+    check_frame,
     emit_json,
     nonneg_float,
     nonneg_int,
@@ -142,7 +143,7 @@ def cmd_instance(args) -> int:
         if args.tool_tip is not None:
             raise InvalidParameterError("--tool-tip goes with --points")
         scene = scene_from_args(args)
-    scene.check_frame(args.frame)
+    check_frame(scene, args.frame, args)
     poses = poses_from_arg(args.poses, lambda: initial_poses(scene.wall), scene.wall.bound)
     inst = build_instance(scene, args.frame, poses, config=_instance_config(args))
     if args.output:

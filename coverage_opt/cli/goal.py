@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from coverage_opt.cli.common import (
     add_scene_arg,
+    check_frame,
     emit_json,
     nonneg_int,
     poses_from_arg,
@@ -51,7 +52,7 @@ def cmd_goal(args) -> int:
     require_output_folder(args.output)
     solver = make_solver(args.solver)  # an unknown name fails before the scene is built
     scene = scene_from_args(args)
-    scene.check_frame(args.frame)
+    check_frame(scene, args.frame, args)
     poses = poses_from_arg(args.poses, lambda: initial_poses(scene.wall), scene.wall.bound)
     if poses.shape[0] < 2:  # pragma: no cover - load_poses already refuses
         raise InvalidParameterError("need at least 2 cameras")
