@@ -1,19 +1,206 @@
-"""Atomic file output: a temporary file beside the target, renamed over it on success.
+"""Safe file input and output: bounded reads, checked and atomic writes.
 
-The lowest layer (it needs only the errors module), so that every layer can write
-files without ever leaving a damaged one behind.
+The lowest layer (it needs only the errors module), so that every layer can read
+files without running out of memory and write files without ever leaving a damaged
+one behind.
+
+Output rules (every writer of coverage-opt goes through :func:`atomic_path`):
+
+- the data goes to a temporary file beside the target, renamed over it on success,
+  so a failure leaves the target as it was;
+- a target that is a symbolic link is followed: the file it points to is replaced
+  (the link stays a link);
+- a target that is a folder (or a name ending in ``/``), a device, a pipe or a socket
+  is refused with an error naming the target, before anything is written;
+- :func:`check_output` also refuses a target that is one of the inputs of the same
+  command (the same file, by ``os.path.samefile`` or by real path).
+
+Input rules: :func:`read_bytes` reads at most a limit (default
+:data:`MAX_READ_BYTES`, overridable with the environment variable
+``COVERAGE_OPT_MAX_READ_MB``) and fails with a clear message above it; devices and
+pipes are read in blocks up to the same limit.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from pathlib import Path
 
 from coverage_opt.errors import InvalidFileError
 
-__all__ = ["atomic_path", "atomic_write"]
+__all__ = ["atomic_path", "atomic_write", "read_bytes", "check_output", "read_limit",
+           "MAX_READ_BYTES", "output_target"]
+
+#: Default size limit of a file read by coverage-opt (bytes): 2 GiB.
+MAX_READ_BYTES = 2 << 30
+_BLOCK = 1 << 20
+
+
+def read_limit() -> int:
+    """The read limit in bytes: ``COVERAGE_OPT_MAX_READ_MB`` (MiB) or the default.
+
+    Examples
+    --------
+    >>> read_limit() > 0
+    True
+    """
+    text = os.environ.get("COVERAGE_OPT_MAX_READ_MB")
+    if text:
+        try:
+            mb = float(text)
+        except ValueError:
+            mb = -1.0
+        if mb > 0:
+            return int(mb * (1 << 20))
+    return MAX_READ_BYTES
+
+
+def _mib(n: float) -> str:
+    return f"{n / (1 << 20):,.1f} MiB"
+
+
+def read_bytes(path, *, limit: int | None = None, sniff=None, regular: bool = False) -> bytes:
+    """The bytes of ``path``, at most ``limit`` of them (default :func:`read_limit`).
+
+    Parameters
+    ----------
+    path : str or Path
+    limit : int, optional
+        A file larger than this is refused without reading it (a regular file) or
+        as soon as more has been read (a device or pipe).
+    sniff : callable, optional
+        Called with the first block read; raises (e.g. :class:`InvalidFileError`)
+        when the start shows the file cannot be what the caller wants, so that
+        ``/dev/zero`` fails at once instead of at the limit.
+    regular : bool
+        Refuse anything but a regular file (for formats that need to seek).
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> p = pathlib.Path(tempfile.mkdtemp()) / "x.txt"
+    >>> _ = p.write_text("hello")
+    >>> read_bytes(p)
+    b'hello'
+    """
+    path = Path(path)
+    limit = read_limit() if limit is None else int(limit)
+    try:
+        fh = open(path, "rb")
+    except FileNotFoundError:
+        raise InvalidFileError(path, "no such file") from None
+    except IsADirectoryError:
+        raise InvalidFileError(path, "is a folder, not a file") from None
+    except OSError as exc:
+        raise InvalidFileError(path, f"cannot be read ({exc.strerror or exc})") from None
+    with fh:
+        st = os.fstat(fh.fileno())
+        if stat.S_ISDIR(st.st_mode):
+            raise InvalidFileError(path, "is a folder, not a file")
+        is_reg = stat.S_ISREG(st.st_mode)
+        if regular and not is_reg:
+            raise InvalidFileError(path, "is not a regular file (a device, pipe or socket)")
+        if is_reg and st.st_size > limit:
+            raise InvalidFileError(path, f"is {_mib(st.st_size)}, larger than the read limit "
+                                         f"of {_mib(limit)} (set COVERAGE_OPT_MAX_READ_MB "
+                                         "to raise it)")
+        try:
+            if is_reg:
+                data = fh.read(limit + 1)
+                if sniff is not None:
+                    sniff(data[:_BLOCK])
+            else:
+                parts, total = [], 0
+                while total <= limit:
+                    block = fh.read(min(_BLOCK, limit + 1 - total))
+                    if not block:
+                        break
+                    if not parts and sniff is not None:
+                        sniff(block)
+                    parts.append(block)
+                    total += len(block)
+                data = b"".join(parts)
+        except OSError as exc:
+            raise InvalidFileError(path, f"cannot be read ({exc.strerror or exc})") from None
+    if len(data) > limit:
+        raise InvalidFileError(path, f"is larger than the read limit of {_mib(limit)} (set "
+                                     "COVERAGE_OPT_MAX_READ_MB to raise it)")
+    return data
+
+
+def output_target(path) -> Path:
+    """The file a write to ``path`` replaces: ``path``, or the target of a symlink.
+
+    Raises :class:`InvalidFileError` (naming ``path``) for a folder, a name ending in
+    a path separator, a device, pipe or socket, or a missing folder.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> output_target(d / "out.json") == d / "out.json"
+    True
+    """
+    text = os.fspath(path)
+    if not text:
+        raise InvalidFileError(path, "empty output name")
+    if text.endswith(("/", os.sep)):
+        raise InvalidFileError(path, "names a folder; give a file name (e.g. "
+                                     f"{text}out.json)")
+    p = Path(text)
+    real = Path(os.path.realpath(p)) if p.is_symlink() else p
+    try:
+        st = os.stat(real)
+    except FileNotFoundError:
+        st = None
+    except OSError as exc:
+        raise InvalidFileError(path, f"cannot be written ({exc.strerror or exc})") from None
+    if st is not None:
+        if stat.S_ISDIR(st.st_mode):
+            raise InvalidFileError(path, "is a folder; give a file name")
+        if not stat.S_ISREG(st.st_mode):
+            raise InvalidFileError(path, "is not a regular file (a device, pipe or socket); "
+                                         "refusing to replace it")
+    folder = real.parent if str(real.parent) else Path(".")
+    if not folder.is_dir():
+        raise InvalidFileError(path, f"folder {str(folder)!r} does not exist")
+    return real
+
+
+def _same_file(a, b) -> bool:
+    try:
+        if os.path.exists(a) and os.path.exists(b) and os.path.samefile(a, b):
+            return True
+    except OSError:
+        pass
+    return os.path.realpath(a) == os.path.realpath(b)
+
+
+def check_output(path, inputs=()) -> Path:
+    """Check an output path before any work: :func:`output_target`'s rules, and not
+    one of ``inputs`` (the files the same command reads). Returns the target.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> d = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (d / "in.json").write_text("{}")
+    >>> check_output(d / "in.json", [d / "in.json"])
+    Traceback (most recent call last):
+    ...
+    coverage_opt.errors.InvalidFileError: ...in.json: is also an input of this command; refusing to overwrite it
+    """
+    target = output_target(path)
+    for src in inputs:
+        if src is None:
+            continue
+        if _same_file(src, path) or _same_file(src, target):
+            raise InvalidFileError(path, "is also an input of this command; refusing to "
+                                         "overwrite it")
+    return target
 
 
 @contextlib.contextmanager
@@ -22,13 +209,15 @@ def atomic_path(path, suffix: str = ".tmp"):
 
     For writers that need a file name rather than a handle (e.g. HiGHS's
     ``writeModel``, which picks the format from ``suffix``). On any error the
-    temporary file is removed and ``path`` is left as it was.
+    temporary file is removed and ``path`` is left as it was. A symlink is followed
+    (its target is replaced); a folder, device, pipe or socket is refused.
     """
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise InvalidFileError(path, f"folder {str(folder)!r} does not exist")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=folder)
+    target = output_target(path)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix,
+                                   dir=target.parent if str(target.parent) else ".")
+    except OSError as exc:
+        raise InvalidFileError(path, f"cannot be written ({exc.strerror or exc})") from None
     os.close(fd)
     try:
         yield tmp
@@ -36,7 +225,12 @@ def atomic_path(path, suffix: str = ".tmp"):
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
+        try:
+            os.replace(tmp, target)
+        except IsADirectoryError:  # became a folder meanwhile
+            raise InvalidFileError(path, "is a folder; give a file name") from None
+        except OSError as exc:
+            raise InvalidFileError(path, f"cannot be written ({exc.strerror or exc})") from None
     except BaseException:
         try:
             os.unlink(tmp)
@@ -47,5 +241,9 @@ def atomic_path(path, suffix: str = ".tmp"):
 
 def atomic_write(path, write, *, binary: bool = False) -> None:
     """Call ``write(fh)`` on a temporary file beside ``path``, then rename it over."""
-    with atomic_path(path) as tmp, open(tmp, "wb" if binary else "w") as fh:
-        write(fh)
+    with atomic_path(path) as tmp:
+        try:
+            with open(tmp, "wb" if binary else "w") as fh:
+                write(fh)
+        except OSError as exc:  # disk full, quota: name the output, not the temp file
+            raise InvalidFileError(path, f"cannot be written ({exc.strerror or exc})") from None

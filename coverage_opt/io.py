@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from coverage_opt.errors import CoverageOptError, InvalidFileError
-from coverage_opt.files import atomic_path, atomic_write
+from coverage_opt.files import atomic_path, atomic_write, read_bytes
 from coverage_opt.geometry import camera_to_world, quaternion
 from coverage_opt.model import Instance, Solution, SolveStatus
 
@@ -24,6 +24,7 @@ __all__ = [
     "INSTANCE_SCHEMA", "SOLUTION_SCHEMA", "POSES_SCHEMA", "RUN_SCHEMA",
     "atomic_path", "atomic_write", "write_json", "read_json",
     "instance_to_dict", "instance_from_dict", "save_instance", "load_instance",
+    "load_instance_npz", "loads_strict",
     "solution_from_dict", "save_solution", "load_solution",
     "poses_to_dict", "poses_from_dict", "save_poses", "load_poses",
 ]
@@ -63,41 +64,119 @@ def write_json(path, data: dict) -> None:
     atomic_write(path, lambda fh: fh.write(text + "\n"))
 
 
+class _Refused(ValueError):
+    """A JSON value that parses but that coverage-opt refuses (raised by the hooks)."""
+
+
 def _reject_constant(name):
-    raise ValueError(f"non-finite number {name} is not allowed")
+    raise _Refused(f"non-finite number {name} is not allowed")
 
 
-def read_json(path, schema: str | None = None) -> dict:
-    """Read a JSON object and check its ``schema`` field (exact name and version)."""
-    path = Path(path)
+_INT_LIMIT = 2 ** 63
+
+
+def _check_tree(data, path, skip=()) -> None:
+    """Depth, integer range and finiteness of every value but the ``skip`` fields
+    (bulk numeric fields whose readers check them as arrays); iterative."""
+    from coverage_opt.limits import MAX_DEPTH
+
+    stack = [(v, 2) for k, v in data.items() if k not in skip] if isinstance(data, dict) \
+        else [(data, 1)]
+    while stack:
+        v, d = stack.pop()
+        t = type(v)
+        if t is float:
+            if not math.isfinite(v):
+                raise InvalidFileError(path, "a number is out of the range of a double")
+        elif t is int:
+            if not -_INT_LIMIT <= v < _INT_LIMIT:
+                raise InvalidFileError(path, "an integer is out of range (|n| >= 2**63)")
+        elif t is dict or t is list:
+            if d > MAX_DEPTH:
+                raise InvalidFileError(path, f"nested more than {MAX_DEPTH} levels deep")
+            stack.extend((x, d + 1) for x in (v.values() if t is dict else v))
+
+
+def _pairs(pairs):
+    out = dict(pairs)
+    if len(out) != len(pairs):
+        seen = set()
+        for k, _ in pairs:
+            if k in seen:
+                raise _Refused(f"duplicate key {k!r}")
+            seen.add(k)
+    return out
+
+
+def loads_strict(text, path="<json>", *, top_object: bool = True, skip_depth=()):
+    """Parse JSON strictly: duplicate keys, NaN and infinity, integers of 2**63 or
+    more, doubles out of range, and nesting deeper than
+    :data:`coverage_opt.limits.MAX_DEPTH` are refused with an
+    :class:`InvalidFileError` naming ``path``.
+
+    Examples
+    --------
+    >>> loads_strict('{"a": [1, 2.5]}')
+    {'a': [1, 2.5]}
+    >>> loads_strict('{"a": 1, "a": 2}', "f.json")
+    Traceback (most recent call last):
+    ...
+    coverage_opt.errors.InvalidFileError: f.json: duplicate key 'a'
+    """
     try:
-        text = path.read_text()
-    except FileNotFoundError:
-        raise InvalidFileError(path, "no such file") from None
-    except IsADirectoryError:
-        raise InvalidFileError(path, "is a folder, not a file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InvalidFileError(path, f"cannot be read ({exc})") from None
-    try:
-        data = json.loads(text, parse_constant=_reject_constant)
+        data = json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_pairs)
     except json.JSONDecodeError as exc:
         raise InvalidFileError(path, f"malformed or truncated JSON (line {exc.lineno}, "
                                      f"column {exc.colno}: {exc.msg})") from None
-    except ValueError as exc:
-        raise InvalidFileError(path, str(exc)) from None
-    if not isinstance(data, dict):
+    except RecursionError:
+        raise InvalidFileError(path, "nested too deeply to be a coverage-opt file") from None
+    except UnicodeDecodeError as exc:
+        raise InvalidFileError(path, f"not UTF-8 text ({exc.reason} at byte "
+                                     f"{exc.start})") from None
+    except ValueError as exc:  # _Refused, and int() digit limits (4300 digits)
+        raise InvalidFileError(path, str(exc) or "invalid JSON value") from None
+    if top_object and not isinstance(data, dict):
         raise InvalidFileError(path, "expected a JSON object at the top level")
-    if schema is not None:
-        got = data.get("schema")
-        if got is None:
-            raise InvalidFileError(path, f"missing field 'schema' (expected {schema!r})")
-        if got != schema:
-            base = schema.split("@")[0]
-            if isinstance(got, str) and got.split("@")[0] == base:
-                raise InvalidFileError(path, f"unsupported version {got!r}; this version of "
-                                             f"coverage-opt reads {schema!r}")
-            raise InvalidFileError(path, f"unknown schema {got!r}, expected {schema!r}")
+    _check_tree(data, path, skip_depth)
     return data
+
+
+def _sniff_json(path):
+    def sniff(block: bytes) -> None:
+        head = block.lstrip(b" \t\r\n")
+        if head.startswith(b"\xef\xbb\xbf"):
+            head = head[3:].lstrip(b" \t\r\n")
+        if head and head[:1] != b"{":
+            raise InvalidFileError(path, f"not a JSON object (starts with byte "
+                                         f"0x{head[0]:02x})")
+    return sniff
+
+
+def read_json(path, schema: str | None = None, *, skip_depth=()) -> dict:
+    """Read a JSON object strictly (:func:`loads_strict`; at most
+    :func:`coverage_opt.files.read_limit` bytes) and check its ``schema`` field
+    (exact name and version)."""
+    path = Path(path)
+    raw = read_bytes(path, sniff=_sniff_json(path))
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raw = raw[3:]
+    data = loads_strict(raw, path, skip_depth=skip_depth)
+    if schema is not None:
+        _check_schema(data, schema, path)
+    return data
+
+
+def _check_schema(data: dict, schema: str, path) -> None:
+    got = data.get("schema")
+    if got is None:
+        raise InvalidFileError(path, f"missing field 'schema' (expected {schema!r})")
+    if got != schema:
+        base = schema.split("@")[0]
+        if isinstance(got, str) and got.split("@")[0] == base:
+            raise InvalidFileError(path, f"unsupported version {got!r}; this version of "
+                                         f"coverage-opt reads {schema!r}")
+        shown = got if isinstance(got, str) else type(got).__name__
+        raise InvalidFileError(path, f"unknown schema {shown!r}, expected {schema!r}")
 
 
 # -- field helpers -------------------------------------------------------------------
@@ -108,20 +187,66 @@ def _field(data: dict, key: str, path):
     return data[key]
 
 
+def _short(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def _int_field(data, key, path, minimum=None):
     v = _field(data, key, path)
     if isinstance(v, bool) or not isinstance(v, int):
-        raise InvalidFileError(path, f"field {key!r} must be an integer, got {v!r}")
+        raise InvalidFileError(path, f"field {key!r} must be an integer, got {_short(v)}")
     if minimum is not None and v < minimum:
         raise InvalidFileError(path, f"field {key!r} must be >= {minimum}, got {v}")
     return v
 
 
+def _number_or_null(data, key, path, *, required=True):
+    v = _field(data, key, path) if required else data.get(key)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise InvalidFileError(path, f"field {key!r} must be a number or null, got "
+                                     f"{_short(v)}")
+    v = float(v)
+    if not math.isfinite(v):
+        raise InvalidFileError(path, f"field {key!r} must be finite")
+    return v
+
+
+def _has_non_number(value) -> object:
+    """The first leaf of nested lists that is not an int or float (bools included),
+    or a sentinel ``_OK``."""
+    stack = [value]
+    while stack:
+        v = stack.pop()
+        if type(v) is list:
+            if not all(type(x) in (int, float) for x in v):
+                stack.extend(v)
+        elif type(v) not in (int, float):
+            return v
+    return _OK
+
+
+_OK = object()
+
+
 def _array(value, key, path, shape=None) -> np.ndarray:
+    """A float array from nested lists of numbers: strings, booleans and null refused."""
+    if not isinstance(value, list):
+        raise InvalidFileError(path, f"field {key!r} must be an array of numbers, got "
+                                     f"{_short(value)}")
+    bad = _has_non_number(value)
+    if bad is not _OK:
+        what = ("a boolean" if isinstance(bad, bool) else "a string" if isinstance(bad, str)
+                else "null" if bad is None else "an object")
+        raise InvalidFileError(path, f"field {key!r} must hold numbers only, found {what} "
+                                     f"({_short(bad)})")
     try:
         arr = np.array(value, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidFileError(path, f"field {key!r} must be an array of numbers") from None
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidFileError(path, f"field {key!r} must be a regular array of numbers "
+                                     "(rows of equal length)") from None
     if shape is not None and arr.shape != shape:
         raise InvalidFileError(path, f"field {key!r} must have shape {list(shape)}, "
                                      f"got {list(arr.shape)}")
@@ -132,11 +257,7 @@ def _array(value, key, path, shape=None) -> np.ndarray:
 
 # -- instance ------------------------------------------------------------------------
 
-def instance_to_dict(instance: Instance) -> dict:
-    """The ``coverage-opt/instance@1`` object of an instance."""
-    a = instance.coverage
-    idx = np.argwhere(a != 0)
-    rows = [[int(i), int(k), int(j), float(a[i, k, j])] for i, k, j in idx]
+def _header_dict(instance: Instance) -> dict:
     return {
         "schema": INSTANCE_SCHEMA,
         "n_cameras": instance.n_cameras,
@@ -144,6 +265,22 @@ def instance_to_dict(instance: Instance) -> dict:
         "n_points": instance.n_points,
         "semantics": instance.semantics,
         "budget": instance.budget,
+    }
+
+
+def _coverage_coo(instance: Instance):
+    a = instance.coverage
+    flat = np.flatnonzero(a)
+    i, k, j = np.unravel_index(flat, a.shape)
+    return i, k, j, a.reshape(-1)[flat]
+
+
+def instance_to_dict(instance: Instance) -> dict:
+    """The ``coverage-opt/instance@1`` object of an instance."""
+    i, k, j, v = _coverage_coo(instance)
+    rows = [list(r) for r in zip(i.tolist(), k.tolist(), j.tolist(), v.tolist(), strict=True)]
+    return {
+        **_header_dict(instance),
         "weights": instance.weights.tolist(),
         "motion_cost": instance.motion_cost.tolist(),
         "coverage": rows,
@@ -151,68 +288,239 @@ def instance_to_dict(instance: Instance) -> dict:
     }
 
 
-def instance_from_dict(data: dict, path="<instance>") -> Instance:
-    """Parse and validate an instance object; errors name ``path``."""
-    if data.get("schema") != INSTANCE_SCHEMA:
-        raise InvalidFileError(path, f"unknown schema {data.get('schema')!r}, "
-                                     f"expected {INSTANCE_SCHEMA!r}")
+def _header_fields(data: dict, path):
+    """Counts, semantics and budget of an instance header (JSON object or .npz header)."""
     n_c = _int_field(data, "n_cameras", path, 2)
     n_k = _int_field(data, "n_candidates", path, 1)
     n_p = _int_field(data, "n_points", path, 1)
     semantics = _field(data, "semantics", path)
+    if not isinstance(semantics, str):
+        raise InvalidFileError(path, f"field 'semantics' must be a string, got "
+                                     f"{_short(semantics)}")
     budget = _field(data, "budget", path)
     if budget is not None and (isinstance(budget, bool) or not isinstance(budget, (int, float))):
-        raise InvalidFileError(path, f"field 'budget' must be a number or null, got {budget!r}")
-    w = _array(_field(data, "weights", path), "weights", path, (n_p,))
-    m = _array(_field(data, "motion_cost", path), "motion_cost", path, (n_c, n_k))
-    rows = _field(data, "coverage", path)
-    if not isinstance(rows, list):
-        raise InvalidFileError(path, "field 'coverage' must be a list of [i, k, j, a] rows")
-    a = np.zeros((n_c, n_k, n_p))
-    if rows:
-        for r, row in enumerate(rows):
-            if (not isinstance(row, list) or len(row) != 4
-                    or any(isinstance(x, bool) or not isinstance(x, int) for x in row[:3])
-                    or isinstance(row[3], bool) or not isinstance(row[3], (int, float))):
-                raise InvalidFileError(path, f"coverage row {r} must be [i, k, j, a] with "
-                                             f"integer i, k, j, got {row!r}")
-        arr = np.array(rows, dtype=float)
-        ijk = arr[:, :3].astype(np.int64)
-        vals = arr[:, 3]
-        for col, (name, n) in enumerate((("i", n_c), ("k", n_k), ("j", n_p))):
-            bad = np.flatnonzero((ijk[:, col] < 0) | (ijk[:, col] >= n))
-            if bad.size:
-                raise InvalidFileError(path, f"coverage row {int(bad[0])}: index {name}="
-                                             f"{int(ijk[bad[0], col])} out of range [0, {n - 1}]")
-        if not np.all(np.isfinite(vals)):
-            raise InvalidFileError(path, "coverage contains NaN or infinite values")
-        bad = np.flatnonzero((vals < 0) | (vals > 1))
-        if bad.size:
-            raise InvalidFileError(path, f"coverage row {int(bad[0])}: value {vals[bad[0]]:g} "
-                                         "outside [0, 1]")
-        flat = np.ravel_multi_index(ijk.T, (n_c, n_k, n_p))
-        uniq, counts = np.unique(flat, return_counts=True)
-        if np.any(counts > 1):
-            dup = np.unravel_index(uniq[counts > 1][0], (n_c, n_k, n_p))
-            raise InvalidFileError(path, f"duplicate coverage row for (i, k, j) = "
-                                         f"{tuple(int(x) for x in dup)}")
-        a[ijk[:, 0], ijk[:, 1], ijk[:, 2]] = vals
+        raise InvalidFileError(path, f"field 'budget' must be a number or null, got "
+                                     f"{_short(budget)}")
     meta = data.get("metadata", {})
     if not isinstance(meta, dict):
         raise InvalidFileError(path, "field 'metadata' must be an object")
+    return n_c, n_k, n_p, semantics, budget, meta
+
+
+def _rows_array(rows, path) -> np.ndarray:
+    """(n, 4) float array of coverage rows [i, k, j, a], types checked column by column
+    at C speed: i, k, j integers, a a number (booleans, strings, null refused)."""
+    if not isinstance(rows, list):
+        raise InvalidFileError(path, "field 'coverage' must be a list of [i, k, j, a] rows")
+    if not rows:
+        return np.zeros((0, 4))
+    if set(map(type, rows)) != {list} or set(map(len, rows)) != {4}:
+        r = next(r for r, row in enumerate(rows) if type(row) is not list or len(row) != 4)
+        raise InvalidFileError(path, f"coverage row {r} must be [i, k, j, a], got "
+                                     f"{_short(rows[r])}")
+    from itertools import chain
+    from operator import itemgetter
+
+    if not set(map(type, chain.from_iterable(rows))) <= {int, float}:
+        r = next(r for r, row in enumerate(rows) if not {type(x) for x in row} <= {int, float})
+        raise InvalidFileError(path, f"coverage row {r} must hold numbers only, got "
+                                     f"{_short(rows[r])}")
+    for c in range(3):
+        if set(map(type, map(itemgetter(c), rows))) != {int}:
+            r = next(r for r, row in enumerate(rows) if type(row[c]) is not int)
+            raise InvalidFileError(path, f"coverage row {r}: {'ikj'[c]} must be an integer, "
+                                         f"got {_short(rows[r][c])}")
+    try:
+        arr = np.fromiter(chain.from_iterable(rows), dtype=float, count=4 * len(rows))
+    except OverflowError:
+        raise InvalidFileError(path, "coverage: an integer is out of range") from None
+    return arr.reshape(-1, 4)
+
+
+def _coverage_dense(n_c, n_k, n_p, ijk, vals, path) -> np.ndarray:
+    from coverage_opt.limits import check_dense_memory
+
+    try:
+        check_dense_memory(n_c, n_k, n_p, copies=2)
+    except CoverageOptError as exc:
+        raise InvalidFileError(path, str(exc)) from None
+    for col, (name, n) in enumerate((("i", n_c), ("k", n_k), ("j", n_p))):
+        bad = np.flatnonzero((ijk[:, col] < 0) | (ijk[:, col] >= n))
+        if bad.size:
+            raise InvalidFileError(path, f"coverage row {int(bad[0])}: index {name}="
+                                         f"{int(ijk[bad[0], col])} out of range [0, {n - 1}]")
+    if not np.all(np.isfinite(vals)):
+        raise InvalidFileError(path, "coverage contains NaN or infinite values")
+    bad = np.flatnonzero((vals < 0) | (vals > 1))
+    if bad.size:
+        raise InvalidFileError(path, f"coverage row {int(bad[0])}: value {vals[bad[0]]:g} "
+                                     "outside [0, 1]")
+    flat = np.ravel_multi_index(ijk.T, (n_c, n_k, n_p))
+    a = np.zeros(n_c * n_k * n_p)
+    if flat.size:
+        order = np.sort(flat)
+        dup = np.flatnonzero(order[1:] == order[:-1])
+        if dup.size:
+            idx = np.unravel_index(int(order[dup[0]]), (n_c, n_k, n_p))
+            raise InvalidFileError(path, f"duplicate coverage row for (i, k, j) = "
+                                         f"{tuple(int(x) for x in idx)}")
+        a[flat] = vals
+    return a.reshape(n_c, n_k, n_p)
+
+
+def _make_instance(n_c, n_k, n_p, semantics, budget, meta, w, m, a, path) -> Instance:
     try:
         return Instance(a, w, m, budget=budget, semantics=semantics, metadata=meta)
     except CoverageOptError as exc:
         raise InvalidFileError(path, str(exc)) from None
 
 
+def instance_from_dict(data: dict, path="<instance>") -> Instance:
+    """Parse and validate an instance object; errors name ``path``."""
+    if data.get("schema") != INSTANCE_SCHEMA:
+        _check_schema(data, INSTANCE_SCHEMA, path)
+    n_c, n_k, n_p, semantics, budget, meta = _header_fields(data, path)
+    w = _array(_field(data, "weights", path), "weights", path, (n_p,))
+    m = _array(_field(data, "motion_cost", path), "motion_cost", path, (n_c, n_k))
+    arr = _rows_array(_field(data, "coverage", path), path)
+    ijk = arr[:, :3].astype(np.int64)
+    a = _coverage_dense(n_c, n_k, n_p, ijk, arr[:, 3], path)
+    return _make_instance(n_c, n_k, n_p, semantics, budget, meta, w, m, a, path)
+
+
+def _write_instance_json(instance: Instance, fh) -> None:
+    """Stream the JSON of an instance: the coverage rows are formatted in blocks, so
+    memory stays linear in the non-zeros with a small constant (no list of rows)."""
+    head = _clean(_header_dict(instance))
+    fh.write("{\n")
+    for key, value in head.items():
+        fh.write(f" {json.dumps(key)}: {json.dumps(value, allow_nan=False)},\n")
+    fh.write(f' "weights": {json.dumps(_clean(instance.weights), allow_nan=False)},\n')
+    fh.write(f' "motion_cost": {json.dumps(_clean(instance.motion_cost), allow_nan=False)},\n')
+    fh.write(' "coverage": [')
+    i, k, j, v = _coverage_coo(instance)
+    block = 1 << 16
+    for s in range(0, v.size, block):
+        sl = slice(s, s + block)
+        rows = zip(i[sl].tolist(), k[sl].tolist(), j[sl].tolist(), map(repr, v[sl].tolist()),
+                   strict=True)
+        text = ",\n  ".join(f"[{a},{b},{c},{d}]" for a, b, c, d in rows)
+        fh.write(("\n  " if s == 0 else ",\n  ") + text)
+    fh.write("\n ],\n")
+    fh.write(f' "metadata": {json.dumps(_clean(instance.metadata), allow_nan=False)}\n}}\n')
+
+
+def _save_instance_npz(instance: Instance, fh) -> None:
+    i, k, j, v = _coverage_coo(instance)
+    head = {**_header_dict(instance), "metadata": instance.metadata}
+    np.savez(fh, header=np.array(json.dumps(_clean(head), allow_nan=False)),
+             weights=np.asarray(instance.weights, dtype=float),
+             motion_cost=np.asarray(instance.motion_cost, dtype=float),
+             coverage_index=np.column_stack([i, k, j]).astype(np.int32),
+             coverage_value=np.asarray(v, dtype=float))
+
+
+_NPZ_KEYS = ("header", "weights", "motion_cost", "coverage_index", "coverage_value")
+
+
+def _load_npz_arrays(path, keys, *, optional=()) -> dict:
+    """Arrays of an ``.npz`` file, no pickle, members and their sizes checked before
+    anything is decompressed."""
+    import zipfile
+
+    from coverage_opt.files import read_limit
+
+    path = Path(path)
+    if path.is_dir():
+        raise InvalidFileError(path, "is a folder, not a file")
+    if path.exists() and not path.is_file():
+        raise InvalidFileError(path, "is not a regular file (a device, pipe or socket)")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+    except FileNotFoundError:
+        raise InvalidFileError(path, "no such file") from None
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError):
+        raise InvalidFileError(path, "not an .npz archive (a zip of .npy arrays)") from None
+    names = {info.filename.removesuffix(".npy"): info for info in infos}
+    missing = [k for k in keys if k not in names]
+    if missing:
+        raise InvalidFileError(path, f"lacks {', '.join(missing)}")
+    extra = sorted(set(names) - set(keys) - set(optional))
+    if extra:
+        raise InvalidFileError(path, f"unexpected member {extra[0]!r}")
+    total = sum(info.file_size for info in infos)
+    if total > read_limit():
+        raise InvalidFileError(path, f"holds {total / (1 << 20):,.1f} MiB uncompressed, more "
+                               "than the read limit (set COVERAGE_OPT_MAX_READ_MB to raise it)")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: np.array(z[k]) for k in list(keys) + [k for k in optional if k in names]}
+    except Exception as exc:  # noqa: BLE001 - zip, pickle refusal, short reads: one line
+        raise InvalidFileError(path, f"not a readable .npz ({type(exc).__name__}: "
+                                     f"{str(exc).splitlines()[0] if str(exc) else 'corrupt'})"
+                               ) from None
+
+
+def _npz_header(arr, path) -> dict:
+    if arr.shape != () or arr.dtype.kind != "U":
+        raise InvalidFileError(path, "member 'header' must be a JSON text")
+    data = loads_strict(str(arr), f"{path} (header)")
+    return data
+
+
+def _npz_numbers(arr, key, path, shape, kinds="fiu") -> np.ndarray:
+    if arr.dtype.kind not in kinds:
+        raise InvalidFileError(path, f"member {key!r} must hold numbers, got dtype {arr.dtype}")
+    if arr.shape != shape:
+        raise InvalidFileError(path, f"member {key!r} must have shape {list(shape)}, got "
+                                     f"{list(arr.shape)}")
+    if arr.dtype.kind == "f" and not np.all(np.isfinite(arr)):
+        raise InvalidFileError(path, f"member {key!r} contains NaN or infinite values")
+    return arr
+
+
+def load_instance_npz(path) -> Instance:
+    """Read the binary companion of ``coverage-opt/instance@1``: an ``.npz`` with a JSON
+    ``header`` (schema, counts, semantics, budget, metadata), ``weights`` (N_P,),
+    ``motion_cost`` (N_C, N_K), ``coverage_index`` (nnz, 3) integers and
+    ``coverage_value`` (nnz,). Read without pickle, with the JSON reader's checks."""
+    z = _load_npz_arrays(path, _NPZ_KEYS)
+    head = _npz_header(z["header"], path)
+    _check_schema(head, INSTANCE_SCHEMA, path)
+    n_c, n_k, n_p, semantics, budget, meta = _header_fields(head, path)
+    w = _npz_numbers(z["weights"], "weights", path, (n_p,)).astype(float)
+    m = _npz_numbers(z["motion_cost"], "motion_cost", path, (n_c, n_k)).astype(float)
+    idx = z["coverage_index"]
+    if idx.ndim != 2 or idx.shape[1] != 3 or idx.dtype.kind not in "iu":
+        raise InvalidFileError(path, "member 'coverage_index' must be integers of shape "
+                                     f"[nnz, 3], got {idx.dtype} {list(idx.shape)}")
+    vals = _npz_numbers(z["coverage_value"], "coverage_value", path, (idx.shape[0],), "f")
+    a = _coverage_dense(n_c, n_k, n_p, idx.astype(np.int64), vals.astype(float), path)
+    return _make_instance(n_c, n_k, n_p, semantics, budget, meta, w, m, a, path)
+
+
+def _is_npz(path) -> bool:
+    return str(path).lower().endswith(".npz")
+
+
 def save_instance(instance: Instance, path) -> None:
-    write_json(path, instance_to_dict(instance))
+    """Write an instance: ``coverage-opt/instance@1`` JSON, or its binary companion when
+    the name ends in ``.npz`` (same fields; much faster to read and write)."""
+    if _is_npz(path):
+        atomic_write(path, lambda fh: _save_instance_npz(instance, fh), binary=True)
+    else:
+        _clean(instance.metadata)  # refuse NaN before anything is written
+        atomic_write(path, lambda fh: _write_instance_json(instance, fh))
 
 
 def load_instance(path) -> Instance:
-    """Read a ``coverage-opt/instance@1`` file."""
-    return instance_from_dict(read_json(path, INSTANCE_SCHEMA), path)
+    """Read an instance file: ``coverage-opt/instance@1`` JSON, or the ``.npz``
+    companion (chosen by the name's extension)."""
+    if _is_npz(path):
+        return load_instance_npz(path)
+    return instance_from_dict(read_json(path, INSTANCE_SCHEMA, skip_depth=("coverage",)),
+                              path)
 
 
 # -- solution ------------------------------------------------------------------------
@@ -222,20 +530,36 @@ def solution_to_dict(solution: Solution) -> dict:
 
 
 def solution_from_dict(data: dict, path="<solution>") -> Solution:
+    """Parse a solution object strictly (types of every field checked)."""
     for key in ("solver", "status", "selection", "objective", "bound", "motion_cost",
                 "wall_time_s"):
         _field(data, key, path)
+    if not isinstance(data["solver"], str):
+        raise InvalidFileError(path, f"field 'solver' must be a string, got "
+                                     f"{_short(data['solver'])}")
     try:
         status = SolveStatus(data["status"])
-    except ValueError:
-        raise InvalidFileError(path, f"unknown status {data['status']!r}") from None
+    except (ValueError, TypeError):
+        raise InvalidFileError(path, f"unknown status {_short(data['status'])}") from None
     sel = data["selection"]
     if sel is not None:
         if not isinstance(sel, list) or any(isinstance(x, bool) or not isinstance(x, int)
-                                            for x in sel):
-            raise InvalidFileError(path, "field 'selection' must be a list of integers or null")
-    return Solution(data["solver"], status, sel, data["objective"], data["bound"],
-                    data["motion_cost"], float(data["wall_time_s"]), data.get("stats", {}))
+                                            or x < 0 for x in sel):
+            raise InvalidFileError(path, "field 'selection' must be a list of integers "
+                                         ">= 0 or null")
+    objective = _number_or_null(data, "objective", path)
+    bound = _number_or_null(data, "bound", path)
+    motion = _number_or_null(data, "motion_cost", path)
+    wall = _number_or_null(data, "wall_time_s", path)
+    if wall is None or wall < 0:
+        raise InvalidFileError(path, "field 'wall_time_s' must be a number >= 0")
+    stats = data.get("stats", {})
+    if not isinstance(stats, dict):
+        raise InvalidFileError(path, "field 'stats' must be an object")
+    try:
+        return Solution(data["solver"], status, sel, objective, bound, motion, wall, stats)
+    except CoverageOptError as exc:
+        raise InvalidFileError(path, str(exc)) from None
 
 
 def save_solution(solution: Solution, path) -> None:
@@ -269,11 +593,19 @@ def poses_to_dict(poses, *, frame: int | None = None, solver: str | None = None,
     return out
 
 
+#: Largest |rotation| a pose file may hold (rad); any real tilt is far inside it.
+_ROT_LIMIT = 2 * math.pi
+_MAX_CAMERAS = 1000
+
+
 def poses_from_dict(data: dict, path="<poses>") -> np.ndarray:
     """Poses (N_C, 5) from a goal-poses object (position and rotation are used)."""
     cams = _field(data, "cameras", path)
     if not isinstance(cams, list) or len(cams) < 2:
         raise InvalidFileError(path, "field 'cameras' must list at least 2 cameras")
+    if len(cams) > _MAX_CAMERAS:
+        raise InvalidFileError(path, f"field 'cameras' lists {len(cams)} cameras, more "
+                                     f"than {_MAX_CAMERAS}")
     out = np.empty((len(cams), 5))
     for i, cam in enumerate(cams):
         if not isinstance(cam, dict):
@@ -281,6 +613,9 @@ def poses_from_dict(data: dict, path="<poses>") -> np.ndarray:
         pos = _array(_field(cam, "position_mm", path), f"cameras[{i}].position_mm", path, (3,))
         rot = _array(_field(cam, "rotation_rad", path), f"cameras[{i}].rotation_rad", path,
                      (2,))
+        if np.any(np.abs(rot) > _ROT_LIMIT):
+            raise InvalidFileError(path, f"field 'cameras[{i}].rotation_rad' must lie in "
+                                         f"[-2 pi, 2 pi], got {rot.tolist()}")
         out[i, :3] = pos
         out[i, 3:] = rot
     return out

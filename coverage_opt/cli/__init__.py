@@ -15,7 +15,7 @@ import sys
 
 from coverage_opt.errors import CoverageOptError
 
-__all__ = ["main", "build_parser", "COMMAND_MODULES"]
+__all__ = ["main", "build_parser", "COMMAND_MODULES", "check_outputs"]
 
 COMMAND_MODULES = [
     "coverage_opt.cli.core",
@@ -46,25 +46,78 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Argument names that hold files a command reads; an output may be none of them.
+INPUT_ARGS = ("instance", "scene", "poses", "points", "start", "goal", "policy", "runs",
+              "init")
+#: Argument names that hold files a command writes (plot's -o is a folder).
+OUTPUT_ARGS = ("output", "log")
+
+
+def _text(exc: BaseException) -> str:
+    """A one-line description of ``exc``, never empty."""
+    msg = " ".join(str(exc).split())
+    if isinstance(exc, MemoryError):
+        return ("out of memory" + (f" ({msg})" if msg else "") +
+                "; the input is too large for this machine (try fewer points or cameras)")
+    if isinstance(exc, OSError) and not msg:
+        return f"{type(exc).__name__} (operating system error)"
+    if isinstance(exc, OSError) and exc.filename and str(exc.filename) not in msg:
+        msg = f"{exc.filename}: {msg}"
+    return msg or type(exc).__name__
+
+
+def check_outputs(args) -> None:
+    """Refuse, before any work, an output that is a folder, a device, or one of the
+    command's inputs (see :mod:`coverage_opt.files`)."""
+    from coverage_opt.files import check_output
+
+    inputs = []
+    for name in INPUT_ARGS:
+        v = getattr(args, name, None)
+        if v is None:
+            continue
+        inputs.extend(v if isinstance(v, (list, tuple)) else [v])
+    inputs = [str(v) for v in inputs if isinstance(v, (str, os.PathLike))]
+    for name in OUTPUT_ARGS:
+        out = getattr(args, name, None)
+        if not isinstance(out, (str, os.PathLike)):
+            continue
+        if args.command == "plot" and name == "output":
+            from coverage_opt.files import _same_file
+
+            for src in inputs:
+                if _same_file(src, out):
+                    from coverage_opt.errors import InvalidFileError
+
+                    raise InvalidFileError(out, "is also an input of this command")
+            continue
+        check_output(out, inputs)
+
+
 def main(argv=None) -> int:
-    """Entry point of ``coverage-opt``; returns the exit status."""
+    """Entry point of ``coverage-opt``; returns the exit status.
+
+    0 success, 1 an error the input or the environment caused (one line on stderr
+    naming the file), 2 a usage error, 3 an internal fault (a bug), 130 interrupted.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        check_outputs(args)
         rc = args.func(args)
     except CoverageOptError as exc:
-        print(f"coverage-opt: error: {exc}", file=sys.stderr)
+        print(f"coverage-opt: error: {_text(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("coverage-opt: interrupted", file=sys.stderr)
         return 130
     except (MemoryError, OSError) as exc:
-        print(f"coverage-opt: error: {exc}", file=sys.stderr)
+        print(f"coverage-opt: error: {_text(exc)}", file=sys.stderr)
         return 1
     except Exception as exc:  # noqa: BLE001 - last line of defence: never a traceback
         if os.environ.get("COVERAGE_OPT_DEBUG"):
             raise
-        print(f"coverage-opt: internal error: {type(exc).__name__}: {exc} "
+        print(f"coverage-opt: internal error: {type(exc).__name__}: {_text(exc)} "
               "(set COVERAGE_OPT_DEBUG=1 for a traceback)", file=sys.stderr)
         return 3
     return int(rc or 0)

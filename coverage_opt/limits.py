@@ -1,0 +1,144 @@
+"""Resource limits: nesting depth of parsed files and memory of dense arrays.
+
+Readers refuse files nested deeper than :data:`MAX_DEPTH`; builders of dense
+``(N_C, N_K, N_P)`` arrays estimate their memory before allocating and refuse, with
+the size and what would fit, when it exceeds what this machine (or this process's
+``ulimit -v``, or its cgroup) can give.
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+
+from coverage_opt.errors import InvalidFileError, ProblemTooLargeError
+
+__all__ = ["MAX_DEPTH", "check_depth", "available_memory", "check_dense_memory",
+           "DENSE_COPIES"]
+
+#: Deepest nesting of lists and objects a reader accepts.
+MAX_DEPTH = 64
+#: Peak number of dense float64 (N_C, N_K, N_P) arrays alive while an instance is
+#: built and validated (coverage, its clipped copy, the validation temporaries).
+DENSE_COPIES = 3
+
+
+def check_depth(obj, path, limit: int = MAX_DEPTH, skip=()) -> None:
+    """Raise :class:`InvalidFileError` when ``obj`` nests deeper than ``limit``.
+
+    Iterative, so any depth is safe. Top-level keys in ``skip`` are not walked
+    (bulk numeric fields that their reader checks by shape).
+
+    Examples
+    --------
+    >>> check_depth({"a": [[1]]}, "f.json", limit=3)
+    >>> check_depth({"a": [[[1]]]}, "f.json", limit=3)
+    Traceback (most recent call last):
+    ...
+    coverage_opt.errors.InvalidFileError: f.json: nested more than 3 levels deep
+    """
+    if isinstance(obj, dict):
+        stack = [(v, 2) for k, v in obj.items() if k not in skip]
+    elif isinstance(obj, list):
+        stack = [(v, 2) for v in obj]
+    else:
+        return
+    while stack:
+        v, d = stack.pop()
+        if isinstance(v, dict):
+            v = v.values()
+        elif not isinstance(v, list):
+            continue
+        if d > limit:
+            raise InvalidFileError(path, f"nested more than {limit} levels deep")
+        stack.extend((x, d + 1) for x in v if isinstance(x, (dict, list)))
+
+
+def _meminfo_available() -> int | None:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _cgroup_available() -> int | None:
+    try:
+        with open("/sys/fs/cgroup/memory.max") as fh:
+            text = fh.read().strip()
+        if text == "max":
+            return None
+        with open("/sys/fs/cgroup/memory.current") as fh:
+            return max(0, int(text) - int(fh.read().strip()))
+    except (OSError, ValueError):
+        return None
+
+
+def _rlimit_available() -> int | None:
+    try:
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    except (OSError, ValueError):
+        return None
+    if soft == resource.RLIM_INFINITY or soft <= 0:
+        return None
+    try:
+        with open("/proc/self/statm") as fh:
+            used = int(fh.read().split()[0]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        used = 0
+    return max(0, soft - used)
+
+
+def available_memory() -> int | None:
+    """Bytes this process can still allocate (the least of free memory, the cgroup's
+    limit and ``ulimit -v``), or None when unknown. ``COVERAGE_OPT_MEMORY_MB``
+    overrides it.
+
+    Examples
+    --------
+    >>> m = available_memory()
+    >>> m is None or m >= 0
+    True
+    """
+    text = os.environ.get("COVERAGE_OPT_MEMORY_MB")
+    if text:
+        try:
+            return int(float(text) * (1 << 20))
+        except ValueError:
+            pass
+    vals = [v for v in (_meminfo_available(), _cgroup_available(), _rlimit_available())
+            if v is not None]
+    return min(vals) if vals else None
+
+
+def _gib(n: float) -> str:
+    return f"{n / (1 << 30):.2f} GiB"
+
+
+def check_dense_memory(n_c: int, n_k: int, n_p: int, *, what: str = "instance",
+                       copies: int = DENSE_COPIES, fraction: float = 0.8) -> int:
+    """Refuse, before allocating, a dense (N_C, N_K, N_P) float64 build that cannot fit.
+
+    Returns the estimated peak bytes. The estimate is ``copies`` arrays of
+    ``8 N_C N_K N_P`` bytes; it must stay within ``fraction`` of
+    :func:`available_memory`.
+
+    Examples
+    --------
+    >>> check_dense_memory(6, 9, 3200) < 2**30
+    True
+    """
+    cells = int(n_c) * int(n_k) * int(n_p)
+    need = 8 * cells * int(copies)
+    avail = available_memory()
+    if avail is not None and need > fraction * avail:
+        fit = int(fraction * avail // (8 * copies * max(1, n_c * n_k)))
+        raise ProblemTooLargeError(
+            f"{what} of {n_c} cameras x {n_k} candidates x {n_p:,} points needs about "
+            f"{_gib(need)} of memory ({n_c * n_k * n_p:,} coverage values, {copies} dense "
+            f"copies), but only {_gib(avail)} is available; at most about {fit:,} points "
+            f"fit with {n_c} cameras x {n_k} candidates (subsample the cloud)")
+    return need
