@@ -32,7 +32,7 @@ from pathlib import Path
 from coverage_opt.errors import InvalidFileError
 
 __all__ = ["atomic_path", "atomic_write", "read_bytes", "check_output", "read_limit",
-           "MAX_READ_BYTES", "output_target"]
+           "MAX_READ_BYTES", "output_target", "load_npz"]
 
 #: Default size limit of a file read by coverage-opt (bytes): 2 GiB.
 MAX_READ_BYTES = 2 << 30
@@ -247,3 +247,44 @@ def atomic_write(path, write, *, binary: bool = False) -> None:
                 write(fh)
         except OSError as exc:  # disk full, quota: name the output, not the temp file
             raise InvalidFileError(path, f"cannot be written ({exc.strerror or exc})") from None
+
+
+def load_npz(path, keys, *, optional=(), extra_ok: bool = False) -> dict:
+    """Arrays of an ``.npz`` file, read without pickle; the members (``keys`` required,
+    ``optional`` allowed, nothing else) and their uncompressed sizes (against
+    :func:`read_limit`) are checked before anything is decompressed. Every problem
+    is an :class:`InvalidFileError` naming ``path``."""
+    import zipfile
+
+    import numpy as np
+
+    path = Path(path)
+    if path.is_dir():
+        raise InvalidFileError(path, "is a folder, not a file")
+    if path.exists() and not path.is_file():
+        raise InvalidFileError(path, "is not a regular file (a device, pipe or socket)")
+    try:
+        with zipfile.ZipFile(path) as zf:
+            infos = zf.infolist()
+    except FileNotFoundError:
+        raise InvalidFileError(path, "no such file") from None
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError):
+        raise InvalidFileError(path, "not an .npz archive (a zip of .npy arrays)") from None
+    names = {info.filename.removesuffix(".npy"): info for info in infos}
+    missing = [k for k in keys if k not in names]
+    if missing:
+        raise InvalidFileError(path, f"lacks {', '.join(missing)}")
+    extra = sorted(set(names) - set(keys) - set(optional))
+    if extra and not extra_ok:
+        raise InvalidFileError(path, f"unexpected member {extra[0]!r}")
+    total = sum(info.file_size for info in infos)
+    if total > read_limit():
+        raise InvalidFileError(path, f"holds {total / (1 << 20):,.1f} MiB uncompressed, more "
+                               "than the read limit (set COVERAGE_OPT_MAX_READ_MB to raise it)")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            return {k: np.array(z[k]) for k in list(keys) + [k for k in optional if k in names]}
+    except Exception as exc:  # noqa: BLE001 - zip, pickle refusal, short reads: one line
+        raise InvalidFileError(path, f"not a readable .npz ({type(exc).__name__}: "
+                                     f"{str(exc).splitlines()[0] if str(exc) else 'corrupt'})"
+                               ) from None

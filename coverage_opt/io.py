@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from coverage_opt.errors import CoverageOptError, InvalidFileError
-from coverage_opt.files import atomic_path, atomic_write, read_bytes
+from coverage_opt.files import atomic_path, atomic_write, load_npz, read_bytes
 from coverage_opt.geometry import camera_to_world, quaternion
 from coverage_opt.model import Instance, Solution, SolveStatus
 
@@ -24,7 +24,7 @@ __all__ = [
     "INSTANCE_SCHEMA", "SOLUTION_SCHEMA", "POSES_SCHEMA", "RUN_SCHEMA",
     "atomic_path", "atomic_write", "write_json", "read_json",
     "instance_to_dict", "instance_from_dict", "save_instance", "load_instance",
-    "load_instance_npz", "loads_strict",
+    "load_instance_npz", "loads_strict", "number_array",
     "solution_from_dict", "save_solution", "load_solution",
     "poses_to_dict", "poses_from_dict", "save_poses", "load_poses",
 ]
@@ -255,6 +255,22 @@ def _array(value, key, path, shape=None) -> np.ndarray:
     return arr
 
 
+def number_array(value, key, path, shape=None) -> np.ndarray:
+    """A finite float array from nested JSON lists of numbers, strictly (booleans,
+    strings and null refused); errors name ``path`` and ``key``.
+
+    Examples
+    --------
+    >>> number_array([[1, 2.5]], "x", "f.json").tolist()
+    [[1.0, 2.5]]
+    >>> number_array([1, "2"], "x", "f.json")
+    Traceback (most recent call last):
+    ...
+    coverage_opt.errors.InvalidFileError: f.json: field 'x' must hold numbers only, found a string ('2')
+    """
+    return _array(value, key, path, shape)
+
+
 # -- instance ------------------------------------------------------------------------
 
 def _header_dict(instance: Instance) -> dict:
@@ -423,45 +439,6 @@ def _save_instance_npz(instance: Instance, fh) -> None:
 _NPZ_KEYS = ("header", "weights", "motion_cost", "coverage_index", "coverage_value")
 
 
-def _load_npz_arrays(path, keys, *, optional=()) -> dict:
-    """Arrays of an ``.npz`` file, no pickle, members and their sizes checked before
-    anything is decompressed."""
-    import zipfile
-
-    from coverage_opt.files import read_limit
-
-    path = Path(path)
-    if path.is_dir():
-        raise InvalidFileError(path, "is a folder, not a file")
-    if path.exists() and not path.is_file():
-        raise InvalidFileError(path, "is not a regular file (a device, pipe or socket)")
-    try:
-        with zipfile.ZipFile(path) as zf:
-            infos = zf.infolist()
-    except FileNotFoundError:
-        raise InvalidFileError(path, "no such file") from None
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError):
-        raise InvalidFileError(path, "not an .npz archive (a zip of .npy arrays)") from None
-    names = {info.filename.removesuffix(".npy"): info for info in infos}
-    missing = [k for k in keys if k not in names]
-    if missing:
-        raise InvalidFileError(path, f"lacks {', '.join(missing)}")
-    extra = sorted(set(names) - set(keys) - set(optional))
-    if extra:
-        raise InvalidFileError(path, f"unexpected member {extra[0]!r}")
-    total = sum(info.file_size for info in infos)
-    if total > read_limit():
-        raise InvalidFileError(path, f"holds {total / (1 << 20):,.1f} MiB uncompressed, more "
-                               "than the read limit (set COVERAGE_OPT_MAX_READ_MB to raise it)")
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            return {k: np.array(z[k]) for k in list(keys) + [k for k in optional if k in names]}
-    except Exception as exc:  # noqa: BLE001 - zip, pickle refusal, short reads: one line
-        raise InvalidFileError(path, f"not a readable .npz ({type(exc).__name__}: "
-                                     f"{str(exc).splitlines()[0] if str(exc) else 'corrupt'})"
-                               ) from None
-
-
 def _npz_header(arr, path) -> dict:
     if arr.shape != () or arr.dtype.kind != "U":
         raise InvalidFileError(path, "member 'header' must be a JSON text")
@@ -485,7 +462,7 @@ def load_instance_npz(path) -> Instance:
     ``header`` (schema, counts, semantics, budget, metadata), ``weights`` (N_P,),
     ``motion_cost`` (N_C, N_K), ``coverage_index`` (nnz, 3) integers and
     ``coverage_value`` (nnz,). Read without pickle, with the JSON reader's checks."""
-    z = _load_npz_arrays(path, _NPZ_KEYS)
+    z = load_npz(path, _NPZ_KEYS)
     head = _npz_header(z["header"], path)
     _check_schema(head, INSTANCE_SCHEMA, path)
     n_c, n_k, n_p, semantics, budget, meta = _header_fields(head, path)

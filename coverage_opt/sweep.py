@@ -22,6 +22,7 @@ the order tasks ran in, except the timing fields ``wall_time_s`` (solve) and
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import inspect
 import json
@@ -390,23 +391,56 @@ def _failed_row(ctx: _Context, task: SweepTask, error: str | None) -> dict:
 
 # --------------------------------------------------------------------------- output file
 
-def read_rows(path, *, allow_partial_last: bool = True) -> list[dict]:
+def _key_problem(row: dict) -> str | None:
+    """Why a row's task fields (frame, solver, cameras, budget, seed, sweep) are not
+    valid, or None."""
+    for key, lo in (("frame", 0), ("cameras", 2), ("seed", 0)):
+        v = row[key]
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            return f"field {key!r} must be an integer >= {lo}, got {v!r}"[:160]
+    if not isinstance(row["solver"], str) or not row["solver"]:
+        return "field 'solver' must be a name"
+    b = row["budget"]
+    if b is not None and (isinstance(b, bool) or not isinstance(b, (int, float))
+                          or not math.isfinite(b) or b < 0):
+        return f"field 'budget' must be a number >= 0 or null, got {b!r}"[:160]
+    if not isinstance(row["sweep"], str):
+        return "field 'sweep' must be a string"
+    return None
+
+
+def read_rows(path, *, allow_partial_last: bool = True, invalid: list | None = None
+              ) -> list[dict]:
     """Rows of a sweep file; a truncated last line (an interrupted write) is dropped.
+
+    Parameters
+    ----------
+    path : str or Path
+    allow_partial_last : bool
+        Drop a last line that does not parse (the write was cut) instead of failing.
+    invalid : list, optional
+        When given, rows whose task fields do not validate (e.g. ``"frame": "x"``)
+        are skipped and ``(line number, reason)`` is appended here; otherwise they
+        raise.
 
     Raises
     ------
     InvalidFileError
-        A line other than the last is not a sweep row, or a row has another schema.
+        A line other than the last is not a JSON object, a row has another schema
+        or lacks a task field, or (without ``invalid``) a task field is invalid.
     """
+    from coverage_opt.files import read_bytes
+    from coverage_opt.io import loads_strict
+
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
+    if not path.exists() and not path.is_symlink():
         return []
-    except IsADirectoryError:
-        raise InvalidFileError(path, "is a folder, not a file") from None
-    except OSError as exc:
-        raise InvalidFileError(path, f"cannot be read ({exc})") from None
+    try:
+        data = read_bytes(path)
+    except InvalidFileError as exc:
+        if exc.problem == "no such file":
+            return []
+        raise
     lines = data.split(b"\n")
     rows = []
     for i, line in enumerate(lines):
@@ -414,23 +448,98 @@ def read_rows(path, *, allow_partial_last: bool = True) -> list[dict]:
             continue
         last = i == len(lines) - 1  # no newline after it: the write may have been cut
         try:
-            row = json.loads(line)
-            if not isinstance(row, dict):
-                raise ValueError("not an object")
-        except (ValueError, UnicodeDecodeError):
+            row = loads_strict(line, f"{path}, line {i + 1}")
+        except InvalidFileError:
             if last and allow_partial_last:
                 break
-            raise InvalidFileError(path, f"line {i + 1} is not a JSON object; not a "
+            raise InvalidFileError(path, f"line {i + 1} is not a valid JSON object; not a "
                                          "sweep file?") from None
         if row.get("schema") != ROW_SCHEMA:
+            shown = row.get("schema") if isinstance(row.get("schema"), str) else None
             raise InvalidFileError(path, f"line {i + 1}: unknown schema "
-                                         f"{row.get('schema')!r}, expected {ROW_SCHEMA!r}")
+                                         f"{shown!r}, expected {ROW_SCHEMA!r}")
         missing = [k for k in ("frame", "solver", "cameras", "budget", "seed", "sweep")
                    if k not in row]
         if missing:
             raise InvalidFileError(path, f"line {i + 1} lacks {', '.join(missing)}")
+        problem = _key_problem(row)
+        if problem is not None:
+            if invalid is None:
+                raise InvalidFileError(path, f"line {i + 1}: {problem}")
+            invalid.append((i + 1, problem))
+            continue
         rows.append(row)
     return rows
+
+
+_STATUSES = ("optimal", "feasible", "time_limit", "infeasible")
+
+
+def _result_problem(row: dict, n_candidates: int) -> str | None:
+    """Why a finished row (no error) cannot be trusted on resume, or None: the
+    result fields are checked against the row schema and the task's instance shape
+    (selection length and range, budget kept)."""
+    def num(key, required=False):
+        v = row.get(key)
+        if v is None:
+            return "missing" if required else None
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            return f"field {key!r} must be a finite number, got {v!r}"[:160]
+        return None
+
+    if row.get("status") not in _STATUSES:
+        return f"status {row.get('status')!r} of a row without error"[:160]
+    for key in ("objective", "bound", "motion_cost"):
+        p = num(key)
+        if p:
+            return p
+    for key in ("wall_time_s", "build_time_s"):
+        p = num(key, True)
+        if p:
+            return f"field {key!r}: {p}"
+        if row[key] < 0:
+            return f"field {key!r} is negative"
+    sel = row.get("selection")
+    if sel is None:
+        return None if row["status"] in ("infeasible", "time_limit") else \
+            "a solved row without selection"
+    if (not isinstance(sel, list) or len(sel) != row["cameras"]
+            or any(isinstance(k, bool) or not isinstance(k, int) or not 0 <= k < n_candidates
+                   for k in sel)):
+        return (f"selection {sel!r} is not {row['cameras']} candidate indices in "
+                f"[0, {n_candidates - 1}]")[:200]
+    if row.get("objective") is None or row.get("motion_cost") is None:
+        return "a selection without objective or motion cost"
+    b = row["budget"]
+    if b is not None and row["motion_cost"] > b + 1e-9 * max(1.0, abs(b)):
+        return f"motion cost {row['motion_cost']:g} exceeds the budget {b:g}"
+    return None
+
+
+@contextlib.contextmanager
+def _output_lock(path):
+    """One writer per sweep output: an exclusive ``flock`` on ``.NAME.lock`` beside it
+    (released by the system when the process dies, so a crash never leaves the
+    output locked)."""
+    import fcntl
+
+    path = Path(path)
+    lock = path.parent / f".{path.name}.lock"
+    try:
+        fh = open(lock, "a")
+    except OSError as exc:
+        raise InvalidFileError(path, f"cannot create the lock file {lock} "
+                                     f"({exc.strerror or exc})") from None
+    try:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise InvalidFileError(path, "another sweep is writing this file (it holds "
+                                         f"{lock.name}); wait for it to finish or choose "
+                                         "another output file") from None
+        yield
+    finally:
+        fh.close()
 
 
 def _ends_whole(path) -> bool:
@@ -474,10 +583,15 @@ class _Appender:
     """
 
     def __init__(self, path):
-        self.fh = open(path, "a", encoding="utf-8")
+        # Opened on the first row, so that a sweep that fails before any task
+        # finishes (an unreachable cluster) leaves no file behind.
+        self.path = path
+        self.fh = None
         self.synced = time.monotonic()
 
     def write(self, rows: Iterable[dict]) -> None:
+        if self.fh is None:
+            self.fh = open(self.path, "a", encoding="utf-8")
         self.fh.write("".join(_row_line(r) for r in rows))
         self.fh.flush()
         if time.monotonic() - self.synced > 1.0:
@@ -485,7 +599,7 @@ class _Appender:
             self.synced = time.monotonic()
 
     def close(self) -> None:
-        if not self.fh.closed:
+        if self.fh is not None and not self.fh.closed:
             self.fh.flush()
             os.fsync(self.fh.fileno())
             self.fh.close()
@@ -538,7 +652,8 @@ def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
                time_limit: float | None = None, config=None,
                solver_options: dict | None = None, workers: int | None = None,
                scheduler=None, output=None, progress: bool = True,
-               chunk_size: int | None = None, retries: int = 2) -> list[dict]:
+               chunk_size: int | None = None, retries: int = 2,
+               stats: dict | None = None) -> list[dict]:
     """Solve every task, serially or on a dask.distributed cluster; return sorted rows.
 
     Parameters
@@ -579,6 +694,18 @@ def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
         Times dask reruns a chunk whose call failed; a chunk whose workers died is
         rescheduled by dask, and if it keeps killing workers its tasks are run one
         by one so that only the culprit is reported with an error.
+    stats : dict, optional
+        Filled with ``tasks``, ``resumed`` (rows taken from ``output``), ``invalid``
+        (rows of ``output`` that did not validate and were recomputed or dropped),
+        ``run`` and ``failed``.
+
+    Notes
+    -----
+    One sweep at a time writes an output file: a second one on the same file fails
+    at once (a lock file ``.NAME.lock`` beside it). A cluster given by address is
+    reached before the output file is created. Resumed rows are checked against the
+    row schema and their task (selection length and range, finite numbers, budget);
+    a row that does not validate is recomputed.
 
     Returns
     -------
@@ -631,13 +758,46 @@ def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
             ring_poses(c, wall)
     ctx = _context(scene_ref, poses, time_limit, config, solver_options)
 
+    if output is not None:
+        from coverage_opt.files import output_target
+
+        lock = _output_lock(output_target(output))  # a folder, device: refused here
+    else:
+        lock = contextlib.nullcontext()
+    client = None
+    with lock:
+        if isinstance(scheduler, (str, os.PathLike)):
+            client = scheduler = _connect(scheduler)  # before any output file exists
+        try:
+            return _solve_into(tasks, scene_ref, ctx, workers, scheduler, output, progress,
+                               chunk_size, retries, stats)
+        finally:
+            if client is not None:
+                client.close()
+
+
+def _connect(address):
+    try:
+        from distributed import Client
+    except ImportError as exc:  # pragma: no cover - dask is a declared extra
+        raise CoverageOptError(f"--scheduler needs dask.distributed ({exc})") from None
+    try:
+        return Client(str(address), set_as_default=False, timeout="10s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise CoverageOptError(f"cannot reach the dask scheduler at {str(address)!r}: "
+                               f"{_error_text(exc)}") from None
+
+
+def _solve_into(tasks, scene_ref, ctx, workers, scheduler, output, progress, chunk_size,
+                retries, stats) -> list[dict]:
     on_file: dict = {}  # every row of the output file, by task, the last one winning
     tidy = True  # the file holds each task once, sorted, and ends on a whole line
+    bad: list = []  # (line, reason) of rows that do not validate
     if output is not None:
         from coverage_opt.cli.common import require_output_folder
 
         require_output_folder(output)
-        old = read_rows(output)
+        old = read_rows(output, invalid=bad)
         foreign = [r for r in old if r.get("sweep") != ctx.digest]
         if foreign:
             raise InvalidFileError(output, "holds rows of another sweep (different scene, "
@@ -646,11 +806,20 @@ def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
         for r in old:
             on_file[task_key(r)] = r
         keys = [task_key(r) for r in old]
-        tidy = all(a < b for a, b in zip(keys, keys[1:], strict=False))
+        tidy = not bad and all(a < b for a, b in zip(keys, keys[1:], strict=False))
         if not _ends_whole(output):
             # Drop the cut line first, so that appended rows never follow it.
             _write_sorted(output, on_file.values())
-    done = {k: r for k, r in on_file.items() if r.get("error") is None}
+    n_k = len(ctx.config.moves()) if hasattr(ctx.config, "moves") else None
+    done = {}
+    for k, r in on_file.items():
+        if r.get("error") is not None:
+            continue
+        problem = _result_problem(r, n_k) if n_k is not None else None
+        if problem is None:
+            done[k] = r
+        else:
+            bad.append((k, problem))
     todo = [t for t in tasks if task_key(t) not in done]
     wanted = {task_key(t) for t in tasks}
     rows = {k: r for k, r in done.items() if k in wanted}
@@ -666,8 +835,15 @@ def solve_many(tasks: Sequence[SweepTask], *, scene=None, poses=None,
         bar.close()
     if output is not None and (todo or not tidy):
         on_file.update(rows)
+        for k, _ in bad:  # untrusted rows that this sweep did not recompute
+            if isinstance(k, tuple) and k not in rows:
+                on_file.pop(k, None)
         _write_sorted(output, on_file.values())
-    return sorted(rows.values(), key=task_key)
+    out = sorted(rows.values(), key=task_key)
+    if stats is not None:
+        stats.update(tasks=len(tasks), resumed=len(tasks) - len(todo), invalid=len(bad),
+                     run=len(todo), failed=sum(r.get("error") is not None for r in out))
+    return out
 
 
 def resolve_scene(scene=None):

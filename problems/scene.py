@@ -225,27 +225,46 @@ def save_scene(scene: Scene, path) -> None:
 
 def load_scene(path) -> Scene:
     """Read a scene ``.npz``; a clear :class:`InvalidFileError` on anything wrong."""
+    from coverage_opt.files import load_npz
+    from coverage_opt.io import loads_strict
+
     path = Path(path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            missing = [k for k in _KEYS if k not in z.files]
-            if missing:
-                raise InvalidFileError(path, f"scene file lacks {', '.join(missing)}")
-            arrays = {k: np.array(z[k]) for k in _KEYS}
-            header = json.loads(str(z["header"])) if "header" in z.files else {}
-    except InvalidFileError:
-        raise
-    except FileNotFoundError:
-        raise InvalidFileError(path, "no such file") from None
-    except Exception as exc:  # zipfile, pickle refusal, bad JSON header, short reads
-        raise InvalidFileError(path, f"not a readable scene .npz ({exc})") from None
+    z = load_npz(path, _KEYS, optional=("header",), extra_ok=True)
+    header = {}
+    if "header" in z:
+        h = z["header"]
+        if h.shape != () or h.dtype.kind != "U":
+            raise InvalidFileError(path, "member 'header' must be a JSON text")
+        header = loads_strict(str(h), f"{path} (header)")
+    for k in _KEYS:
+        if z[k].dtype.kind not in "fiu":
+            raise InvalidFileError(path, f"member {k!r} must hold numbers, got dtype "
+                                         f"{z[k].dtype}")
     if header.get("schema", SCENE_SCHEMA) != SCENE_SCHEMA:
         raise InvalidFileError(path, f"unknown schema {header.get('schema')!r}, "
                                      f"expected {SCENE_SCHEMA!r}")
     w = header.get("wall", {})
+    meta = header.get("metadata", {})
+    name = header.get("name", "custom")
+    if not isinstance(w, dict):
+        raise InvalidFileError(path, "header field 'wall' must be an object")
+    if not isinstance(meta, dict):
+        raise InvalidFileError(path, "header field 'metadata' must be an object")
+    if not isinstance(name, str):
+        raise InvalidFileError(path, "header field 'name' must be a string")
+    bad = [k for k, v in w.items() if isinstance(v, bool) or not isinstance(v, (int, float))]
+    if bad:
+        raise InvalidFileError(path, f"header field 'wall.{bad[0]}' must be a number")
+    unknown = sorted(set(w) - {"radius", "center_z", "amplitude", "period", "bound"})
+    if unknown:
+        raise InvalidFileError(path, f"header field 'wall' has unknown key {unknown[0]!r}")
+    wall = Wall(**{k: float(v) for k, v in w.items()})
+    if not (wall.radius > wall.bound > 0 and wall.period > 0 and wall.amplitude >= 0
+            and all(np.isfinite([wall.radius, wall.center_z, wall.amplitude, wall.period,
+                                 wall.bound]))):
+        raise InvalidFileError(path, "header field 'wall' must have radius > bound > 0, "
+                                     "period > 0, amplitude >= 0, all finite")
     try:
-        wall = Wall(**{k: float(v) for k, v in w.items()})
-        return Scene(**arrays, wall=wall, name=header.get("name", "custom"),
-                     metadata=header.get("metadata", {}))
+        return Scene(**{k: z[k] for k in _KEYS}, wall=wall, name=name, metadata=meta)
     except (TypeError, ValueError) as exc:
         raise InvalidFileError(path, str(exc)) from None

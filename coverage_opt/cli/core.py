@@ -46,8 +46,9 @@ def register(sub) -> None:
                    help="a point cloud of your own (.npz, .npy, .ply, .csv) instead of a scene")
     p.add_argument("--tool-tip", metavar="X,Y,Z", help="tool tip for --points (mm)")
     p.add_argument("--semantics", choices=["binary", "soft"], default="binary")
-    p.add_argument("--budget", type=nonneg_float, help="motion budget T_M (default 40)")
-    p.add_argument("--no-budget", action="store_true", help="no motion budget")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--budget", type=nonneg_float, help="motion budget T_M (default 40)")
+    g.add_argument("--no-budget", action="store_true", help="no motion budget")
     p.add_argument("--fov-deg", type=positive_float, default=35.0, help="half field of view")
     p.add_argument("--step", type=positive_float, default=10.0, help="lattice step (mm)")
     p.add_argument("--rot-step", type=positive_float, default=float(np.pi / 100),

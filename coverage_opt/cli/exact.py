@@ -49,6 +49,15 @@ def cmd_compare(args) -> int:
                                  "time_limit": args.time_limit, "seed": args.seed,
                                  "rows": rows})
         print(f"-> {args.output}")
+    failed = [r for r in rows if r.get("error") is not None or r.get("status") == "error"]
+    if failed:
+        import sys
+
+        where = f"; all rows are in {args.output}" if args.output else ""
+        print(f"coverage-opt: error: compare: {len(failed)} of {len(rows)} solvers failed "
+              f"(first: {failed[0]['solver']}: {failed[0].get('error')}){where}",
+              file=sys.stderr)
+        return 1
     return 0
 
 

@@ -55,6 +55,9 @@ def cmd_goal(args) -> int:
     poses = poses_from_arg(args.poses, lambda: initial_poses(scene.wall), scene.wall.bound)
     if poses.shape[0] < 2:  # pragma: no cover - load_poses already refuses
         raise InvalidParameterError("need at least 2 cameras")
+    from coverage_opt.cli.interpolate import _warn_collisions
+
+    _warn_collisions(scene, poses, "start", args.frame)
     log = None
     if not args.quiet:
         from tqdm import tqdm

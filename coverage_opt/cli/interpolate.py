@@ -133,13 +133,11 @@ def load_run(path) -> dict:
     n_f = data["n_frames"]
     if isinstance(n_f, bool) or not isinstance(n_f, int) or n_f < 1:
         raise InvalidFileError(path, f"field 'n_frames' must be an integer >= 1, got {n_f!r}")
-    try:
-        poses = np.asarray(data["poses"], dtype=float)
-        start = np.asarray(data["start"], dtype=float)
-        goal = np.asarray(data["goal"], dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidFileError(path, "fields 'poses', 'start', 'goal' must be arrays of "
-                                     "numbers") from None
+    from coverage_opt.io import number_array
+
+    poses = number_array(data["poses"], "poses", path)
+    start = number_array(data["start"], "start", path)
+    goal = number_array(data["goal"], "goal", path)
     if poses.ndim != 3 or poses.shape[0] != n_f or poses.shape[2] != 5:
         raise InvalidFileError(path, f"field 'poses' must have shape [{n_f}][N_C][5], got "
                                      f"{list(poses.shape)}")
@@ -160,7 +158,29 @@ def load_run(path) -> dict:
     for key in _SUMMARY:
         if key not in data["summary"]:
             raise InvalidFileError(path, f"summary lacks {key!r}")
+    _check_run_scene(data.get("scene"), path)
     return data
+
+
+def _check_run_scene(info, path) -> None:
+    """The ``scene`` field of a run: an object naming a file or a built-in scene."""
+    if info is None:
+        return
+    if not isinstance(info, dict):
+        raise InvalidFileError(path, "field 'scene' must be an object")
+    for key in ("path", "name"):
+        if info.get(key) is not None and not isinstance(info[key], str):
+            raise InvalidFileError(path, f"field 'scene.{key}' must be a string")
+    meta = info.get("metadata")
+    if meta is None:
+        return
+    if not isinstance(meta, dict):
+        raise InvalidFileError(path, "field 'scene.metadata' must be an object")
+    for key in ("seed", "frames", "points"):
+        v = meta.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 0):
+            raise InvalidFileError(path, f"field 'scene.metadata.{key}' must be an integer "
+                                         f">= 0, got {v!r}"[:200])
 
 
 def scene_of_run(run: dict, override=None):

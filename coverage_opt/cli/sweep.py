@@ -86,14 +86,21 @@ def cmd_sweep(args) -> int:
         budgets=_list(args.budgets, "--budgets", _budget) or [40.0],
         seeds=_list(args.seeds, "--seeds", int) or [0],
     )
+    stats: dict = {}
     rows = solve_many(tasks, scene=ref, poses=poses,
                       time_limit=args.time_limit, workers=args.workers,
                       scheduler=args.scheduler, output=args.output,
-                      progress=not args.no_progress, chunk_size=args.chunk_size)
+                      progress=not args.no_progress, chunk_size=args.chunk_size,
+                      stats=stats)
     failed = sum(r["error"] is not None for r in rows)
-    print(f"sweep: {len(rows)} tasks, {failed} failed -> {args.output}")
+    invalid = stats.get("invalid", 0)
+    note = f", {invalid} resumed rows did not validate and were recomputed" if invalid else ""
+    print(f"sweep: {len(rows)} tasks, {failed} failed ({stats.get('resumed', 0)} resumed, "
+          f"{stats.get('run', len(rows))} run{note}) -> {args.output}")
     if failed:
         first = next(r for r in rows if r["error"] is not None)
-        print(f"sweep: first failure: frame {first['frame']} {first['solver']}: "
-              f"{first['error']}", file=sys.stderr)
+        print(f"coverage-opt: error: sweep: {failed} of {len(rows)} tasks failed (first: frame "
+              f"{first['frame']} {first['solver']}: {first['error']}); all rows are in "
+              f"{args.output}", file=sys.stderr)
+        return 1
     return 0
