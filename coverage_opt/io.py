@@ -284,17 +284,39 @@ def _header_dict(instance: Instance) -> dict:
     }
 
 
-def _coverage_coo(instance: Instance):
+_COO_BLOCK = 1 << 22
+
+
+def _coverage_blocks(instance: Instance):
+    """The non-zeros of the coverage as (i, k, j, value) arrays, block by block of
+    the flat tensor, so that writing needs memory of one block, not of all rows."""
     a = instance.coverage
-    flat = np.flatnonzero(a)
-    i, k, j = np.unravel_index(flat, a.shape)
-    return i, k, j, a.reshape(-1)[flat]
+    flat = a.reshape(-1)
+    for s in range(0, flat.size, _COO_BLOCK):
+        nz = np.flatnonzero(flat[s:s + _COO_BLOCK])
+        if nz.size:
+            i, k, j = np.unravel_index(nz + s, a.shape)
+            yield i, k, j, flat[s + nz]
+
+
+def _coverage_coo(instance: Instance):
+    """All non-zeros: index (nnz, 3) int32 and values (nnz,) float64."""
+    nnz = int(np.count_nonzero(instance.coverage))
+    idx = np.empty((nnz, 3), dtype=np.int32)
+    vals = np.empty(nnz)
+    n = 0
+    for i, k, j, v in _coverage_blocks(instance):
+        m = v.size
+        idx[n:n + m, 0], idx[n:n + m, 1], idx[n:n + m, 2] = i, k, j
+        vals[n:n + m] = v
+        n += m
+    return idx, vals
 
 
 def instance_to_dict(instance: Instance) -> dict:
     """The ``coverage-opt/instance@1`` object of an instance."""
-    i, k, j, v = _coverage_coo(instance)
-    rows = [list(r) for r in zip(i.tolist(), k.tolist(), j.tolist(), v.tolist(), strict=True)]
+    idx, v = _coverage_coo(instance)
+    rows = [[*r, x] for r, x in zip(idx.tolist(), v.tolist(), strict=True)]
     return {
         **_header_dict(instance),
         "weights": instance.weights.tolist(),
@@ -414,26 +436,26 @@ def _write_instance_json(instance: Instance, fh) -> None:
     fh.write(f' "weights": {json.dumps(_clean(instance.weights), allow_nan=False)},\n')
     fh.write(f' "motion_cost": {json.dumps(_clean(instance.motion_cost), allow_nan=False)},\n')
     fh.write(' "coverage": [')
-    i, k, j, v = _coverage_coo(instance)
-    block = 1 << 16
-    for s in range(0, v.size, block):
-        sl = slice(s, s + block)
-        rows = zip(i[sl].tolist(), k[sl].tolist(), j[sl].tolist(), map(repr, v[sl].tolist()),
-                   strict=True)
-        text = ",\n  ".join(f"[{a},{b},{c},{d}]" for a, b, c, d in rows)
-        fh.write(("\n  " if s == 0 else ",\n  ") + text)
+    first = True
+    for bi, bk, bj, bv in _coverage_blocks(instance):
+        for s in range(0, bv.size, 1 << 16):
+            sl = slice(s, s + (1 << 16))
+            rows = zip(bi[sl].tolist(), bk[sl].tolist(), bj[sl].tolist(),
+                       map(repr, bv[sl].tolist()), strict=True)
+            text = ",\n  ".join(f"[{a},{b},{c},{d}]" for a, b, c, d in rows)
+            fh.write(("\n  " if first else ",\n  ") + text)
+            first = False
     fh.write("\n ],\n")
     fh.write(f' "metadata": {json.dumps(_clean(instance.metadata), allow_nan=False)}\n}}\n')
 
 
 def _save_instance_npz(instance: Instance, fh) -> None:
-    i, k, j, v = _coverage_coo(instance)
+    idx, v = _coverage_coo(instance)
     head = {**_header_dict(instance), "metadata": instance.metadata}
     np.savez(fh, header=np.array(json.dumps(_clean(head), allow_nan=False)),
              weights=np.asarray(instance.weights, dtype=float),
              motion_cost=np.asarray(instance.motion_cost, dtype=float),
-             coverage_index=np.column_stack([i, k, j]).astype(np.int32),
-             coverage_value=np.asarray(v, dtype=float))
+             coverage_index=idx, coverage_value=v)
 
 
 _NPZ_KEYS = ("header", "weights", "motion_cost", "coverage_index", "coverage_value")

@@ -782,7 +782,11 @@ def _connect(address):
     except ImportError as exc:  # pragma: no cover - dask is a declared extra
         raise CoverageOptError(f"--scheduler needs dask.distributed ({exc})") from None
     try:
-        return Client(str(address), set_as_default=False, timeout="10s")
+        timeout = float(os.environ.get("COVERAGE_OPT_CONNECT_TIMEOUT", "10"))
+    except ValueError:
+        timeout = 10.0
+    try:
+        return Client(str(address), set_as_default=False, timeout=f"{timeout}s")
     except (OSError, TimeoutError, ValueError) as exc:
         raise CoverageOptError(f"cannot reach the dask scheduler at {str(address)!r}: "
                                f"{_error_text(exc)}") from None

@@ -119,6 +119,10 @@ def build_instance(scene: Scene, frame: int, poses, *, prev_m1=None, prev_m2=Non
     (6, 9, 200)
     """
     current, cand = instance_candidates(scene, frame, poses, config)
+    from coverage_opt.limits import check_dense_memory
+
+    # Refuse up front, with the size and what would fit, rather than die in the middle.
+    check_dense_memory(cand.shape[0], cand.shape[1], scene.n_points)
     fr = scene.frame(frame)
     a = coverage_tensor(cand, fr["points"], fr["normals"], config.camera,
                         occlusion=config.occlusion)

@@ -1,0 +1,526 @@
+"""Hostile and careless input through the real command line: every case ends with its
+documented exit status and a one-line message naming the file, never exit 3.
+
+The corpus is a table (:data:`CASES`): each case writes its file(s) into a fresh
+folder beside valid base files and returns the command line. Add a reader by adding
+rows.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import re
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from coverage_opt.cli import main
+from coverage_opt.io import instance_to_dict, save_instance, save_poses
+from problems.table1 import goal_poses, initial_poses
+from solvers.testing import random_instance
+
+# --------------------------------------------------------------------------- base files
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    """Valid files every case starts from: instance (.json and .npz), poses, scene,
+    run file, sweep rows."""
+    from problems.scene import make_scene, save_scene
+
+    d = tmp_path_factory.mktemp("base")
+    inst = random_instance(3, 4, 20, seed=1)
+    save_instance(inst, d / "inst.json")
+    save_instance(inst, d / "inst.npz")
+    big = random_instance(3, 9, 10, seed=2)  # 9^3 selections: exhaustive is fine
+    save_instance(big, d / "inst9.json")
+    save_poses(initial_poses(), d / "start.json")
+    save_poses(goal_poses(), d / "goal.json")
+    save_scene(make_scene(frames=3, points=60, seed=1), d / "scene.npz")
+    assert main(["interpolate", "--scene", str(d / "scene.npz"), "--method", "st",
+                 "--frames", "3", "-o", str(d / "run.json")]) == 0
+    assert main(["sweep", "--scene", str(d / "scene.npz"), "--frames", "0:2", "--solver",
+                 "greedy", "--workers", "0", "--no-progress", "-o",
+                 str(d / "rows.jsonl")]) == 0
+    return d
+
+
+def _json(path: Path) -> dict:
+    return json.loads(path.read_text())
+
+
+def _write(path: Path, data) -> Path:
+    path.write_text(data if isinstance(data, str) else json.dumps(data))
+    return path
+
+
+def _deep(n: int) -> str:
+    return "[" * n + "]" * n
+
+
+def _instance_text(base: Path, **changes) -> str:
+    """The base instance as compact JSON text with top-level fields replaced by raw
+    JSON text."""
+    data = _json(base / "inst.json")
+    text = json.dumps(data)
+    for key, raw in changes.items():
+        marker = "\x00" + key + "\x00"
+        data[key] = marker
+        text = json.dumps(data).replace(json.dumps(marker), raw)
+    return text
+
+
+def _solve(path) -> list[str]:
+    return ["solve", str(path), "--solver", "greedy"]
+
+
+def _npz(path: Path, **arrays) -> Path:
+    with open(path, "wb") as fh:
+        np.savez(fh, **arrays)
+    return path
+
+
+def _inst_npz(base: Path, path: Path, **changes) -> Path:
+    z = dict(np.load(base / "inst.npz"))
+    z.update(changes)
+    for k in [k for k, v in changes.items() if v is None]:
+        del z[k]
+    return _npz(path, **z)
+
+
+def _scene_npz(base: Path, path: Path, header=None, **changes) -> Path:
+    z = dict(np.load(base / "scene.npz"))
+    if header is not None:
+        z["header"] = np.array(json.dumps(header))
+    z.update(changes)
+    for k in [k for k, v in changes.items() if v is None]:
+        del z[k]
+    return _npz(path, **z)
+
+
+def _poses_with(base: Path, path: Path, change) -> Path:
+    data = _json(base / "start.json")
+    change(data)
+    return _write(path, data)
+
+
+def _run_with(base: Path, path: Path, change) -> Path:
+    data = _json(base / "run.json")
+    change(data)
+    return _write(path, data)
+
+
+def _interp(base: Path, start) -> list[str]:
+    return ["interpolate", "--method", "st", "--frames", "2", "--scene",
+            str(base / "scene.npz"), "--start", str(start)]
+
+
+def _plot(run, d) -> list[str]:
+    return ["plot", "-o", str(d / "figs"), str(run)]
+
+
+def _sweep(d, base, *extra) -> list[str]:
+    return ["sweep", "--scene", str(base / "scene.npz"), "--frames", "0:2", "--solver",
+            "greedy", "--workers", "0", "--no-progress", "-o", str(d / "rows.jsonl"), *extra]
+
+
+def _rows_with(base: Path, d: Path, change) -> Path:
+    lines = (base / "rows.jsonl").read_text().splitlines()
+    rows = [json.loads(x) for x in lines]
+    change(rows)
+    out = d / "rows.jsonl"
+    out.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    return out
+
+
+def _pickled_npz(path: Path) -> Path:
+    with zipfile.ZipFile(path, "w") as zf:
+        buf = __import__("io").BytesIO()
+        np.save(buf, np.array([{"a": 1}], dtype=object), allow_pickle=True)
+        zf.writestr("header.npy", buf.getvalue())
+    return path
+
+
+@dataclass
+class Case:
+    """A hostile input: ``make(d, base)`` writes files into ``d`` and returns argv."""
+
+    id: str
+    make: object
+    rc: int = 1
+    message: str = ""            # regex the one-line message must match
+    names: str | None = None     # text the message must contain (None: the last file
+    #                              argument's name; "": nothing)
+    env: dict = field(default_factory=dict)
+    stream: str = "err"          # where the message goes: err (error) or out/warn (rc 0)
+    check: object = None         # extra check(d) after the run
+
+
+CASES = [
+    # -- instance files (JSON) --------------------------------------------------------
+    Case("instance-nested-100000", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, metadata=_deep(100_000)))), message="nested too deeply", names="i.json"),
+    Case("instance-nested-200", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, metadata='{"a": ' + _deep(200) + "}"))), message="nested more than 64"),
+    Case("instance-int-10^400-weight", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, weights="[" + ", ".join(["1" + "0" * 400] * 20) + "]"))),
+        message="integer is out of range"),
+    Case("instance-int-10^400-count", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, n_points="1" + "0" * 400))), message="out of range"),
+    Case("instance-int-10^5000", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, n_points="1" + "0" * 5000))), message="digits|out of range"),
+    Case("instance-int-10^400-coverage", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, coverage="[[0, 0, 1" + "0" * 400 + ", 0.5]]"))), message="out of range"),
+    Case("instance-float-1e400", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, budget="1e400"))), message="out of the range of a double"),
+    Case("instance-nan", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, budget="NaN"))), message="non-finite number NaN"),
+    Case("instance-duplicate-key", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, budget='40, "budget": 5'))), message="duplicate key 'budget'"),
+    Case("instance-weights-numeric-string", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, weights=json.dumps(["1.5"] * 20)))), message="weights.*found a string"),
+    Case("instance-motion-bool", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, motion_cost=json.dumps([[0, True, 1, 1]] * 3)))), message="motion_cost.*boolean"),
+    Case("instance-coverage-string", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, coverage='[[0, 0, 1, "0.5"]]'))), message="coverage row 0"),
+    Case("instance-coverage-bool-index", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, coverage="[[0, true, 1, 0.5]]"))), message="coverage row 0 must hold numbers only"),
+    Case("instance-coverage-nested", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, coverage="[[0, 0, 1, [0.5]]]"))), message="coverage row 0"),
+    Case("instance-count-mismatch", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, n_points="21"))), message="weights.*shape"),
+    Case("instance-n-cameras-float", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, n_cameras="3.0"))), message="'n_cameras' must be an integer"),
+    Case("instance-schema-number", lambda d, b: _solve(_write(d / "i.json", _instance_text(
+        b, schema="5"))), message="unknown schema"),
+    Case("instance-truncated", lambda d, b: _solve(_write(d / "i.json", (
+        b / "inst.json").read_text()[:300])), message="malformed or truncated"),
+    Case("instance-empty", lambda d, b: _solve(_write(d / "i.json", "")),
+         message="malformed or truncated"),
+    Case("instance-top-list", lambda d, b: _solve(_write(d / "i.json", "[1, 2]")),
+         message="not a JSON object"),
+    Case("instance-not-utf8", lambda d, b: _solve(_bytes(d / "i.json", b'{"a": "\xff\xfe"}')),
+        message="not UTF-8|malformed"),
+    Case("instance-dev-zero", lambda d, b: _solve("/dev/zero"), message="starts with byte 0x00",
+         names="/dev/zero"),
+    Case("instance-folder", lambda d, b: _solve(d), message="is a folder"),
+    Case("instance-missing", lambda d, b: _solve(d / "none.json"), message="no such file"),
+    Case("instance-over-read-limit", lambda d, b: _solve(b / "inst.json"),
+         message="larger than the read limit", names="inst.json",
+         env={"COVERAGE_OPT_MAX_READ_MB": "0.001"}),
+    # -- instance files (.npz companion) -----------------------------------------------
+    Case("instance-npz-is-npy", lambda d, b: _solve(_npy_as_npz(d / "i.npz")),
+         message="not an .npz archive"),
+    Case("instance-npz-pickle", lambda d, b: _solve(_pickled_npz(d / "i.npz")),
+         message="lacks|pickle|not a readable"),
+    Case("instance-npz-header-list", lambda d, b: _solve(_inst_npz(
+        b, d / "i.npz", header=np.array("[1, 2]"))), message="expected a JSON object"),
+    Case("instance-npz-header-number", lambda d, b: _solve(_inst_npz(
+        b, d / "i.npz", header=np.array(5.0))), message="'header' must be a JSON text"),
+    Case("instance-npz-weights-text", lambda d, b: _solve(_inst_npz(
+        b, d / "i.npz", weights=np.array(["1"] * 20))), message="'weights' must hold numbers"),
+    Case("instance-npz-index-range", lambda d, b: _solve(_inst_npz(
+        b, d / "i.npz", coverage_index=np.full((1, 3), 99, dtype=np.int32),
+        coverage_value=np.array([0.5]))), message="out of range"),
+    Case("instance-npz-extra-member", lambda d, b: _solve(_inst_npz(
+        b, d / "i.npz", evil=np.zeros(1))), message="unexpected member 'evil'"),
+    Case("instance-npz-truncated", lambda d, b: _solve(_truncated(b / "inst.npz", d / "i.npz")),
+         message="npz"),
+    # -- pose files --------------------------------------------------------------------
+    Case("poses-rotation-1e308", lambda d, b: _interp(b, _poses_with(
+        b, d / "p.json", lambda x: x["cameras"][0].update(rotation_rad=[1e308, 0.0]))),
+        message=r"rotation_rad' must lie in \[-2 pi, 2 pi\]", names="p.json"),
+    Case("poses-position-strings", lambda d, b: _interp(b, _poses_with(
+        b, d / "p.json", lambda x: x["cameras"][1].update(position_mm=["0", "1", "2"]))),
+        message="position_mm.*string"),
+    Case("poses-position-1e300", lambda d, b: _interp(b, _poses_with(
+        b, d / "p.json", lambda x: x["cameras"][1].update(position_mm=[1e300, 0, 0]))),
+        message="outside"),
+    Case("poses-camera-not-object", lambda d, b: _interp(b, _poses_with(
+        b, d / "p.json", lambda x: x["cameras"].__setitem__(0, [1, 2]))),
+        message="camera 0 must be an object"),
+    Case("poses-one-camera", lambda d, b: _interp(b, _poses_with(
+        b, d / "p.json", lambda x: x.update(cameras=x["cameras"][:1]))),
+        message="at least 2 cameras"),
+    Case("poses-cameras-object", lambda d, b: _interp(b, _poses_with(
+        b, d / "p.json", lambda x: x.update(cameras={"a": 1}))), message="'cameras' must"),
+    Case("poses-goal-command", lambda d, b: ["goal", "--frame", "0", "--solver", "greedy",
+                                             "--poses", str(_poses_with(b, d / "p.json",
+                                             lambda x: x.update(schema=[1])))],
+         message="unknown schema"),
+    # -- scene files -------------------------------------------------------------------
+    Case("scene-npy-named-npz", lambda d, b: ["instance", "--frame", "0", "--scene",
+                                              str(_npy_as_npz(d / "s.npz"))],
+         message="not an .npz archive", names="s.npz"),
+    Case("scene-header-list", lambda d, b: ["instance", "--frame", "0", "--scene", str(
+        _scene_npz(b, d / "s.npz", header=[1]))], message="expected a JSON object"),
+    Case("scene-wall-list", lambda d, b: ["instance", "--frame", "0", "--scene", str(
+        _scene_npz(b, d / "s.npz", header={"wall": [1]}))], message="'wall' must be an object"),
+    Case("scene-wall-string", lambda d, b: ["instance", "--frame", "0", "--scene", str(
+        _scene_npz(b, d / "s.npz", header={"wall": {"radius": "281"}}))],
+        message="'wall.radius' must be a number"),
+    Case("scene-wall-zero-period", lambda d, b: ["instance", "--frame", "0", "--scene", str(
+        _scene_npz(b, d / "s.npz", header={"wall": {"period": 0}}))], message="period > 0"),
+    Case("scene-metadata-list", lambda d, b: ["instance", "--frame", "0", "--scene", str(
+        _scene_npz(b, d / "s.npz", header={"metadata": [1]}))],
+        message="'metadata' must be an object"),
+    Case("scene-header-duplicate", lambda d, b: ["instance", "--frame", "0", "--scene", str(
+        _scene_raw_header(b, d / "s.npz", '{"name": "a", "name": "b"}'))],
+        message="duplicate key 'name'"),
+    Case("scene-missing-array", lambda d, b: ["instance", "--frame", "0", "--scene", str(
+        _scene_npz(b, d / "s.npz", normals=None))], message="lacks normals"),
+    Case("scene-text-array", lambda d, b: ["instance", "--frame", "0", "--scene", str(
+        _scene_npz(b, d / "s.npz", wall_offset=np.array(["0"] * 3)))],
+        message="'wall_offset' must hold numbers"),
+    Case("scene-pickle", lambda d, b: ["instance", "--frame", "0", "--scene",
+                                       str(_pickled_npz(d / "s.npz"))],
+         message="lacks|pickle|not a readable"),
+    Case("scene-dev-zero", lambda d, b: ["instance", "--frame", "0", "--scene", "/dev/zero"],
+         message="not a regular file"),
+    # -- run files (plot) --------------------------------------------------------------
+    Case("run-scene-list", lambda d, b: _plot(_run_with(
+        b, d / "r.json", lambda x: x.update(scene=[1, 2])), d),
+        message="'scene' must be an object", names="r.json"),
+    Case("run-scene-seed-string", lambda d, b: _plot(_run_with(
+        b, d / "r.json", lambda x: x["scene"].update(metadata={"seed": "x"})), d),
+        message="'scene.metadata.seed' must be an integer"),
+    Case("run-poses-strings", lambda d, b: _plot(_run_with(
+        b, d / "r.json", lambda x: x["poses"][0][0].__setitem__(0, "1")), d),
+        message="'poses' must hold numbers only"),
+    Case("run-n-frames-bool", lambda d, b: _plot(_run_with(
+        b, d / "r.json", lambda x: x.update(n_frames=True)), d), message="'n_frames'"),
+    Case("run-summary-list", lambda d, b: _plot(_run_with(
+        b, d / "r.json", lambda x: x.update(summary=[1])), d), message="'summary'"),
+    # -- sweep rows (resume) -----------------------------------------------------------
+    Case("rows-frame-string", lambda d, b: (_rows_with(
+        b, d, lambda rows: rows[0].update(frame="x")), _sweep(d, b))[1], rc=0,
+        stream="out", message=r"2 tasks, 0 failed \(1 resumed, 1 run, 1 resumed rows did "
+                              "not validate"),
+    Case("rows-objective-nan-string", lambda d, b: (_rows_with(
+        b, d, lambda rows: rows[0].update(objective="NaN")), _sweep(d, b))[1], rc=0,
+        stream="out", message="1 resumed rows did not validate and were recomputed",
+        check=lambda d: _rows_ok(d)),
+    Case("rows-selection-99", lambda d, b: (_rows_with(
+        b, d, lambda rows: rows[1].update(selection=[99])), _sweep(d, b))[1], rc=0,
+        stream="out", message="1 resumed rows did not validate", check=lambda d: _rows_ok(d)),
+    Case("rows-line-not-json", lambda d, b: (_write(d / "rows.jsonl", "oops\n" + (
+        b / "rows.jsonl").read_text()), _sweep(d, b))[1], message="line 1 is not a valid JSON"),
+    Case("rows-duplicate-key", lambda d, b: (_write(d / "rows.jsonl", '{"a": 1, "a": 2}\n'
+                                                    + (b / "rows.jsonl").read_text()),
+                                             _sweep(d, b))[1], message="line 1"),
+    Case("rows-locked", lambda d, b: _locked_sweep(d, b), message="another sweep is writing"),
+    Case("sweep-unreachable-scheduler", lambda d, b: [
+        "sweep", "--scene", str(b / "scene.npz"), "--frames", "0:2", "--solver", "greedy",
+        "--scheduler", "tcp://127.0.0.1:9", "--no-progress", "-o", str(d / "new.jsonl")],
+        message="cannot reach the dask scheduler", names="",
+        env={"COVERAGE_OPT_CONNECT_TIMEOUT": "1"},
+        check=lambda d: not (d / "new.jsonl").exists()),
+    Case("sweep-every-task-fails", lambda d, b: [
+        "sweep", "--scene", str(b / "scene.npz"), "--frames", "0:2", "--solver", "exhaustive",
+        "--cameras", "9", "--workers", "0", "--no-progress", "-o", str(d / "f.jsonl")],
+        message="sweep: 2 of 2 tasks failed", names="f.jsonl",
+        check=lambda d: len((d / "f.jsonl").read_text().splitlines()) == 2),
+    # -- compare -----------------------------------------------------------------------
+    Case("compare-solver-fails", lambda d, b: [
+        "compare", str(_big_exhaustive(d)), "--solvers", "exhaustive,greedy", "-o",
+        str(d / "c.json")], message="compare: 1 of 2 solvers failed", names="c.json",
+        check=lambda d: len(_json(d / "c.json")["rows"]) == 2),
+    # -- outputs -----------------------------------------------------------------------
+    Case("out-onto-input", lambda d, b: _solve(_copy(b / "inst.json", d / "i.json")) + [
+        "-o", str(d / "i.json")], message="is also an input",
+        check=lambda d: "instance@1" in (d / "i.json").read_text()),
+    Case("out-onto-input-symlink", lambda d, b: _solve(_copy(b / "inst.json", d / "i.json")) + [
+        "-o", str(_link(d / "i.json", d / "l.json"))], message="is also an input"),
+    Case("out-onto-input-hardlink", lambda d, b: _solve(_copy(b / "inst.json", d / "i.json")) + [
+        "-o", str(_hardlink(d / "i.json", d / "h.json"))], message="is also an input"),
+    Case("out-scene-onto-itself", lambda d, b: [
+        "instance", "--frame", "0", "--scene", str(_copy(b / "scene.npz", d / "s.npz")),
+        "-o", str(d / "s.npz")], message="is also an input"),
+    Case("out-device", lambda d, b: _solve(b / "inst.json") + ["-o", "/dev/null"],
+         message="not a regular file", names="/dev/null"),
+    Case("out-dir-slash", lambda d, b: _solve(b / "inst.json") + ["-o", str(d / "newdir") + "/"],
+         message="names a folder", check=lambda d: not (d / "newdir").exists()),
+    Case("out-existing-dir", lambda d, b: _solve(b / "inst.json") + ["-o", str(d)],
+         message="is a folder; give a file name", names=None),
+    Case("out-missing-folder", lambda d, b: _solve(b / "inst.json") + [
+        "-o", str(d / "no" / "x.json")], message="does not exist"),
+    Case("out-through-symlink", lambda d, b: _solve(b / "inst.json") + [
+        "-o", str(_link(d / "target.json", d / "link.json"))], rc=0, stream="out",
+        message="greedy", names="", check=lambda d: (d / "link.json").is_symlink()
+        and "solution@1" in (d / "target.json").read_text()),
+    # -- usage -------------------------------------------------------------------------
+    Case("usage-budget-and-no-budget", lambda d, b: [
+        "instance", "--frame", "0", "--no-budget", "--budget", "5"], rc=2,
+        message="not allowed with", names=""),
+    # -- resources ---------------------------------------------------------------------
+    Case("memory-refused-up-front", lambda d, b: [
+        "instance", "--frame", "0", "--scene", str(b / "scene.npz")],
+        env={"COVERAGE_OPT_MEMORY_MB": "0.01"}, names="",
+        message=r"6 cameras x 9 candidates x 60 points needs about .* at most about \d+ "
+                r"points fit"),
+]
+
+
+def _bytes(path: Path, data: bytes) -> Path:
+    path.write_bytes(data)
+    return path
+
+
+def _npy_as_npz(path: Path) -> Path:
+    with open(path, "wb") as fh:
+        np.save(fh, np.zeros((4, 3)))
+    return path
+
+
+def _truncated(src: Path, dst: Path) -> Path:
+    data = src.read_bytes()
+    dst.write_bytes(data[: len(data) // 2])
+    return dst
+
+
+def _scene_raw_header(base: Path, path: Path, text: str) -> Path:
+    z = dict(np.load(base / "scene.npz"))
+    z["header"] = np.array(text)
+    return _npz(path, **z)
+
+
+def _copy(src: Path, dst: Path) -> Path:
+    dst.write_bytes(src.read_bytes())
+    return dst
+
+
+def _link(target: Path, link: Path) -> Path:
+    os.symlink(target, link)
+    return link
+
+
+def _hardlink(target: Path, link: Path) -> Path:
+    os.link(target, link)
+    return link
+
+
+def _big_exhaustive(d: Path) -> Path:
+    inst = random_instance(9, 9, 5, seed=3)  # 9^9 selections: exhaustive refuses
+    save_instance(inst, d / "big.json")
+    return d / "big.json"
+
+
+_HELD = []
+
+
+def _locked_sweep(d: Path, base: Path) -> list[str]:
+    (d / "rows.jsonl").write_text((base / "rows.jsonl").read_text())
+    fh = open(d / ".rows.jsonl.lock", "a")
+    fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    _HELD.append(fh)  # held until the test ends, as a running sweep would
+    return _sweep(d, base)
+
+
+def _rows_ok(d: Path) -> bool:
+    from coverage_opt.sweep import read_rows
+
+    rows = read_rows(d / "rows.jsonl")
+    return len(rows) == 2 and all(isinstance(r["objective"], float) and
+                                  all(0 <= k < 9 for k in r["selection"]) for r in rows)
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
+def test_hostile_case(case, base, tmp_path, capsys, monkeypatch):
+    for k, v in case.env.items():
+        monkeypatch.setenv(k, v)
+    argv = [str(a) for a in case.make(tmp_path, base)]
+    try:
+        rc = main(argv)
+    except SystemExit as exc:  # argparse usage errors
+        rc = exc.code
+    finally:
+        for fh in _HELD:
+            fh.close()
+        _HELD.clear()
+    out, err = capsys.readouterr()
+    assert rc != 3, err
+    assert rc == case.rc, (rc, out, err)
+    if case.rc == 0:
+        text = out if case.stream == "out" else err
+        assert re.search(case.message, text), text
+    else:
+        lines = [x for x in err.splitlines() if x.strip()]
+        assert len(lines) == 1, err  # one line, no traceback
+        line = lines[0]
+        assert line.startswith("coverage-opt"), line
+        assert "error: " in line and not line.rstrip().endswith("error:"), line
+        assert re.search(case.message, line), line
+        named = case.names
+        if named is None:  # by default: the last file argument of the command
+            files = [a for a in argv if "/" in a]
+            named = Path(files[-1]).name if files else ""
+        if named:
+            assert named in line, line
+    if case.check is not None:
+        assert case.check(tmp_path), os.listdir(tmp_path)
+    assert not [p for p in os.listdir(tmp_path) if p.startswith(".") and ".tmp" in p]
+
+
+def test_corpus_covers_every_reader():
+    """Every reader that the command line exposes has hostile cases."""
+    kinds = {c.id.split("-")[0] for c in CASES}
+    assert {"instance", "poses", "scene", "run", "rows", "sweep", "compare", "out",
+            "usage", "memory"} <= kinds
+
+
+# --------------------------------------------------------------------------- more checks
+
+def test_goal_warns_about_close_start_poses(base, tmp_path, capsys):
+    p = initial_poses().copy()
+    p[1] = p[0]
+    save_poses(p, tmp_path / "close.json")
+    rc = main(["goal", "--scene", str(base / "scene.npz"), "--frame", "0", "--solver",
+               "greedy", "--quiet", "--max-iter", "1", "--poses", str(tmp_path / "close.json"),
+               "-o", str(tmp_path / "g.json")])
+    err = capsys.readouterr().err
+    assert rc == 0
+    assert "warning: start poses of cameras 1 and 2 are 0.0 mm apart" in err
+
+
+@pytest.mark.parametrize("exc, text", [
+    (MemoryError(), "out of memory"),
+    (OSError(), "OSError"),
+])
+def test_no_empty_error_message(exc, text, monkeypatch, capsys, base):
+    import coverage_opt.cli.core as core
+
+    def boom(args):
+        raise exc
+
+    monkeypatch.setattr(core, "cmd_solvers", boom)
+    rc = main(["solvers"])
+    err = capsys.readouterr().err
+    assert rc == 1 and text in err and not err.strip().endswith("error:")
+
+
+def test_internal_fault_still_exit_3_with_a_message(monkeypatch, capsys):
+    import coverage_opt.cli.core as core
+
+    def boom(args):
+        raise RuntimeError()
+
+    monkeypatch.setattr(core, "cmd_solvers", boom)
+    assert main(["solvers"]) == 3
+    assert "internal error: RuntimeError: RuntimeError" in capsys.readouterr().err
+
+
+def test_instance_npz_round_trip_equals_json(base):
+    from coverage_opt.io import load_instance
+
+    a = load_instance(base / "inst.json")
+    b = load_instance(base / "inst.npz")
+    np.testing.assert_array_equal(a.coverage, b.coverage)
+    np.testing.assert_array_equal(a.weights, b.weights)
+    np.testing.assert_array_equal(a.motion_cost, b.motion_cost)
+    assert (a.budget, a.semantics, a.metadata) == (b.budget, b.semantics, b.metadata)
+    assert instance_to_dict(a) == instance_to_dict(b)
