@@ -10,6 +10,7 @@ from __future__ import annotations
 import enum
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +25,7 @@ __all__ = [
     "INSTANCE_SCHEMA", "SOLUTION_SCHEMA", "POSES_SCHEMA", "RUN_SCHEMA",
     "atomic_path", "atomic_write", "write_json", "read_json",
     "instance_to_dict", "instance_from_dict", "save_instance", "load_instance",
-    "load_instance_npz", "loads_strict", "number_array",
+    "load_instance_npz", "loads_strict", "number_array", "write_instance_json",
     "solution_from_dict", "save_solution", "load_solution",
     "poses_to_dict", "poses_from_dict", "save_poses", "load_poses",
 ]
@@ -123,6 +124,12 @@ def loads_strict(text, path="<json>", *, top_object: bool = True, skip_depth=())
     ...
     coverage_opt.errors.InvalidFileError: f.json: duplicate key 'a'
     """
+    import gc
+
+    # The cyclic collector would walk the millions of lists a large file makes, again
+    # and again while they are created (half the parse time); none of them is cyclic.
+    gc_was = gc.isenabled()
+    gc.disable()
     try:
         data = json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_pairs)
     except json.JSONDecodeError as exc:
@@ -135,6 +142,9 @@ def loads_strict(text, path="<json>", *, top_object: bool = True, skip_depth=())
                                      f"{exc.start})") from None
     except ValueError as exc:  # _Refused, and int() digit limits (4300 digits)
         raise InvalidFileError(path, str(exc) or "invalid JSON value") from None
+    finally:
+        if gc_was:
+            gc.enable()
     if top_object and not isinstance(data, dict):
         raise InvalidFileError(path, "expected a JSON object at the top level")
     _check_tree(data, path, skip_depth)
@@ -426,7 +436,7 @@ def instance_from_dict(data: dict, path="<instance>") -> Instance:
     return _make_instance(n_c, n_k, n_p, semantics, budget, meta, w, m, a, path)
 
 
-def _write_instance_json(instance: Instance, fh) -> None:
+def write_instance_json(instance: Instance, fh) -> None:
     """Stream the JSON of an instance: the coverage rows are formatted in blocks, so
     memory stays linear in the non-zeros with a small constant (no list of rows)."""
     head = _clean(_header_dict(instance))
@@ -499,6 +509,28 @@ def load_instance_npz(path) -> Instance:
     return _make_instance(n_c, n_k, n_p, semantics, budget, meta, w, m, a, path)
 
 
+#: Peak memory of parsing a JSON instance, in bytes per byte of file (measured: a
+#: 40 MB file peaks at about 400 MB, the Python lists of its coverage rows).
+_JSON_PARSE_FACTOR = 12
+
+
+def _check_parse_memory(path) -> None:
+    from coverage_opt.limits import available_memory
+
+    try:
+        size = os.stat(path).st_size
+    except OSError:
+        return  # the reader names the problem
+    avail = available_memory()
+    need = _JSON_PARSE_FACTOR * size
+    if avail is not None and size > (64 << 20) and need > 0.8 * avail:
+        raise InvalidFileError(path, f"a JSON instance of {size / 2**20:,.0f} MiB needs about "
+                                     f"{need / 2**30:.1f} GiB to parse, but only "
+                                     f"{avail / 2**30:.1f} GiB is available; write it as "
+                                     ".npz (same fields, about 20 times faster, a fraction "
+                                     "of the memory)")
+
+
 def _is_npz(path) -> bool:
     return str(path).lower().endswith(".npz")
 
@@ -510,7 +542,7 @@ def save_instance(instance: Instance, path) -> None:
         atomic_write(path, lambda fh: _save_instance_npz(instance, fh), binary=True)
     else:
         _clean(instance.metadata)  # refuse NaN before anything is written
-        atomic_write(path, lambda fh: _write_instance_json(instance, fh))
+        atomic_write(path, lambda fh: write_instance_json(instance, fh))
 
 
 def load_instance(path) -> Instance:
@@ -518,6 +550,7 @@ def load_instance(path) -> Instance:
     companion (chosen by the name's extension)."""
     if _is_npz(path):
         return load_instance_npz(path)
+    _check_parse_memory(path)
     return instance_from_dict(read_json(path, INSTANCE_SCHEMA, skip_depth=("coverage",)),
                               path)
 

@@ -18,9 +18,11 @@ __all__ = ["MAX_DEPTH", "check_depth", "available_memory", "check_dense_memory",
 
 #: Deepest nesting of lists and objects a reader accepts.
 MAX_DEPTH = 64
-#: Peak number of dense float64 (N_C, N_K, N_P) arrays alive while an instance is
-#: built and validated (coverage, its clipped copy, the validation temporaries).
-DENSE_COPIES = 3
+#: Peak memory of building an instance and writing it, in dense float64
+#: (N_C, N_K, N_P) arrays: the tensor and the instance's read-only copy while
+#: building, then the instance and its non-zeros (20 bytes each) while writing.
+#: Measured on 6 x 9 x 300,000 (density 0.75): 4.8 arrays above the baseline.
+DENSE_COPIES = 5
 
 
 def check_depth(obj, path, limit: int = MAX_DEPTH, skip=()) -> None:

@@ -134,5 +134,6 @@ def build_instance(scene: Scene, frame: int, poses, *, prev_m1=None, prev_m2=Non
         "scene": scene.name, "scene_metadata": dict(scene.metadata), "frame": int(frame),
         "poses": current.tolist(), "candidates": cand.tolist(), "config": cfg,
     }
-    return Instance(np.clip(a, 0.0, 1.0), w, m, budget=config.motion.budget,
+    np.clip(a, 0.0, 1.0, out=a)  # in place: one dense copy less at the peak
+    return Instance(a, w, m, budget=config.motion.budget,
                     semantics=config.semantics, metadata=meta)

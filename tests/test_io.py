@@ -116,3 +116,92 @@ def test_pose_file_bounds(tmp_path):
     save_poses(poses, tmp_path / "p.json")
     with pytest.raises(InvalidFileError, match="outside"):
         load_poses(tmp_path / "p.json")
+
+
+# -- strictness, the .npz companion, output rules -------------------------------------
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d.update(objective="1.5"), "'objective' must be a number"),
+    (lambda d: d.update(bound=True), "'bound' must be a number"),
+    (lambda d: d.update(wall_time_s=-1), "wall_time_s"),
+    (lambda d: d.update(selection=[0, True]), "selection"),
+    (lambda d: d.update(selection=[0, -1]), "selection"),
+    (lambda d: d.update(status=[1]), "unknown status"),
+    (lambda d: d.update(solver=3), "'solver' must be a string"),
+    (lambda d: d.update(stats=[1]), "'stats' must be an object"),
+])
+def test_bad_solution_files(tmp_path, change, message):
+    sol = ExhaustiveSolver().solve(random_instance(3, 4, 20, seed=5))
+    save_solution(sol, tmp_path / "s.json")
+    data = json.loads((tmp_path / "s.json").read_text())
+    change(data)
+    (tmp_path / "s.json").write_text(json.dumps(data))
+    with pytest.raises(InvalidFileError, match=message):
+        load_solution(tmp_path / "s.json")
+
+
+def test_duplicate_keys_refused_anywhere(tmp_path):
+    good = tmp_path / "g.json"
+    save_instance(random_instance(2, 2, 3, seed=1), good)
+    text = good.read_text().replace('"metadata": {}', '"metadata": {"a": 1, "a": 2}')
+    (tmp_path / "d.json").write_text(text)
+    with pytest.raises(InvalidFileError, match="duplicate key 'a'"):
+        load_instance(tmp_path / "d.json")
+
+
+@pytest.mark.parametrize("semantics", ["binary", "soft"])
+def test_npz_instance_round_trip_and_equal_to_json(tmp_path, semantics):
+    inst = random_instance(4, 5, 50, seed=3, semantics=semantics)
+    save_instance(inst, tmp_path / "i.npz")
+    save_instance(inst, tmp_path / "i.json")
+    a, b = load_instance(tmp_path / "i.npz"), load_instance(tmp_path / "i.json")
+    for x in (a, b):
+        np.testing.assert_array_equal(x.coverage, inst.coverage)
+        np.testing.assert_array_equal(x.weights, inst.weights)
+        np.testing.assert_array_equal(x.motion_cost, inst.motion_cost)
+        assert x.budget == inst.budget and x.semantics == semantics
+    with np.load(tmp_path / "i.npz", allow_pickle=False) as z:
+        assert set(z.files) == {"header", "weights", "motion_cost", "coverage_index",
+                                "coverage_value"}
+        assert json.loads(str(z["header"]))["schema"] == "coverage-opt/instance@1"
+
+
+def test_json_writer_output_is_the_documented_schema(tmp_path):
+    inst = random_instance(3, 4, 20, seed=5)
+    save_instance(inst, tmp_path / "i.json")
+    assert json.loads((tmp_path / "i.json").read_text()) == json.loads(
+        json.dumps(instance_to_dict(inst)))
+
+
+def test_atomic_write_follows_symlink_refuses_folder_and_device(tmp_path):
+    import os
+
+    target = tmp_path / "t.json"
+    target.write_text("old")
+    os.symlink(target, tmp_path / "l.json")
+    write_json(tmp_path / "l.json", {"a": 1})
+    assert (tmp_path / "l.json").is_symlink() and json.loads(target.read_text()) == {"a": 1}
+    (tmp_path / "dir").mkdir()
+    with pytest.raises(InvalidFileError, match="is a folder") as exc:
+        write_json(tmp_path / "dir", {"a": 1})
+    assert ".tmp" not in str(exc.value)
+    with pytest.raises(InvalidFileError, match="not a regular file"):
+        write_json("/dev/null", {"a": 1})
+    with pytest.raises(InvalidFileError, match="names a folder"):
+        write_json(str(tmp_path / "new") + "/", {"a": 1})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dir", "l.json", "t.json"]
+
+
+def test_read_limit_and_devices(tmp_path, monkeypatch):
+    from coverage_opt.files import read_bytes
+
+    p = tmp_path / "x.json"
+    p.write_text("{}" + " " * 5000)
+    monkeypatch.setenv("COVERAGE_OPT_MAX_READ_MB", "0.001")
+    with pytest.raises(InvalidFileError, match="larger than the read limit"):
+        read_bytes(p)
+    with pytest.raises(InvalidFileError, match="larger than the read limit"):
+        read_bytes("/dev/zero")  # a device: read in blocks up to the limit, then refused
+    monkeypatch.delenv("COVERAGE_OPT_MAX_READ_MB")
+    with pytest.raises(InvalidFileError, match="0x00"):
+        load_instance("/dev/zero")  # refused on its first block

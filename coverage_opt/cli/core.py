@@ -126,7 +126,7 @@ def _instance_config(args):
 
 
 def cmd_instance(args) -> int:
-    from coverage_opt.io import instance_to_dict, save_instance
+    from coverage_opt.io import save_instance
     from problems.instances import build_instance
     from problems.table1 import initial_poses
 
@@ -151,5 +151,9 @@ def cmd_instance(args) -> int:
         print(f"instance frame {args.frame}: {inst.n_cameras} cameras x {inst.n_candidates} "
               f"candidates x {inst.n_points} points, budget {inst.budget} -> {args.output}")
     else:
-        emit_json(instance_to_dict(inst), None)
+        import sys
+
+        from coverage_opt.io import write_instance_json
+
+        write_instance_json(inst, sys.stdout)  # streamed: no list of rows in memory
     return 0
