@@ -58,8 +58,24 @@ def read_limit() -> int:
     return MAX_READ_BYTES
 
 
-def _mib(n: float) -> str:
-    return f"{n / (1 << 20):,.1f} MiB"
+def size_text(n: float) -> str:
+    """A byte count in readable units.
+
+    Examples
+    --------
+    >>> size_text(512), size_text(3 << 20), size_text(5 << 30)
+    ('512 B', '3.0 MiB', '5.00 GiB')
+    """
+    if n < 1 << 10:
+        return f"{int(n)} B"
+    if n < 1 << 20:
+        return f"{n / (1 << 10):.1f} KiB"
+    if n < 1 << 30:
+        return f"{n / (1 << 20):,.1f} MiB"
+    return f"{n / (1 << 30):,.2f} GiB"
+
+
+_mib = size_text
 
 
 def read_bytes(path, *, limit: int | None = None, sniff=None, regular: bool = False) -> bytes:

@@ -91,7 +91,7 @@ def _check_tree(data, path, skip=()) -> None:
                 raise InvalidFileError(path, "a number is out of the range of a double")
         elif t is int:
             if not -_INT_LIMIT <= v < _INT_LIMIT:
-                raise InvalidFileError(path, "an integer is out of range (|n| >= 2**63)")
+                raise InvalidFileError(path, "an integer is out of range (beyond 2**63 in magnitude)")
         elif t is dict or t is list:
             if d > MAX_DEPTH:
                 raise InvalidFileError(path, f"nested more than {MAX_DEPTH} levels deep")
@@ -141,7 +141,10 @@ def loads_strict(text, path="<json>", *, top_object: bool = True, skip_depth=())
         raise InvalidFileError(path, f"not UTF-8 text ({exc.reason} at byte "
                                      f"{exc.start})") from None
     except ValueError as exc:  # _Refused, and int() digit limits (4300 digits)
-        raise InvalidFileError(path, str(exc) or "invalid JSON value") from None
+        msg = str(exc)
+        if "integer string conversion" in msg:
+            msg = "an integer literal is too long (more than 4300 digits)"
+        raise InvalidFileError(path, msg or "invalid JSON value") from None
     finally:
         if gc_was:
             gc.enable()

@@ -117,7 +117,9 @@ def available_memory() -> int | None:
 
 
 def _gib(n: float) -> str:
-    return f"{n / (1 << 30):.2f} GiB"
+    from coverage_opt.files import size_text
+
+    return size_text(n)
 
 
 def check_dense_memory(n_c: int, n_k: int, n_p: int, *, what: str = "instance",

@@ -448,12 +448,12 @@ def read_rows(path, *, allow_partial_last: bool = True, invalid: list | None = N
             continue
         last = i == len(lines) - 1  # no newline after it: the write may have been cut
         try:
-            row = loads_strict(line, f"{path}, line {i + 1}")
-        except InvalidFileError:
+            row = loads_strict(line, path)
+        except InvalidFileError as exc:
             if last and allow_partial_last:
                 break
-            raise InvalidFileError(path, f"line {i + 1} is not a valid JSON object; not a "
-                                         "sweep file?") from None
+            raise InvalidFileError(path, f"line {i + 1} is not a valid JSON object "
+                                         f"({exc.problem}); not a sweep file?") from None
         if row.get("schema") != ROW_SCHEMA:
             shown = row.get("schema") if isinstance(row.get("schema"), str) else None
             raise InvalidFileError(path, f"line {i + 1}: unknown schema "

@@ -12,7 +12,6 @@ import fcntl
 import json
 import os
 import re
-import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -89,7 +88,7 @@ def _inst_npz(base: Path, path: Path, **changes) -> Path:
     z = dict(np.load(base / "inst.npz"))
     z.update(changes)
     for k in [k for k, v in changes.items() if v is None]:
-        del z[k]
+        z.pop(k, None)
     return _npz(path, **z)
 
 
@@ -138,12 +137,8 @@ def _rows_with(base: Path, d: Path, change) -> Path:
     return out
 
 
-def _pickled_npz(path: Path) -> Path:
-    with zipfile.ZipFile(path, "w") as zf:
-        buf = __import__("io").BytesIO()
-        np.save(buf, np.array([{"a": 1}], dtype=object), allow_pickle=True)
-        zf.writestr("header.npy", buf.getvalue())
-    return path
+#: An object array: saving it pickles, so a reader that loads it would run pickle.
+_OBJ = np.array([{"a": 1}, None], dtype=object)
 
 
 @dataclass
@@ -216,8 +211,8 @@ CASES = [
     # -- instance files (.npz companion) -----------------------------------------------
     Case("instance-npz-is-npy", lambda d, b: _solve(_npy_as_npz(d / "i.npz")),
          message="not an .npz archive"),
-    Case("instance-npz-pickle", lambda d, b: _solve(_pickled_npz(d / "i.npz")),
-         message="lacks|pickle|not a readable"),
+    Case("instance-npz-pickle", lambda d, b: _solve(_inst_npz(
+        b, d / "i.npz", weights=_OBJ)), message="allow_pickle"),
     Case("instance-npz-header-list", lambda d, b: _solve(_inst_npz(
         b, d / "i.npz", header=np.array("[1, 2]"))), message="expected a JSON object"),
     Case("instance-npz-header-number", lambda d, b: _solve(_inst_npz(
@@ -278,8 +273,8 @@ CASES = [
         _scene_npz(b, d / "s.npz", wall_offset=np.array(["0"] * 3)))],
         message="'wall_offset' must hold numbers"),
     Case("scene-pickle", lambda d, b: ["instance", "--frame", "0", "--scene",
-                                       str(_pickled_npz(d / "s.npz"))],
-         message="lacks|pickle|not a readable"),
+                                       str(_scene_npz(b, d / "s.npz", points=_OBJ))],
+         message="allow_pickle"),
     Case("scene-dev-zero", lambda d, b: ["instance", "--frame", "0", "--scene", "/dev/zero"],
          message="not a regular file"),
     # -- run files (plot) --------------------------------------------------------------
@@ -312,7 +307,8 @@ CASES = [
         b / "rows.jsonl").read_text()), _sweep(d, b))[1], message="line 1 is not a valid JSON"),
     Case("rows-duplicate-key", lambda d, b: (_write(d / "rows.jsonl", '{"a": 1, "a": 2}\n'
                                                     + (b / "rows.jsonl").read_text()),
-                                             _sweep(d, b))[1], message="line 1"),
+                                             _sweep(d, b))[1],
+         message="line 1 is not a valid JSON object .duplicate key 'a'"),
     Case("rows-locked", lambda d, b: _locked_sweep(d, b), message="another sweep is writing"),
     Case("sweep-unreachable-scheduler", lambda d, b: [
         "sweep", "--scene", str(b / "scene.npz"), "--frames", "0:2", "--solver", "greedy",
