@@ -119,6 +119,10 @@ def build_instance(scene: Scene, frame: int, poses, *, prev_m1=None, prev_m2=Non
     (6, 9, 200)
     """
     current, cand = instance_candidates(scene, frame, poses, config)
+    from coverage_opt.limits import check_dense_memory
+
+    # Refuse up front, with the size and what would fit, rather than die in the middle.
+    check_dense_memory(cand.shape[0], cand.shape[1], scene.n_points)
     fr = scene.frame(frame)
     a = coverage_tensor(cand, fr["points"], fr["normals"], config.camera,
                         occlusion=config.occlusion)
@@ -130,5 +134,6 @@ def build_instance(scene: Scene, frame: int, poses, *, prev_m1=None, prev_m2=Non
         "scene": scene.name, "scene_metadata": dict(scene.metadata), "frame": int(frame),
         "poses": current.tolist(), "candidates": cand.tolist(), "config": cfg,
     }
-    return Instance(np.clip(a, 0.0, 1.0), w, m, budget=config.motion.budget,
+    np.clip(a, 0.0, 1.0, out=a)  # in place: one dense copy less at the peak
+    return Instance(a, w, m, budget=config.motion.budget,
                     semantics=config.semantics, metadata=meta)

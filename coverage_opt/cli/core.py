@@ -47,8 +47,9 @@ def register(sub) -> None:
                    help="a point cloud of your own (.npz, .npy, .ply, .csv) instead of a scene")
     p.add_argument("--tool-tip", metavar="X,Y,Z", help="tool tip for --points (mm)")
     p.add_argument("--semantics", choices=["binary", "soft"], default="binary")
-    p.add_argument("--budget", type=nonneg_float, help="motion budget T_M (default 40)")
-    p.add_argument("--no-budget", action="store_true", help="no motion budget")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--budget", type=nonneg_float, help="motion budget T_M (default 40)")
+    g.add_argument("--no-budget", action="store_true", help="no motion budget")
     p.add_argument("--fov-deg", type=positive_float, default=35.0, help="half field of view")
     p.add_argument("--step", type=positive_float, default=10.0, help="lattice step (mm)")
     p.add_argument("--rot-step", type=positive_float, default=float(np.pi / 100),
@@ -126,7 +127,7 @@ def _instance_config(args):
 
 
 def cmd_instance(args) -> int:
-    from coverage_opt.io import instance_to_dict, save_instance
+    from coverage_opt.io import save_instance
     from problems.instances import build_instance
     from problems.table1 import initial_poses
 
@@ -151,5 +152,9 @@ def cmd_instance(args) -> int:
         print(f"instance frame {args.frame}: {inst.n_cameras} cameras x {inst.n_candidates} "
               f"candidates x {inst.n_points} points, budget {inst.budget} -> {args.output}")
     else:
-        emit_json(instance_to_dict(inst), None)
+        import sys
+
+        from coverage_opt.io import write_instance_json
+
+        write_instance_json(inst, sys.stdout)  # streamed: no list of rows in memory
     return 0
