@@ -262,7 +262,7 @@ def test_cloud_scene_estimated_and_given(tmp_path):
     np.save(tmp_path / "flat.npy", pts)
     s = cloud_scene(tmp_path / "flat.npy", (1, 2, 3))
     assert (s.n_frames, s.n_points, s.name) == (1, 50, "custom")
-    assert s.metadata == {"source": str(tmp_path / "flat.npy")}
+    assert s.metadata == {"source": str(tmp_path / "flat.npy"), "units": "mm"}
     np.testing.assert_allclose(s.normals[0], np.tile([0, 0, 1.0], (50, 1)), atol=1e-12)
     np.testing.assert_array_equal(s.tool_tip, [[1, 2, 3]])
     assert not s.tool_velocity.any() and not s.tool_rotation.any() and not s.wall_offset.any()
@@ -292,23 +292,24 @@ _BODY = "0 0 0\n1 0 0\n0 1 0\n"
     (_HEAD.replace("end_header\n", ""), "truncated PLY header"),
     (_HEAD.replace("ascii", "binary_middle_endian"), "unknown format"),
     (_HEAD.replace("1.0", "2.0"), "unsupported PLY version"),
-    (_HEAD.replace("format ascii 1.0\n", "") + _BODY, "no 'format' line"),
+    (_HEAD.replace("format ascii 1.0\n", "") + _BODY, "line 2: expected one of {format"),
     (_HEAD.replace("vertex 3", "vertex three") + _BODY, "expected 'element NAME COUNT'"),
-    (_HEAD.replace("float y", "float128 y") + _BODY, "bad property"),
-    (_HEAD.replace("element vertex 3\n", "") + _BODY, "property before any element"),
+    (_HEAD.replace("float y", "float128 y") + _BODY, "field type 'float128' not in"),
+    (_HEAD.replace("element vertex 3\n", "") + _BODY, "malformed PLY file (line 3"),
     (_HEAD.replace("comment", "").replace("end_header", "foo bar\nend_header") + _BODY,
-     "unknown keyword 'foo'"),
+     "line 7: expected one of {element"),
     (_HEAD.replace("vertex", "point") + _BODY, "no 'vertex' element"),
-    (_HEAD.replace("property float z\n", "") + _BODY, "no property 'z'"),
+    (_HEAD.replace("property float z\n", "") + _BODY, "row 0: expected end-of-line"),
+    (_HEAD.replace("property float z\n", "") + "0 0\n1 0\n0 1\n", "no property 'z'"),
     (_HEAD.replace("end_header", "property float nx\nproperty float ny\nend_header")
      + "0 0 0 0 0\n1 0 0 0 0\n0 1 0 0 0\n", "missing nz"),
-    (_HEAD + "0 0 0\n1 0 0\n", "3 vertices declared, 2 found"),
-    (_HEAD + "0 0 0\n1 0\n0 1 0\n", "line 9: expected 3 vertex values, got 2"),
+    (_HEAD + "0 0 0\n1 0 0\n", "truncated PLY body (element 'vertex': row 2: early end-of-file)"),
+    (_HEAD + "0 0 0\n1 0\n0 1 0\n", "row 1: property 'z': early end-of-line"),
     (_HEAD + "0 0 0\n1 0 0\n0 one 0\n", "line 10: 'one' is not a number"),
     (_HEAD + "0 0 0\n1 0 0\n0 nan 0\n", "point 2 has a NaN or infinite coordinate"),
     (_HEAD.replace("vertex 3", "vertex 2") + "0 0 0\n1 0 0\n", "2 points; at least 3"),
     (_HEAD.replace("end_header", "property list float int idx\nend_header") + _BODY,
-     "bad list property"),
+     "property 'idx': early end-of-line"),
 ])
 def test_bad_ply_ascii(tmp_path, text, expect):
     assert expect in problem_of(_ply(tmp_path, text))
@@ -324,10 +325,10 @@ def test_bad_ply_binary(tmp_path):
         assert "truncated PLY body" in problem_of(_ply(tmp_path, cut))
     head = _HEAD.replace("ascii", "binary_little_endian")
     body = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], "<f4").tobytes()
-    assert "holds 2" in problem_of(_ply(tmp_path, head.encode() + body[:-12]))
+    assert "row 2: property 'x': early end-of-file" in problem_of(_ply(tmp_path, head.encode() + body[:-12]))
     neg = head.replace("element vertex", "element face 1\nproperty list char int v\n"
                                          "element vertex")
-    assert "negative list length" in problem_of(
+    assert "PLY body" in problem_of(
         _ply(tmp_path, neg.encode() + b"\xff" + body))
 
 
@@ -398,8 +399,8 @@ def test_bad_csv(tmp_path, text, expect):
 
 def test_bad_files_in_general(tmp_path):
     assert problem_of(tmp_path / "missing.ply") == "no such file"
-    (tmp_path / "c.txt").write_text("0 0 0\n")
-    assert "unknown point-cloud extension '.txt'" in problem_of(tmp_path / "c.txt")
+    (tmp_path / "c.las").write_text("0 0 0\n")
+    assert "unknown point-cloud extension '.las'" in problem_of(tmp_path / "c.las")
     (tmp_path / "noext").write_text("0 0 0\n")
     assert "'(none)'" in problem_of(tmp_path / "noext")
     (tmp_path / "dir.csv").mkdir()
@@ -481,3 +482,238 @@ def test_exported_from_problems():
 
     assert problems.load_cloud is load_cloud and problems.cloud_scene is cloud_scene
     assert problems.estimate_normals is estimate_normals
+
+
+# ----------------------------------------------------- more formats (PCD, XYZ, OBJ)
+
+def write_pcd(path, points, normals=None, mode="ascii", extra=True):
+    """A PCD v0.7 file with optional normals, an rgb field and a 3-wide histogram field."""
+    n = len(points)
+    fields = [("x", "F", 8, 1), ("y", "F", 8, 1), ("z", "F", 8, 1)]
+    if extra:
+        fields += [("rgb", "U", 4, 1), ("hist", "F", 4, 3)]
+    if normals is not None:
+        fields += [("normal_x", "F", 8, 1), ("normal_y", "F", 8, 1), ("normal_z", "F", 8, 1)]
+    cols = {"x": points[:, 0], "y": points[:, 1], "z": points[:, 2],
+            "rgb": np.arange(n) % 255, "hist": np.ones((n, 3)) / 3}
+    if normals is not None:
+        cols.update(normal_x=normals[:, 0], normal_y=normals[:, 1], normal_z=normals[:, 2])
+    head = ["# .PCD v0.7 - written by the tests", "VERSION 0.7",
+            "FIELDS " + " ".join(f[0] for f in fields),
+            "SIZE " + " ".join(str(f[2]) for f in fields),
+            "TYPE " + " ".join(f[1] for f in fields),
+            "COUNT " + " ".join(str(f[3]) for f in fields),
+            f"WIDTH {n}", "HEIGHT 1", "VIEWPOINT 0 0 0 1 0 0 0", f"POINTS {n}", f"DATA {mode}"]
+    out = ("\n".join(head) + "\n").encode()
+    if mode == "ascii":
+        rows = []
+        for i in range(n):
+            vals = []
+            for name, t, _, _c in fields:
+                v = np.atleast_1d(cols[name][i])
+                vals += [repr(float(x)) if t == "F" else str(int(x)) for x in v]
+            rows.append(" ".join(vals))
+        out += ("\n".join(rows) + "\n").encode()
+    else:
+        codes = {("F", 8): "<f8", ("F", 4): "<f4", ("U", 4): "<u4"}
+        rec = np.zeros(n, dtype=[(name, codes[(t, s)], (c,)) if c > 1 else (name, codes[(t, s)])
+                                 for name, t, s, c in fields])
+        for name, *_ in fields:
+            rec[name] = cols[name]
+        out += rec.tobytes()
+    path.write_bytes(out)
+    return path
+
+
+@pytest.mark.parametrize("mode", ["ascii", "binary"])
+@pytest.mark.parametrize("with_normals", [False, True])
+def test_pcd_round_trip(tmp_path, mode, with_normals):
+    pts, nrm = sample_cloud()
+    f = write_pcd(tmp_path / "c.pcd", pts, nrm if with_normals else None, mode=mode)
+    p, n = load_cloud(f)
+    np.testing.assert_array_equal(p, pts)
+    if with_normals:
+        np.testing.assert_allclose(n, nrm, atol=1e-15)
+    else:
+        assert n is None
+
+
+def test_text_formats_round_trip(tmp_path):
+    pts, nrm = sample_cloud(20)
+    rows3 = [" ".join(map(repr, map(float, r))) for r in pts]
+    rows6 = [" ".join(map(repr, map(float, r))) for r in np.hstack([pts, nrm])]
+    (tmp_path / "c.xyz").write_text("\n".join(r + " 255 0 12" for r in rows3) + "\n")
+    (tmp_path / "c.xyzn").write_text("\n".join(rows6) + "\n")
+    (tmp_path / "c.pts").write_text(f"{len(pts)}\n" + "\n".join(r + " -1200" for r in rows3))
+    (tmp_path / "nocount.pts").write_text("\n".join(r + " 7 1 2 3" for r in rows3))
+    (tmp_path / "c.txt").write_text("x,y,z,nx,ny,nz\n" + "\n".join(r.replace(" ", ",")
+                                                                     for r in rows6))
+    (tmp_path / "c.obj").write_text("# mesh\nmtllib m.mtl\no thing\n"
+                                    + "".join(f"v {r}\nvn 0 0 1\nvt 0.5 0.5\n" for r in rows3)
+                                    + "f 1 2 3\nf 2/2/2 3/3/3 4/4/4\n")
+    for name, normals in (("c.xyz", False), ("c.xyzn", True), ("c.pts", False),
+                          ("nocount.pts", False), ("c.txt", True), ("c.obj", False)):
+        p, n = load_cloud(tmp_path / name)
+        np.testing.assert_array_equal(p, pts, err_msg=name)
+        if normals:
+            np.testing.assert_allclose(n, nrm, atol=1e-15, err_msg=name)
+        else:
+            assert n is None, name
+
+
+def test_plyfile_written_cloud_reads_back(tmp_path):
+    import plyfile
+
+    pts, nrm = sample_cloud(30)
+    rec = np.zeros(30, dtype=[("x", "f4"), ("y", "f4"), ("z", "f4"), ("normal_x", "f4"),
+                              ("normal_y", "f4"), ("normal_z", "f4"), ("alpha", "u1")])
+    for i, name in enumerate(("x", "y", "z")):
+        rec[name] = pts[:, i]
+        rec["normal_" + name] = nrm[:, i]
+    for text in (True, False):
+        el = plyfile.PlyElement.describe(rec, "vertex")
+        plyfile.PlyData([el], text=text).write(str(tmp_path / f"c{text}.ply"))
+        p, n = load_cloud(tmp_path / f"c{text}.ply")
+        np.testing.assert_allclose(p, pts.astype("f4"), rtol=1e-6)
+        np.testing.assert_allclose(n, nrm, atol=1e-6)
+
+
+def test_load_cloud_units(tmp_path):
+    pts, _ = sample_cloud(10)
+    np.save(tmp_path / "m.npy", pts / 1000)
+    np.testing.assert_allclose(load_cloud(tmp_path / "m.npy", units="m")[0], pts, rtol=1e-12)
+    with pytest.raises(InvalidParameterError, match="units"):
+        load_cloud(tmp_path / "m.npy", units="inch")
+
+
+# ------------------------------------------------------------ hostile and careless
+
+_PCD_HEAD = ("VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\n"
+             "HEIGHT 1\nPOINTS 3\nDATA ascii\n")
+
+
+@pytest.mark.parametrize("name,data,expect", [
+    # a PLY count that is a digit to str.isdigit() but not to int()
+    ("sq.ply", _HEAD.replace("vertex 3", "vertex \xb2").encode("latin-1") + _BODY.encode(),
+     "expected 'element NAME COUNT'"),
+    ("long.ply", _HEAD + _BODY + "5 5 5\n", "PLY body longer than its counts"),
+    ("longbin.ply", _HEAD.replace("ascii", "binary_little_endian").encode()
+     + np.zeros((4, 3), "<f4").tobytes(), "12 bytes after the declared elements"),
+    ("under.ply", _HEAD + "0 0 0\n1_000 0 0\n0 1 0\n", "line 9: '1_000' is not a number"),
+    ("under.csv", "x,y,z\n0,0,0\n1_000,0,0\n0,1,0\n", "line 3: '1_000' is not a number"),
+    ("under1.csv", "1_000,0,0\n0,0,0\n0,1,0\n", "line 1: '1_000' is not a number"),
+    ("hex.xyz", "0 0 0\n0x10 0 0\n0 1 0\n", "line 2: '0x10' is not a number"),
+    ("huge.xyz", "0 0 0\n1e300 0 0\n0 1 0\n", "coordinate of magnitude 1e+300"),
+    ("over.xyz", "0 0 0\n1e400 0 0\n0 1 0\n", "point 1 has a NaN or infinite"),
+    ("short.xyz", "0 0 0\n1 0\n0 1 0\n", "line 2: expected 3 columns, got 2"),
+    ("two.xyz", "0 0\n1 0\n0 1\n", "line 1: expected at least 3 columns, got 2"),
+    ("five.xyzn", "0 0 0 0 0\n1 0 0 0 0\n0 1 0 0 1\n", "expected 6 columns, got 5"),
+    ("lie.pts", "4\n0 0 0\n1 0 0\n0 1 0\n", "declares 4 points but holds 3"),
+    ("neg.pts", "-3\n0 0 0\n1 0 0\n0 1 0\n", "point count '-3' is not a non-negative"),
+    ("badv.obj", "v 0 0 0\nv 1 zero 0\nv 0 1 0\n", "line 2: 'zero' is not a number"),
+    ("shortv.obj", "v 0 0 0\nv 1 0\nv 0 1 0\n", "line 2: a vertex needs x, y, z, got 2"),
+    ("nov.obj", "f 1 2 3\n", "no vertex ('v') lines"),
+    ("comp.pcd", _PCD_HEAD.replace("ascii", "binary_compressed") + "xx",
+     "'DATA binary_compressed' is not supported"),
+    ("wh.pcd", _PCD_HEAD.replace("WIDTH 3", "WIDTH 2") + _BODY, "WIDTH 2 x HEIGHT 1 != POINTS 3"),
+    ("longa.pcd", _PCD_HEAD + _BODY + "1 1 1\n", "PCD body longer than its count"),
+    ("shorta.pcd", _PCD_HEAD + "0 0 0\n", "truncated PCD body: 3 points declared, 1 found"),
+    ("longb.pcd", _PCD_HEAD.replace("ascii", "binary").encode()
+     + np.zeros((3, 3), "<f4").tobytes() + b"\0", "PCD body longer than its count"),
+    ("shortb.pcd", _PCD_HEAD.replace("ascii", "binary").encode()
+     + np.zeros((2, 3), "<f4").tobytes(), "the file holds 2"),
+    ("nan.pcd", _PCD_HEAD + "0 0 0\nnan nan nan\n0 1 0\n", "point 1 has a NaN or infinite"),
+    ("junk.pcd", _PCD_HEAD + "0 0 0\n1 _1 0\n0 1 0\n", "'_1' is not a number"),
+    ("nox.pcd", _PCD_HEAD.replace("x y z", "a y z") + _BODY, "no field 'x'"),
+    ("type.pcd", _PCD_HEAD.replace("F F F", "F F Q") + _BODY, "unknown TYPE 'Q'"),
+    ("size.pcd", _PCD_HEAD.replace("SIZE 4 4 4", "SIZE 4 4") + _BODY, "SIZE has 2 entries"),
+    ("pts.pcd", _PCD_HEAD.replace("POINTS 3", "POINTS \xb2").encode() + _BODY.encode(),
+     "POINTS must be a non-negative integer"),
+    ("nodata.pcd", _PCD_HEAD.replace("DATA ascii\n", ""), "no DATA line"),
+    ("notpcd.pcd", "hello world\n", "not a PCD file"),
+])
+def test_hostile_clouds(tmp_path, name, data, expect):
+    f = tmp_path / name
+    f.write_bytes(data if isinstance(data, bytes) else data.encode())
+    assert expect in problem_of(f)
+
+
+def test_npy_named_npz_and_npz_named_npy(tmp_path):
+    np.save(tmp_path / "c.npy", np.eye(3))
+    (tmp_path / "c.npy").rename(tmp_path / "c.npz")
+    assert "a single .npy array, not an .npz archive" in problem_of(tmp_path / "c.npz")
+    np.savez(tmp_path / "d.npz", points=np.eye(3))
+    (tmp_path / "d.npz").rename(tmp_path / "d.npy")
+    assert "an .npz archive?" in problem_of(tmp_path / "d.npy")
+
+
+@pytest.mark.parametrize("name,data", [
+    ("sq.ply", _HEAD.replace("vertex 3", "vertex \xb2").encode("latin-1") + _BODY.encode()),
+    ("npy.npz", None),
+    ("huge.csv", b"x,y,z\n0,0,0\n1e300,0,0\n0,1,1e300\n"),
+    ("long.ply", (_HEAD + _BODY + "1 1 1\n").encode()),
+    ("under.csv", b"x,y,z\n0,0,0\n1_000,0,0\n0,1,0\n"),
+])
+def test_hostile_clouds_cli_exit_1(tmp_path, capsys, name, data):
+    f = tmp_path / name
+    if data is None:
+        np.save(tmp_path / "a.npy", np.eye(3) * 50)
+        (tmp_path / "a.npy").rename(f)
+    else:
+        f.write_bytes(data)
+    out = tmp_path / "inst.json"
+    rc = main(["instance", "--points", str(f), "--tool-tip", "0,0,85", "--frame", "0",
+               "-o", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 1, err
+    assert err.startswith("coverage-opt: error: ") and err.count("\n") == 1 and str(f) in err
+    assert not out.exists()
+
+
+def test_normals_robust_to_huge_coordinates_and_duplicates():
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(-50, 50, (300, 2))
+    pts = np.column_stack([xy, 0.3 * xy[:, 0] + 5])
+    expect = estimate_normals(pts)
+    # scale-free: the same normals at 1e300 times the size (no overflow, no IndexError)
+    np.testing.assert_allclose(estimate_normals(pts * 1e300), expect, atol=1e-9)
+    # every point three times: the same normals as the distinct cloud
+    np.testing.assert_allclose(estimate_normals(np.repeat(pts, 3, axis=0)),
+                               np.repeat(expect, 3, axis=0), atol=1e-9)
+    # all identical: +Z for every point, and a size where a quadratic search would crawl
+    same = estimate_normals(np.ones((50_000, 3)))
+    assert same.shape == (50_000, 3) and np.all(same == [0.0, 0.0, 1.0])
+    # two distinct points only: unit normals, n_z >= 0
+    two = estimate_normals(np.repeat([[0, 0, 0.0], [1, 0, 0]], 5, axis=0))
+    np.testing.assert_allclose(np.linalg.norm(two, axis=1), 1.0)
+    assert np.all(two[:, 2] >= 0)
+
+
+# ---------------------------------------------------------------------------- units
+
+def test_units_check_on_instance(tmp_path, capsys):
+    metres = _abdomen_cloud() / 1000.0
+    f = write_ply(tmp_path / "m.ply", metres, fmt="binary_little_endian")
+    args = ["instance", "--points", str(f), "--tool-tip", "0,0,0.085", "--frame", "0"]
+    rc = main(args + ["-o", str(tmp_path / "a.json")])
+    err = capsys.readouterr().err
+    assert rc == 1 and "probably in metres; give --units m" in err and str(f) in err
+    assert not (tmp_path / "a.json").exists()
+    for units in ("m", "auto"):
+        rc = main(args + ["--units", units, "-o", str(tmp_path / f"{units}.json")])
+        assert rc == 0, capsys.readouterr().err
+    capsys.readouterr()
+    from coverage_opt.io import load_instance
+    from coverage_opt.model import evaluate
+
+    a = load_instance(tmp_path / "m.json")
+    b = load_instance(tmp_path / "auto.json")
+    np.testing.assert_array_equal(a.coverage, b.coverage)
+    assert evaluate(a, np.zeros(6, dtype=int)).objective > 0
+    # --units mm insists: the tiny cloud is taken as millimetres
+    rc = main(args + ["--units", "mm", "-o", str(tmp_path / "mm.json")])
+    assert rc == 0
+    huge = tmp_path / "um.npy"
+    np.save(huge, _abdomen_cloud() * 1000.0)
+    rc = main(["instance", "--points", str(huge), "--tool-tip", "0,0,85", "--frame", "0"])
+    assert rc == 1 and "micrometres" in capsys.readouterr().err

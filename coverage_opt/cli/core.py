@@ -17,6 +17,14 @@ from coverage_opt.cli.common import (
 )
 from coverage_opt.errors import InfeasibleError, InvalidParameterError
 
+UNITS_HELP = ("unit of the cloud files: mm or m as given, auto (whichever fits the camera "
+              "model); default: mm, refusing a cloud whose extent does not fit the camera "
+              "model (give --units mm to insist)")
+
+
+def add_units_arg(p) -> None:
+    p.add_argument("--units", choices=["mm", "m", "auto"], help=UNITS_HELP)
+
 
 def register(sub) -> None:
     p = sub.add_parser("solvers", help="list solvers: exact or not, available or why not")
@@ -43,8 +51,10 @@ def register(sub) -> None:
     p.add_argument("--frame", type=nonneg_int, required=True, metavar="F")
     p.add_argument("--poses", metavar="POSES.json", help="default: Table 1 initial poses")
     p.add_argument("--points", metavar="FILE",
-                   help="a point cloud of your own (.npz, .npy, .ply, .csv) instead of a scene")
+                   help="a point cloud of your own (.ply, .pcd, .npz, .npy, .csv, .txt, .xyz, "
+                        ".xyzn, .pts, .obj) instead of a scene")
     p.add_argument("--tool-tip", metavar="X,Y,Z", help="tool tip for --points (mm)")
+    add_units_arg(p)
     p.add_argument("--semantics", choices=["binary", "soft"], default="binary")
     p.add_argument("--budget", type=nonneg_float, help="motion budget T_M (default 40)")
     p.add_argument("--no-budget", action="store_true", help="no motion budget")
@@ -137,10 +147,11 @@ def cmd_instance(args) -> int:
             raise InvalidParameterError("give either --scene or --points, not both")
         if args.tool_tip is None:
             raise InvalidParameterError("--points needs --tool-tip X,Y,Z")
-        scene = cloud_scene(args.points, parse_vector(args.tool_tip, 3, "--tool-tip"))
+        scene = cloud_scene(args.points, parse_vector(args.tool_tip, 3, "--tool-tip"),
+                            units=args.units)
     else:
-        if args.tool_tip is not None:
-            raise InvalidParameterError("--tool-tip goes with --points")
+        if args.tool_tip is not None or args.units is not None:
+            raise InvalidParameterError("--tool-tip and --units go with --points")
         scene = scene_from_args(args)
     scene.check_frame(args.frame)
     poses = poses_from_arg(args.poses, lambda: initial_poses(scene.wall), scene.wall.bound)
