@@ -38,11 +38,21 @@ def register(sub) -> None:
     p.add_argument("-o", "--output", metavar="OUT.json")
     p.set_defaults(func=cmd_solve)
 
-    p = sub.add_parser("scene", help="write the built-in synthetic scene to a .npz file")
+    p = sub.add_parser("scene", help="write the built-in synthetic scene, or a scene from a "
+                                     "recorded sequence of clouds (--clouds), to a .npz file")
     p.add_argument("--name", default="deforming-abdomen-v0", help="scene id")
-    p.add_argument("--seed", type=nonneg_int, default=0)
+    p.add_argument("--seed", type=nonneg_int, default=0,
+                   help="scene seed; with --clouds the seed of the resampling")
     p.add_argument("--frames", type=nonneg_int)
-    p.add_argument("--points", type=nonneg_int)
+    p.add_argument("--points", type=nonneg_int,
+                   help="points per frame; with --clouds every frame is resampled to this "
+                        "count (default: the first frame's)")
+    p.add_argument("--clouds", metavar="DIR_OR_GLOB",
+                   help="one cloud file per frame, in natural name order (a folder or a "
+                        "quoted glob pattern)")
+    p.add_argument("--tool-track", metavar="TOOL.csv",
+                   help="with --clouds: tool tip per frame, CSV frame,x,y,z[,rot_x,rot_y]")
+    add_units_arg(p)
     p.add_argument("-o", "--output", required=True, metavar="SCENE.npz")
     p.set_defaults(func=cmd_scene)
 
@@ -107,6 +117,10 @@ def cmd_scene(args) -> int:
     from problems.scene import make_scene, save_scene
 
     require_output_folder(args.output)
+    if args.clouds is not None:
+        return _scene_from_clouds(args)
+    if args.tool_track is not None or args.units is not None:
+        raise InvalidParameterError("--tool-track and --units go with --clouds")
     if args.frames is not None and args.frames < 1:
         raise InvalidParameterError("--frames must be >= 1")
     if args.points is not None and args.points < 1:
@@ -115,6 +129,41 @@ def cmd_scene(args) -> int:
     save_scene(scene, args.output)
     print(f"scene {scene.name} seed {args.seed}: {scene.n_frames} frames x {scene.n_points} "
           f"points, d_M {scene.d_m:.1f} mm -> {args.output}")
+    return 0
+
+
+def _scene_from_clouds(args) -> int:
+    import sys
+
+    from tqdm import tqdm
+
+    from problems.scene import DEFAULT_SCENE
+    from problems.sequences import scene_from_clouds
+
+    if args.frames is not None or args.name != DEFAULT_SCENE:
+        raise InvalidParameterError("--frames and --name apply to the built-in scene, not to "
+                                    "--clouds")
+    if args.points is not None and args.points < 3:
+        raise InvalidParameterError("--points must be >= 3 with --clouds")
+    bar = tqdm(unit="frame", file=sys.stderr, disable=None, leave=False)
+
+    def progress(done, total):
+        bar.total = total
+        bar.update(1)
+
+    try:
+        out = scene_from_clouds(args.clouds, tool_track=args.tool_track, units=args.units,
+                                points=args.points, seed=args.seed, output=args.output,
+                                progress=progress)
+    finally:
+        bar.close()
+    import json
+
+    with np.load(out, allow_pickle=False) as z:  # only the small header is read
+        meta = json.loads(str(z["header"]))["metadata"]
+    n_f = len(meta["files"])
+    print(f"scene from {n_f} cloud files ({meta['units']}, normals {meta['normals']}): "
+          f"{n_f} frames x {meta['points']} points, d_M {meta['d_m']:.1f} mm -> {args.output}")
     return 0
 
 
