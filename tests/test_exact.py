@@ -284,7 +284,8 @@ def test_export_reads_back_to_the_same_optimum(tmp_path, suffix):
         h.setOptionValue("mip_rel_gap", 0.0)
         h.setOptionValue("mip_abs_gap", 1e-10)
         h.run()
-        assert h.getInfo().objective_function_value == pytest.approx(
+        # the file minimises the negated objective (read by every common solver alike)
+        assert -h.getInfo().objective_function_value == pytest.approx(
             REF.solve(inst).objective, rel=1e-7)
 
 
