@@ -248,9 +248,33 @@ def load_solution(path) -> Solution:
 
 # -- poses ---------------------------------------------------------------------------
 
+#: What every goal-poses file says about itself (written; checked when a file has it).
+POSE_CONVENTIONS = {
+    "frame": "world: z up out of the patient",
+    "units": "mm",
+    "angle_units": "rad",
+    "view_axis": "-z",
+    "angle_order": "R = R_x(-Q_Y) @ R_y(Q_X), rotation_rad = [Q_X, Q_Y]",
+    "quaternion_order": "wxyz",
+    "matrix": "camera_to_world",
+}
+
+
+def camera_to_dict(camera=None) -> dict:
+    """The ``camera`` block of a goal-poses file (default ``CameraModel()``)."""
+    from coverage_opt.geometry import CameraModel
+
+    cam = CameraModel() if camera is None else camera
+    return {"model": "cone", "fov_half_rad": float(cam.fov_half),
+            "fov_half_deg": float(np.rad2deg(cam.fov_half)), "near_mm": float(cam.near),
+            "far_mm": float(cam.far)}
+
+
 def poses_to_dict(poses, *, frame: int | None = None, solver: str | None = None,
-                  objective: float | None = None, ids=None, extra: dict | None = None) -> dict:
-    """The ``coverage-opt/goal-poses@1`` object of poses (N_C, 5)."""
+                  objective: float | None = None, ids=None, extra: dict | None = None,
+                  camera=None) -> dict:
+    """The ``coverage-opt/goal-poses@1`` object of poses (N_C, 5), with the
+    ``conventions`` block and the camera model (default ``CameraModel()``)."""
     p = np.asarray(poses, dtype=float)
     ids = list(range(p.shape[0])) if ids is None else list(ids)
     cams = []
@@ -262,8 +286,9 @@ def poses_to_dict(poses, *, frame: int | None = None, solver: str | None = None,
             "quaternion_wxyz": quaternion(pose[3], pose[4]).tolist(),
             "matrix": camera_to_world(pose).tolist(),
         })
-    out = {"schema": POSES_SCHEMA, "frame": frame, "solver": solver, "objective": objective,
-           "cameras": cams}
+    out = {"schema": POSES_SCHEMA, "conventions": dict(POSE_CONVENTIONS),
+           "camera": camera_to_dict(camera), "frame": frame, "solver": solver,
+           "objective": objective, "cameras": cams}
     if extra:
         out.update(extra)
     return out
@@ -271,6 +296,7 @@ def poses_to_dict(poses, *, frame: int | None = None, solver: str | None = None,
 
 def poses_from_dict(data: dict, path="<poses>") -> np.ndarray:
     """Poses (N_C, 5) from a goal-poses object (position and rotation are used)."""
+    _check_conventions(data, path)
     cams = _field(data, "cameras", path)
     if not isinstance(cams, list) or len(cams) < 2:
         raise InvalidFileError(path, "field 'cameras' must list at least 2 cameras")
@@ -283,7 +309,45 @@ def poses_from_dict(data: dict, path="<poses>") -> np.ndarray:
                      (2,))
         out[i, :3] = pos
         out[i, 3:] = rot
+        _check_pose_consistency(cam, i, pos, rot, path)
     return out
+
+
+def _check_conventions(data: dict, path) -> None:
+    conv = data.get("conventions")
+    if conv is None:
+        return
+    if not isinstance(conv, dict):
+        raise InvalidFileError(path, "field 'conventions' must be an object")
+    for key, want in POSE_CONVENTIONS.items():
+        if key in conv and conv[key] != want:
+            raise InvalidFileError(path, f"conventions.{key} is {conv[key]!r}; coverage-opt "
+                                         f"reads pose files with {key} {want!r}")
+
+
+def _check_pose_consistency(cam: dict, i: int, pos, rot, path, tol: float = 1e-6) -> None:
+    """A quaternion or matrix that a file gives must describe its angles and position."""
+    from coverage_opt.geometry import rotation_matrix
+
+    name = f"camera {i} (id {cam.get('id')!r})"
+    if "quaternion_wxyz" in cam:
+        q = _array(cam["quaternion_wxyz"], f"cameras[{i}].quaternion_wxyz", path, (4,))
+        norm = float(np.linalg.norm(q))
+        if norm == 0 or abs(abs(float(q @ quaternion(rot[0], rot[1]))) / norm - 1) > tol:
+            raise InvalidFileError(path, f"{name}: quaternion_wxyz {q.tolist()} contradicts "
+                                         f"rotation_rad {rot.tolist()} (expected "
+                                         f"{quaternion(rot[0], rot[1]).round(9).tolist()})")
+    if "matrix" in cam:
+        m = _array(cam["matrix"], f"cameras[{i}].matrix", path, (4, 4))
+        if np.max(np.abs(m[:3, :3] - rotation_matrix(rot[0], rot[1]))) > tol \
+                or np.max(np.abs(m[3] - [0, 0, 0, 1])) > tol:
+            raise InvalidFileError(path, f"{name}: the rotation of 'matrix' contradicts "
+                                         f"rotation_rad {rot.tolist()} (the matrix is "
+                                         "camera-to-world)")
+        if np.max(np.abs(m[:3, 3] - pos)) > tol * max(1.0, float(np.max(np.abs(pos)))):
+            raise InvalidFileError(path, f"{name}: the translation of 'matrix' "
+                                         f"{m[:3, 3].tolist()} contradicts position_mm "
+                                         f"{pos.tolist()}")
 
 
 def save_poses(poses, path, **kw) -> None:

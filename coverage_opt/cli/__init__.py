@@ -24,6 +24,7 @@ COMMAND_MODULES = [
     "coverage_opt.cli.sweep",
     "coverage_opt.cli.train",
     "coverage_opt.cli.interpolate",
+    "coverage_opt.cli.data",
 ]
 
 
