@@ -731,8 +731,8 @@ def _progress(total: int, initial: int, enabled: bool):
 def local_cluster(n_workers: int, **kwargs):
     """A ``LocalCluster`` of single-threaded worker processes set up for sweeps.
 
-    ``LocalCluster(n_workers, threads_per_worker=1, processes=True)`` with no
-    dashboard, quiet logs, and :data:`WORKER_ENV` in the workers' environment from
+    ``LocalCluster(n_workers, threads_per_worker=1, processes=True)`` with the
+    dashboard on a free port when bokeh is installed, quiet logs, and :data:`WORKER_ENV` in the workers' environment from
     their start (glibc and BLAS read it before any Python code runs).
 
     Parameters
@@ -747,8 +747,12 @@ def local_cluster(n_workers: int, **kwargs):
     n_workers = _int(n_workers, "workers", 1)
     # The scheduler's HTTP server always starts; a free port spares the warning when
     # 8787 is taken by another cluster.
+    import importlib.util
+
+    # the dashboard needs bokeh (the [dask] extra brings it); without it, none
+    has_bokeh = importlib.util.find_spec("bokeh") is not None
     opts = dict(threads_per_worker=1, processes=True, dashboard_address=":0",
-                scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
+                scheduler_kwargs={"dashboard": has_bokeh}, silence_logs=logging.ERROR)
     opts.update(kwargs)
     # Nannies copy pre-spawn-environ into os.environ before they spawn, and prefer a
     # value already in os.environ (left there by an earlier cluster) to the config's.
@@ -794,6 +798,10 @@ def _execute(todo, scene_ref, ctx, workers, scheduler, chunk_size, retries, rows
         if scheduler is None:
             cluster = local_cluster(workers)
             client = Client(cluster, set_as_default=False)
+            if not bar.disable and cluster.scheduler_info.get("services", {}).get("dashboard"):
+                import sys
+
+                bar.write(f"sweep: dask dashboard at {cluster.dashboard_link}", file=sys.stderr)
             own = True
         elif isinstance(scheduler, Client):
             client = scheduler

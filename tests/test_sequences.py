@@ -223,3 +223,17 @@ def test_bad_arguments(recording):
         scene_from_clouds(d, units="m", seed=-1)
     with pytest.raises(InvalidParameterError, match="units"):
         scene_from_clouds(d, units="feet")
+
+
+def test_sweep_on_a_local_cluster_prints_the_dashboard(recording, tmp_path, capsys):
+    pytest.importorskip("bokeh")
+    d, track = recording
+    scene = tmp_path / "scene.npz"
+    scene_from_clouds(d, tool_track=track, units="m", points=60, output=scene)
+    rows = tmp_path / "rows.jsonl"
+    rc = main(["sweep", "--scene", str(scene), "--frames", "0:2", "--solver", "greedy",
+               "--workers", "1", "-o", str(rows)])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    assert "sweep: dask dashboard at http://" in err
+    assert len(rows.read_text().splitlines()) == 2
