@@ -36,5 +36,6 @@ def cmd_export_poses(args) -> int:
     require_output_folder(args.output)
     size = (int(m.group(1)), int(m.group(2)))
     out = export_poses(args.goal, args.format, args.output, image_size=size, units=args.units)
-    print(f"{args.format}: poses of {args.goal} ({size[0]}x{size[1]} px) -> {out}")
+    what = "" if args.format == "ros" else f" ({size[0]}x{size[1]} px, {args.units})"
+    print(f"{args.format}: poses of {args.goal}{what} -> {out}")
     return 0
