@@ -481,7 +481,7 @@ def _load_pcd(path):
     counts = [int(c) for c in counts]
     types = []
     for f, s, t in zip(fields, header["SIZE"], header["TYPE"], strict=True):
-        code = _PCD_TYPES.get((t, int(s) if s.isdigit() else -1))
+        code = _PCD_TYPES.get((t, int(s) if re.fullmatch(r"[0-9]{1,2}", s) else -1))
         if code is None:
             raise InvalidFileError(path, f"malformed PCD header: field {f!r} has an unknown "
                                          f"TYPE {t!r} with SIZE {s!r}")

@@ -71,7 +71,7 @@ RECORDED_SCENE = "recorded"
 
 def natural_key(name: str):
     """Sort key that orders the digit runs of a name by value (``f2`` before ``f10``)."""
-    return [(0, int(t), t) if t.isdigit() else (1, 0, t.lower())
+    return [(0, int(t), t) if t.isdecimal() else (1, 0, t.lower())
             for t in re.split(r"(\d+)", name) if t]
 
 

@@ -630,6 +630,8 @@ _PCD_HEAD = ("VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWI
     ("pts.pcd", _PCD_HEAD.replace("POINTS 3", "POINTS \xb2").encode() + _BODY.encode(),
      "POINTS must be a non-negative integer"),
     ("nodata.pcd", _PCD_HEAD.replace("DATA ascii\n", ""), "no DATA line"),
+    ("sizesq.pcd", _PCD_HEAD.replace("SIZE 4 4 4", "SIZE 4 4 \xb24").encode("latin-1")
+     + _BODY.encode(), "unknown TYPE 'F' with SIZE"),
     ("notpcd.pcd", "hello world\n", "not a PCD file"),
 ])
 def test_hostile_clouds(tmp_path, name, data, expect):
@@ -717,3 +719,52 @@ def test_units_check_on_instance(tmp_path, capsys):
     np.save(huge, _abdomen_cloud() * 1000.0)
     rc = main(["instance", "--points", str(huge), "--tool-tip", "0,0,85", "--frame", "0"])
     assert rc == 1 and "micrometres" in capsys.readouterr().err
+
+
+def _valid_files():
+    pts, nrm = sample_cloud(5)
+    rows3 = "\n".join(" ".join(map(repr, map(float, r))) for r in pts) + "\n"
+    rows6 = "\n".join(" ".join(map(repr, map(float, r))) for r in np.hstack([pts, nrm]))
+    ply = _HEAD + _BODY
+    return {
+        ".ply": ply.encode(),
+        ".pcd": (_PCD_HEAD + _BODY).encode(),
+        ".csv": ("x,y,z\n" + rows3.replace(" ", ",")).encode(),
+        ".txt": rows3.encode(),
+        ".xyz": rows3.encode(),
+        ".xyzn": rows6.encode(),
+        ".pts": ("5\n" + rows3).encode(),
+        ".obj": "".join(f"v {r}\n" for r in rows3.splitlines()).encode(),
+    }
+
+
+_VALID = _valid_files()
+
+
+@settings(max_examples=150, deadline=None)
+@given(ext=st.sampled_from(sorted(_VALID)), data=st.data())
+def test_mutated_files_never_raise_anything_but_a_file_error(tmp_path_factory, ext, data):
+    """Random edits of valid files (bytes replaced, inserted, deleted, lines dropped):
+    the reader returns a cloud or raises InvalidFileError, nothing else."""
+    raw = bytearray(_VALID[ext])
+    for _ in range(data.draw(st.integers(1, 4))):
+        op = data.draw(st.sampled_from(["replace", "insert", "delete", "cut"]))
+        pos = data.draw(st.integers(0, max(len(raw) - 1, 0)))
+        if op == "replace" and raw:
+            raw[pos] = data.draw(st.integers(0, 255))
+        elif op == "insert":
+            raw[pos:pos] = data.draw(st.sampled_from(
+                [b"\n", b" ", b",", b"_", b"nan", b"1e999", b"\xb2", b"-", b"\x00", b"0x1"]))
+        elif op == "delete" and raw:
+            del raw[pos]
+        else:
+            raw = raw[:pos]
+    f = tmp_path_factory.mktemp("mut") / f"c{ext}"
+    f.write_bytes(bytes(raw))
+    try:
+        p, n = load_cloud(f)
+    except InvalidFileError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith(str(f))
+        return
+    assert p.ndim == 2 and p.shape[1] == 3 and np.all(np.isfinite(p))
+    assert n is None or n.shape == p.shape

@@ -73,6 +73,7 @@ def test_natural_order_and_resampling_rules(recording):
     assert [p.name for p in sequence_files(str(d / "frame_1*"))] == ["frame_1.ply",
                                                                      "frame_10.ply"]
     assert sorted(["a10", "a9", "a100"], key=natural_key) == ["a9", "a10", "a100"]
+    assert sorted(["f1\u00b22", "f10", "f2"], key=natural_key) == ["f1\u00b22", "f2", "f10"]
     with pytest.raises(InvalidFileError, match="no point-cloud files"):
         sequence_files(str(d / "*.las"))
     with pytest.raises(InvalidFileError, match="no such folder"):

@@ -63,7 +63,8 @@ def register(sub) -> None:
     p.add_argument("--points", metavar="FILE",
                    help="a point cloud of your own (.ply, .pcd, .npz, .npy, .csv, .txt, .xyz, "
                         ".xyzn, .pts, .obj) instead of a scene")
-    p.add_argument("--tool-tip", metavar="X,Y,Z", help="tool tip for --points (mm)")
+    p.add_argument("--tool-tip", metavar="X,Y,Z",
+                   help="tool tip for --points, in the cloud's unit (see --units)")
     add_units_arg(p)
     p.add_argument("--semantics", choices=["binary", "soft"], default="binary")
     p.add_argument("--budget", type=nonneg_float, help="motion budget T_M (default 40)")
