@@ -47,7 +47,6 @@ from __future__ import annotations
 
 import re
 import warnings
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +72,9 @@ _NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf
 # (which rejects malformed numbers such as "1e" or "--1" but accepts "1_000").
 _NUMBER_CHARS = frozenset("0123456789+-.eE")
 _NAME_START = re.compile(r"[\"']?[A-Za-z_]")
+# What numpy and zipfile raise on a damaged .npy / .npz is an open set (zlib, tokenize,
+# struct, ... errors): every failure to read such a file is the file's problem.
+_NUMPY_READ_ERRORS = (Exception,)
 
 
 def _one_line(text) -> str:
@@ -281,25 +283,31 @@ def _load_obj(path):
 # ---------------------------------------------------------------------- npz / npy
 
 def _load_npz(path):
-    try:
-        obj = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise InvalidFileError(path, f"not a readable .npz file ({_one_line(exc)})") from None
-    if not isinstance(obj, np.lib.npyio.NpzFile):
-        raise InvalidFileError(path, "holds a single .npy array, not an .npz archive "
-                                     "(rename it to .npy)")
-    try:
-        with obj as z:
-            if "points" not in z.files:
-                found = ", ".join(z.files) or "none"
-                raise InvalidFileError(path, f"no array 'points' in the archive "
-                                             f"(arrays found: {found})")
-            points = np.array(z["points"])
-            normals = np.array(z["normals"]) if "normals" in z.files else None
-    except InvalidFileError:
-        raise
-    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile) as exc:
-        raise InvalidFileError(path, f"not a readable .npz file ({_one_line(exc)})") from None
+    # numpy is given an open file, so that a damaged archive never leaks a handle
+    with open(path, "rb") as fh:
+        try:
+            obj = np.load(fh, allow_pickle=False)
+        except MemoryError:
+            raise
+        except _NUMPY_READ_ERRORS as exc:
+            raise InvalidFileError(path, f"not a readable .npz file "
+                                         f"({_one_line(exc)})") from None
+        if not isinstance(obj, np.lib.npyio.NpzFile):
+            raise InvalidFileError(path, "holds a single .npy array, not an .npz archive "
+                                         "(rename it to .npy)")
+        try:
+            with obj as z:
+                if "points" not in z.files:
+                    found = ", ".join(z.files) or "none"
+                    raise InvalidFileError(path, f"no array 'points' in the archive "
+                                                 f"(arrays found: {found})")
+                points = np.array(z["points"])
+                normals = np.array(z["normals"]) if "normals" in z.files else None
+        except (InvalidFileError, MemoryError):
+            raise
+        except _NUMPY_READ_ERRORS as exc:
+            raise InvalidFileError(path, f"not a readable .npz file "
+                                         f"({_one_line(exc)})") from None
     if points.ndim == 3:
         raise InvalidFileError(path, f"points has shape {points.shape}: this is a scene file "
                                      "(frames x points x 3); load it with --scene instead of "
@@ -314,13 +322,18 @@ def _load_npz(path):
 
 
 def _load_npy(path):
-    try:
-        arr = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError) as exc:
-        raise InvalidFileError(path, f"not a readable .npy file ({_one_line(exc)})") from None
-    if not isinstance(arr, np.ndarray):
-        arr.close()
-        raise InvalidFileError(path, "not an .npy array (an .npz archive? rename it to .npz)")
+    with open(path, "rb") as fh:
+        try:
+            arr = np.load(fh, allow_pickle=False)
+        except MemoryError:
+            raise
+        except _NUMPY_READ_ERRORS as exc:
+            raise InvalidFileError(path, f"not a readable .npy file "
+                                         f"({_one_line(exc)})") from None
+        if not isinstance(arr, np.ndarray):
+            arr.close()
+            raise InvalidFileError(path, "not an .npy array (an .npz archive? rename it to "
+                                         ".npz)")
     _check_array_shape(path, arr, "the array", (3, 6))
     return arr[:, :3], (arr[:, 3:6] if arr.shape[1] == 6 else None)
 

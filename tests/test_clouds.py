@@ -726,7 +726,14 @@ def _valid_files():
     rows3 = "\n".join(" ".join(map(repr, map(float, r))) for r in pts) + "\n"
     rows6 = "\n".join(" ".join(map(repr, map(float, r))) for r in np.hstack([pts, nrm]))
     ply = _HEAD + _BODY
+    import io
+
+    npy, npz = io.BytesIO(), io.BytesIO()
+    np.save(npy, np.hstack([pts, nrm]))
+    np.savez_compressed(npz, points=pts, normals=nrm)
     return {
+        ".npy": npy.getvalue(),
+        ".npz": npz.getvalue(),
         ".ply": ply.encode(),
         ".pcd": (_PCD_HEAD + _BODY).encode(),
         ".csv": ("x,y,z\n" + rows3.replace(" ", ",")).encode(),
