@@ -26,6 +26,7 @@ COMMAND_MODULES = [
     "coverage_opt.cli.interpolate",
     "coverage_opt.cli.interpolators",
     "coverage_opt.cli.view",
+    "coverage_opt.cli.data",
 ]
 
 
