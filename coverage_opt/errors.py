@@ -15,6 +15,7 @@ __all__ = [
     "SolverUnavailableError",
     "UnknownNameError",
     "ProblemTooLargeError",
+    "UnsupportedInstanceError",
 ]
 
 
@@ -59,3 +60,7 @@ class UnknownNameError(CoverageOptError, KeyError):
 
 class ProblemTooLargeError(CoverageOptError, ValueError):
     """The instance exceeds a solver's documented size limit."""
+
+
+class UnsupportedInstanceError(CoverageOptError, ValueError):
+    """The instance uses a feature (pairwise conflicts, say) that the solver does not handle."""

@@ -123,8 +123,14 @@ def _resolve_collisions(current, cand, sel, d_col):
 def find_goal_poses(scene, frame: int, start_poses=None, *, solver="hybrid",
                     max_iter: int = 200, config=None, time_limit: float | None = None,
                     seed: int | None = None, progress: bool = False,
-                    log: Callable[[str], None] | None = None) -> GoalResult:
+                    log: Callable[[str], None] | None = None, method: str = "local",
+                    **global_options) -> GoalResult:
     """Goal poses for ``frame`` by iterated solve-and-move.
+
+    ``method="global"`` instead solves the global goal instance exactly and polishes
+    the result with this iteration (:func:`coverage_opt.global_goal.find_global_goal`,
+    which takes ``global_options``: ``global_config``, ``global_solver``,
+    ``global_time_limit``, ``polish``); ``solver`` is then the polish's.
 
     Parameters
     ----------
@@ -163,6 +169,17 @@ def find_goal_poses(scene, frame: int, start_poses=None, *, solver="hybrid",
     from solvers.base import Solver
     from solvers.registry import make_solver
 
+    if method not in ("local", "global"):
+        raise InvalidParameterError(f"method must be 'local' or 'global', got {method!r}")
+    if method == "global":
+        from coverage_opt.global_goal import find_global_goal
+
+        return find_global_goal(scene, frame, start_poses, solver=solver, max_iter=max_iter,
+                                config=config, time_limit=time_limit, seed=seed, log=log,
+                                **global_options)
+    if global_options:
+        raise InvalidParameterError(
+            f"options {sorted(global_options)} apply only to method='global'")
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) \
             or max_iter < 1:
         raise InvalidParameterError(f"max_iter must be an integer >= 1, got {max_iter!r}")

@@ -148,6 +148,8 @@ def instance_to_dict(instance: Instance) -> dict:
         "motion_cost": instance.motion_cost.tolist(),
         "coverage": rows,
         "metadata": instance.metadata,
+        **({} if instance.conflicts is None else
+           {"conflicts": instance.conflicts.tolist()}),
     }
 
 
@@ -200,10 +202,24 @@ def instance_from_dict(data: dict, path="<instance>") -> Instance:
     meta = data.get("metadata", {})
     if not isinstance(meta, dict):
         raise InvalidFileError(path, "field 'metadata' must be an object")
+    conflicts = _conflict_rows(data.get("conflicts"), path)
     try:
-        return Instance(a, w, m, budget=budget, semantics=semantics, metadata=meta)
+        return Instance(a, w, m, budget=budget, semantics=semantics, metadata=meta,
+                        conflicts=conflicts)
     except CoverageOptError as exc:
         raise InvalidFileError(path, str(exc)) from None
+
+
+def _conflict_rows(rows, path):
+    """Optional ``conflicts``: a list of ``[i, k, i2, k2]`` integer rows (or null)."""
+    if rows is None:
+        return None
+    if not isinstance(rows, list) or any(
+            not isinstance(r, list) or len(r) != 4
+            or any(isinstance(x, bool) or not isinstance(x, int) for x in r) for r in rows):
+        raise InvalidFileError(path, "field 'conflicts' must be a list of [i, k, i2, k2] "
+                                     "integer rows")
+    return np.array(rows, dtype=np.int64).reshape(-1, 4)
 
 
 def save_instance(instance: Instance, path) -> None:
@@ -283,7 +299,20 @@ def poses_from_dict(data: dict, path="<poses>") -> np.ndarray:
                      (2,))
         out[i, :3] = pos
         out[i, 3:] = rot
+    goal_search(data, path)
     return out
+
+
+def goal_search(data: dict, path="<poses>") -> dict | None:
+    """The optional ``search`` block of a goal-poses object (how the goal was found),
+    checked: an object whose ``method`` is ``local`` or ``global``; None if absent."""
+    block = data.get("search")
+    if block is None:
+        return None
+    if not isinstance(block, dict) or block.get("method") not in ("local", "global"):
+        raise InvalidFileError(path, "field 'search' must be an object with 'method' "
+                                     "'local' or 'global'")
+    return block
 
 
 def save_poses(poses, path, **kw) -> None:

@@ -69,6 +69,13 @@ class Instance:
     semantics : {"binary", "soft"}
     metadata : dict, optional
         Free information (frame, poses, parameters); carried into files.
+    conflicts : array_like of int, shape (N, 4), optional
+        Pairwise conflicts: a row ``(i, k, i2, k2)`` forbids camera ``i`` taking
+        candidate ``k`` while camera ``i2 != i`` takes ``k2`` (two goal poses closer
+        than the collision distance, say). Stored with ``i < i2``, sorted, without
+        duplicates; None (or no rows) for none. A selection with a conflict is
+        infeasible: :func:`evaluate` counts its conflicts and calls it not feasible.
+        Solvers that do not handle conflicts refuse such instances.
 
     Arrays are copied and made read-only, so an instance never changes.
 
@@ -89,6 +96,7 @@ class Instance:
     budget: float | None = None
     semantics: str = "binary"
     metadata: dict[str, Any] = field(default_factory=dict)
+    conflicts: np.ndarray | None = None
 
     def __post_init__(self):
         a = np.asarray(self.coverage)
@@ -136,6 +144,7 @@ class Instance:
         object.__setattr__(self, "motion_cost", _readonly(m))
         object.__setattr__(self, "budget", budget)
         object.__setattr__(self, "metadata", dict(self.metadata or {}))
+        object.__setattr__(self, "conflicts", _check_conflicts(self.conflicts, n_c, n_k))
 
     # -- shape -------------------------------------------------------------------------
     @property
@@ -186,19 +195,85 @@ class Instance:
         """Each camera's cheapest candidate (ties: the lowest index, so stay first)."""
         return np.argmin(self.motion_cost, axis=1)
 
+    # -- conflicts ---------------------------------------------------------------------
+    @property
+    def has_conflicts(self) -> bool:
+        """Whether the instance carries pairwise conflicts."""
+        return self.conflicts is not None
+
+    def conflict_matrix(self, i: int, i2: int) -> np.ndarray:
+        """Boolean ``(N_K, N_K)``: entry ``[k, k2]`` is a conflict of camera ``i`` at
+        ``k`` with camera ``i2`` at ``k2`` (either order of ``i``, ``i2``)."""
+        out = np.zeros((self.n_candidates, self.n_candidates), dtype=bool)
+        if self.conflicts is None or i == i2:
+            return out
+        c = self.conflicts
+        lo, hi = min(i, i2), max(i, i2)
+        rows = c[(c[:, 0] == lo) & (c[:, 2] == hi)]
+        out[rows[:, 1], rows[:, 3]] = True
+        return out if i < i2 else out.T.copy()
+
+    def violated_conflicts(self, selection) -> np.ndarray:
+        """The conflict rows that ``selection`` breaks, shape (n, 4)."""
+        sel = _check_selection(self, selection)
+        if self.conflicts is None:
+            return np.zeros((0, 4), dtype=np.int64)
+        c = self.conflicts
+        return c[(sel[c[:, 0]] == c[:, 1]) & (sel[c[:, 2]] == c[:, 3])]
+
     def __repr__(self) -> str:
         n_c, n_k, n_p = self.shape
+        extra = "" if self.conflicts is None else f", conflicts={len(self.conflicts)}"
         return (f"Instance(n_cameras={n_c}, n_candidates={n_k}, n_points={n_p}, "
-                f"semantics={self.semantics!r}, budget={self.budget!r})")
+                f"semantics={self.semantics!r}, budget={self.budget!r}{extra})")
+
+
+def _check_conflicts(conflicts, n_c: int, n_k: int) -> np.ndarray | None:
+    """Validate conflict rows ``(i, k, i2, k2)``; normalised, sorted, read-only."""
+    if conflicts is None:
+        return None
+    c = np.asarray(conflicts)
+    if c.size == 0:
+        return None
+    if c.ndim != 2 or c.shape[1] != 4:
+        raise InvalidInstanceError(f"conflicts must have shape (N, 4), got {c.shape}")
+    if not np.issubdtype(c.dtype, np.integer):
+        if not np.issubdtype(c.dtype, np.number) or np.issubdtype(c.dtype, np.complexfloating) \
+                or not np.all(np.isfinite(c)) or np.any(c != np.round(c)):
+            raise InvalidInstanceError("conflicts must be integer rows (i, k, i2, k2)")
+    c = c.astype(np.int64)
+    cams, cands = c[:, [0, 2]], c[:, [1, 3]]
+    if np.any(cams < 0) or np.any(cams >= n_c):
+        raise InvalidInstanceError(f"conflict camera indices must be in [0, {n_c - 1}]")
+    if np.any(cands < 0) or np.any(cands >= n_k):
+        raise InvalidInstanceError(f"conflict candidate indices must be in [0, {n_k - 1}]")
+    if np.any(c[:, 0] == c[:, 2]):
+        raise InvalidInstanceError("a conflict must join two different cameras")
+    swap = c[:, 0] > c[:, 2]
+    c[swap] = c[swap][:, [2, 3, 0, 1]]
+    # one integer key per row: a 1-D unique is much faster than unique(axis=0)
+    key = ((c[:, 0] * n_k + c[:, 1]) * n_c + c[:, 2]) * n_k + c[:, 3]
+    key = np.unique(key)
+    key, k2 = np.divmod(key, n_k)
+    key, i2 = np.divmod(key, n_c)
+    i, k = np.divmod(key, n_k)
+    c = np.column_stack([i, k, i2, k2])
+    c.setflags(write=False)
+    return c
 
 
 @dataclass(frozen=True)
 class Evaluation:
-    """Objective and motion cost of a selection, recomputed from the instance."""
+    """Objective and motion cost of a selection, recomputed from the instance.
+
+    ``feasible`` says that the budget holds and no conflict is broken; ``conflicts``
+    is the number of broken conflict rows (0 for an instance without conflicts).
+    """
 
     objective: float
     motion_cost: float
     feasible: bool
+    conflicts: int = 0
 
 
 def _check_selection(instance: Instance, selection) -> np.ndarray:
@@ -238,8 +313,10 @@ def evaluate(instance: Instance, selection) -> Evaluation:
     Returns
     -------
     Evaluation
-        ``objective = sum_j w_j v_j``, ``motion_cost = sum_i M[i, k_i]`` and whether
-        the budget holds.
+        ``objective = sum_j w_j v_j``, ``motion_cost = sum_i M[i, k_i]``, the number
+        of broken conflicts, and whether the selection is feasible (the budget holds
+        and no conflict is broken). The objective of an infeasible selection is still
+        its coverage value.
 
     Examples
     --------
@@ -253,6 +330,9 @@ def evaluate(instance: Instance, selection) -> Evaluation:
     sums = instance.coverage[np.arange(instance.n_cameras), sel, :].sum(axis=0)
     objective = float(instance.weights @ point_values(instance, sums))
     cost = float(instance.motion_cost[np.arange(instance.n_cameras), sel].sum())
+    if instance.conflicts is not None:
+        broken = len(instance.violated_conflicts(sel))
+        return Evaluation(objective, cost, instance.fits_budget(cost) and broken == 0, broken)
     return Evaluation(objective, cost, instance.fits_budget(cost))
 
 

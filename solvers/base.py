@@ -14,7 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from coverage_opt.errors import InvalidParameterError
+from coverage_opt.errors import InvalidParameterError, UnsupportedInstanceError
 from coverage_opt.model import Instance, Solution, SolveStatus, evaluate
 
 __all__ = ["Solver", "finish", "infeasible_solution", "check_time_limit", "Deadline",
@@ -74,6 +74,8 @@ class Solver:
     max_selections: ClassVar[int | None] = None
     #: Semantics the solver supports.
     semantics: ClassVar[tuple[str, ...]] = ("binary", "soft")
+    #: Whether the solver honours ``Instance.conflicts`` (others refuse such instances).
+    supports_conflicts: ClassVar[bool] = False
 
     @classmethod
     def available(cls) -> tuple[bool, str]:
@@ -110,6 +112,10 @@ class Solver:
                 f"solver {self.name!r} supports semantics {self.semantics}, "
                 f"not {instance.semantics!r}"
             )
+        if instance.has_conflicts and not self.supports_conflicts:
+            raise UnsupportedInstanceError(
+                f"solver {self.name!r} does not handle pairwise conflicts; use one of the "
+                "exact solvers that do (bnb, milp-highs, cpsat, exhaustive)")
         deadline = Deadline(tl)
         if not instance.is_feasible:
             return infeasible_solution(self.name, instance, deadline.elapsed())
@@ -137,6 +143,9 @@ def finish(name: str, instance: Instance, selection, status, bound, wall_time: f
     if selection is None:
         return Solution(name, status, None, None, bound, None, wall_time, stats)
     ev = evaluate(instance, selection)
+    if ev.conflicts:
+        raise RuntimeError(f"solver {name!r} returned a selection that breaks "
+                           f"{ev.conflicts} conflict(s)")
     if not ev.feasible:
         # A solver must never hand back a selection that breaks the budget.
         raise RuntimeError(

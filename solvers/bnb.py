@@ -34,6 +34,7 @@ import numpy as np
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import BINARY_TOL, SolveStatus
 from solvers.base import Deadline, Solver
+from solvers.conflicts import BranchConflicts, conflict_free_start, find_feasible
 from solvers.presolve import greedy_start, presolve
 
 __all__ = ["BranchAndBoundSolver"]
@@ -71,6 +72,9 @@ class _Search:
         self.ones = np.ones(A.shape[1])
         # rest[R][r]: positions 0..R-1 without r
         self.rest = [[np.delete(np.arange(n), r) for r in range(n)] for n in range(self.n_c + 1)]
+        # conflicts: fixing a camera bans what it conflicts with in self.cost / self.mask
+        self.conf = BranchConflicts(pre, self.cost, self.mask) \
+            if pre.instance.has_conflicts else None
 
     def value(self, sums, w) -> np.ndarray:
         if self.binary:
@@ -113,6 +117,8 @@ class _Search:
             feas = feas & self.mask[i].reshape(shape)
             sums = sums + A[r].reshape(shape + [A.shape[2]])
         feas = feas & (c <= b_rem)
+        if self.conf is not None:
+            feas = feas & self.conf.pair_ok(rem)
         if not feas.any():
             return
         vals = np.where(feas, self.value(sums, w), -np.inf)
@@ -127,6 +133,8 @@ class _Search:
         c = (self.cost[i, ks][:, None, None] + self.cost[i1][None, :, None]
              + self.cost[i2][None, None, :])
         feas = (self.mask[i1][None, :, None] & self.mask[i2][None, None, :]) & (c <= b_rem)
+        if self.conf is not None:
+            feas = feas & self.conf.batch_ok(i, ks, i1, i2)
         if not feas.any():
             return
         if self.binary:
@@ -183,6 +191,10 @@ class _Search:
         n_live = int(np.count_nonzero(live))
         if n_live == 0:
             # nothing left to gain: complete with the cheapest candidates
+            if self.conf is not None:
+                if self.conf.complete(rem, b_rem, local) is not None:
+                    self.offer(const, local)
+                return
             local[rem] = self.cheapest[rem]
             self.offer(const, local)
             return
@@ -267,8 +279,11 @@ class _Search:
             if cub[k] <= self.best_obj + 1e-12:
                 break
             local[i] = k
+            saved = None if self.conf is None else self.conf.ban(i, int(k))
             self._node(rem_child, A_child, s + A[r, k], w, const, b_rem - self.cost[i, k],
                        local)
+            if saved is not None:
+                self.conf.unban(saved)
             if self.timed_out:
                 return
         local[i] = self.cheapest[i]
@@ -294,6 +309,7 @@ class BranchAndBoundSolver(Solver):
     name = "bnb"
     exact = True
     provides_bound = True
+    supports_conflicts = True
 
     def __init__(self, tabulate_elems: int = 400_000):
         if isinstance(tabulate_elems, bool) or not isinstance(tabulate_elems, int) \
@@ -304,8 +320,12 @@ class BranchAndBoundSolver(Solver):
 
     def _solve(self, instance, deadline: Deadline, seed):
         pre = presolve(instance)
-        start = greedy_start(pre)
+        start = greedy_start(pre) if not instance.has_conflicts else conflict_free_start(pre)
         stats = dict(pre.stats)
+        if instance.has_conflicts and start is None:
+            start = find_feasible(pre)
+            if start is None:
+                return None, SolveStatus.INFEASIBLE, None, stats
         if pre.n_points == 0:
             return pre.to_original(start), SolveStatus.OPTIMAL, pre.constant, stats
         search = _Search(pre, deadline, self.tabulate_elems)

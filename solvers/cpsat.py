@@ -16,6 +16,7 @@ import numpy as np
 from coverage_opt.errors import InvalidParameterError, SolverUnavailableError
 from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
+from solvers.conflicts import conflict_free_start, local_conflicts
 from solvers.presolve import greedy_start, presolve
 
 __all__ = ["CpSatSolver"]
@@ -41,6 +42,7 @@ class CpSatSolver(Solver):
     name = "cpsat"
     exact = True
     provides_bound = True
+    supports_conflicts = True
 
     def __init__(self, workers: int = 1, presolve: bool = True, hint: bool = True):
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
@@ -74,6 +76,10 @@ class CpSatSolver(Solver):
             model.Add(sum(icost[i][k] * C[i][k] for i in range(n_c)
                           for k in range(len(C[i]))) <= int(math.floor((pre.budget + 1e-9)
                                                                         * _SCALE)))
+        for (i, i2), m in local_conflicts(pre).items():
+            if i < i2:
+                for k, k2 in zip(*np.nonzero(m), strict=True):
+                    model.AddBoolOr([C[i][int(k)].Not(), C[i2][int(k2)].Not()])
         terms = []
         for j in range(n_p):
             expr = []
@@ -95,8 +101,10 @@ class CpSatSolver(Solver):
                 terms.append((wj, v))
         denom = _W_SCALE * (1 if binary else _SCALE)
         model.Maximize(sum(wj * v for wj, v in terms))
+        start = None
         if self.hint:
-            start = greedy_start(pre)
+            start = greedy_start(pre) if not instance.has_conflicts else conflict_free_start(pre)
+        if start is not None:
             for i in range(n_c):
                 for k in range(len(C[i])):
                     model.AddHint(C[i][k], int(k == start[i]))

@@ -18,6 +18,7 @@ import numpy as np
 from coverage_opt.errors import InvalidParameterError, ProblemTooLargeError
 from coverage_opt.model import BINARY_TOL, Instance, SolveStatus
 from solvers.base import Deadline, Solver
+from solvers.conflicts import ExhaustiveConflicts
 
 __all__ = ["ExhaustiveSolver", "reduce_points", "constant_points"]
 
@@ -98,6 +99,7 @@ class ExhaustiveSolver(Solver):
     name = "exhaustive"
     exact = True
     provides_bound = True
+    supports_conflicts = True
 
     def __init__(self, max_selections: int = 5_000_000, threads: int = 2):
         if int(max_selections) < 1:
@@ -128,6 +130,7 @@ class ExhaustiveSolver(Solver):
         binary = instance.semantics == "binary"
         thr = 2.0 - BINARY_TOL
         rows = max(1, _BLOCK_ELEMS // max(1, n_tail * max(1, a.shape[2])))
+        conf = ExhaustiveConflicts(instance, n_head) if instance.has_conflicts else None
 
         def block(start: int):
             stop = min(start + rows, head_cost.shape[0])
@@ -139,6 +142,8 @@ class ExhaustiveSolver(Solver):
             obj = vals @ w if w.size else np.zeros(s.shape[:2])
             cost = head_cost[start:stop, None] + tail_cost[None, :]
             obj = np.where(cost <= budget, obj, -np.inf)
+            if conf is not None:
+                obj = np.where(conf.block_ok(start, stop), obj, -np.inf)
             # best objective, then lowest cost, then first index
             best_obj = obj.max()
             if not np.isfinite(best_obj):

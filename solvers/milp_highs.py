@@ -28,6 +28,7 @@ import scipy.sparse as sp
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
+from solvers.conflicts import add_conflict_rows, conflict_free_start
 from solvers.presolve import Presolved, canonical_levels, greedy_start, presolve
 
 __all__ = ["HighsMilpSolver", "MilpModel", "build_milp"]
@@ -144,6 +145,8 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
     if pre.budget is not None:
         r0 = add_rows(1, -np.inf, pre.budget, lambda t: "budget")
         add_entries(np.full(n_x, r0), np.arange(n_x), np.concatenate(pre.cost))
+    if pre.instance.has_conflicts:
+        add_conflict_rows(pre, col_cam, col_pos, add_rows, add_entries)
     v_col = n_x + np.arange(n_p)
     n_col = n_x + n_p
     extra_lo = np.zeros(0)
@@ -352,6 +355,7 @@ class HighsMilpSolver(Solver):
     name = "milp-highs"
     exact = True
     provides_bound = True
+    supports_conflicts = True
 
     def __init__(self, mip_gap: float = 0.0, threads: int = 1, strengthen: bool = True,
                  presolve: bool = True, warm_start: bool = True, levels: bool = True,
@@ -445,7 +449,9 @@ def solve_highs(model: MilpModel, deadline: Deadline, *, mip_gap: float = 0.0,
         h.setOptionValue("time_limit", max(1e-3, remaining))
     start = None
     if warm_start:
-        start = greedy_start(pre)
+        start = greedy_start(pre) if not pre.instance.has_conflicts \
+            else conflict_free_start(pre)
+    if start is not None:
         x0 = model.start_vector(start)
         h.setSolution(x0.shape[0], np.arange(x0.shape[0], dtype=np.int32), x0)
     h.run()

@@ -184,6 +184,8 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
     True
     """
     a0, w0, const0 = np.asarray(instance.coverage), np.asarray(instance.weights), 0.0
+    # a dominating candidate may conflict where the dominated one does not
+    dominance = dominance and not instance.has_conflicts
     m = np.asarray(instance.motion_cost, dtype=float)
     n_c, n_k = m.shape
     alive = np.ones((n_c, n_k), dtype=bool)

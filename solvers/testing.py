@@ -12,7 +12,8 @@ import numpy as np
 
 from coverage_opt.model import Instance, SolveStatus, evaluate
 
-__all__ = ["random_instance", "check_solver", "small_instances"]
+__all__ = ["random_instance", "check_solver", "small_instances", "conflict_instances",
+           "check_conflicts"]
 
 
 def random_instance(n_cameras: int = 3, n_candidates: int = 4, n_points: int = 30, *,
@@ -56,6 +57,90 @@ def small_instances(count: int = 12, seed: int = 0):
     return out
 
 
+def conflict_instances(count: int = 10, seed: int = 0):
+    """Small instances of both semantics with random pairwise conflicts; the last one
+    has every selection in conflict (infeasible).
+
+    Examples
+    --------
+    >>> all(inst.has_conflicts for inst in conflict_instances(3))
+    True
+    """
+    rng = np.random.default_rng(seed)
+    out = []
+    for t, base in enumerate(small_instances(count, seed=seed + 1)):
+        n_c, n_k = base.n_cameras, base.n_candidates
+        rows = []
+        for _ in range(int(rng.integers(1, 2 * n_c * n_k + 1))):
+            i, i2 = rng.choice(n_c, 2, replace=False)
+            rows.append((int(i), int(rng.integers(n_k)), int(i2), int(rng.integers(n_k))))
+        if t % 3 == 0:
+            rows.append((0, 0, 1, 0))  # stay against stay: the greedy start conflicts
+        out.append(Instance(base.coverage, base.weights, base.motion_cost, base.budget,
+                            base.semantics, conflicts=rows))
+    base = out[0]
+    n_k = base.n_candidates
+    every = [(0, k, 1, k2) for k in range(n_k) for k2 in range(n_k)]
+    out.append(Instance(base.coverage, base.weights, base.motion_cost, None, base.semantics,
+                        conflicts=every))
+    return out
+
+
+def check_conflicts(solver, *, instances=None, exhaustive=None) -> None:
+    """The conflict part of the contract.
+
+    A solver with ``supports_conflicts`` returns conflict-free selections whose
+    objective equals :func:`~coverage_opt.model.evaluate`; an exact one equals
+    ``exhaustive`` (status ``optimal``, or ``infeasible`` with no selection when every
+    selection breaks a conflict). Any other solver refuses such instances with
+    :class:`~coverage_opt.errors.UnsupportedInstanceError`.
+    """
+    from coverage_opt.errors import UnsupportedInstanceError
+    from solvers.exhaustive import ExhaustiveSolver
+
+    if isinstance(solver, type):
+        solver = solver()
+    name = solver.name
+    ref = exhaustive or ExhaustiveSolver()
+    instances = conflict_instances() if instances is None else instances
+    for idx, inst in enumerate(instances):
+        if inst.semantics not in solver.semantics:
+            continue
+        where = f"{name} on conflict instance {idx} {inst!r}"
+        if not solver.supports_conflicts:
+            try:
+                solver.solve(inst)
+            except UnsupportedInstanceError:
+                continue
+            raise AssertionError(f"{where}: accepted conflicts without supports_conflicts")
+        sol = solver.solve(inst, seed=7)
+        opt = ref.solve(inst)
+        if opt.selection is None:
+            if solver.exact:
+                _assert(sol.selection is None and sol.status == SolveStatus.INFEASIBLE,
+                        f"{where}: every selection conflicts, got status {sol.status}")
+            continue
+        if sol.selection is None:
+            _assert(not solver.exact, f"{where}: exact solver found no selection "
+                                      f"(status {sol.status})")
+            continue
+        ev = evaluate(inst, sol.selection)
+        _assert(ev.feasible and ev.conflicts == 0,
+                f"{where}: selection breaks {ev.conflicts} conflict(s) or the budget")
+        _assert(abs(ev.objective - sol.objective) <= 1e-9 * max(1.0, abs(ev.objective)),
+                f"{where}: reports objective {sol.objective}, evaluate gives {ev.objective}")
+        tol = 1e-7 * max(1.0, abs(opt.objective))
+        _assert(sol.objective <= opt.objective + tol,
+                f"{where}: objective {sol.objective} exceeds the optimum {opt.objective}")
+        if solver.exact:
+            _assert(sol.status == SolveStatus.OPTIMAL, f"{where}: exact solver status {sol.status}")
+            _assert(abs(sol.objective - opt.objective) <= tol,
+                    f"{where}: exact solver found {sol.objective}, optimum is {opt.objective}")
+        if sol.bound is not None:
+            _assert(sol.bound >= opt.objective - tol,
+                    f"{where}: bound {sol.bound} is below the optimum {opt.objective}")
+
+
 def _assert(cond: bool, msg: str) -> None:
     if not cond:
         raise AssertionError(msg)
@@ -87,7 +172,8 @@ def check_solver(solver, *, instances=None, exhaustive=None, time_limit_check: b
     same answer; the instance is not modified; an exact solver's objective equals the
     exhaustive optimum; a bound, where given, is at least the optimum; an approximate
     objective never exceeds the optimum; an infeasible budget gets status
-    ``infeasible``; a time limit returns within a margin with a valid status.
+    ``infeasible``; a time limit returns within a margin with a valid status;
+    instances with conflicts are solved exactly or refused (:func:`check_conflicts`).
     """
     from solvers.exhaustive import ExhaustiveSolver
 
@@ -137,6 +223,7 @@ def check_solver(solver, *, instances=None, exhaustive=None, time_limit_check: b
         sol = solver.solve(bad)
         _assert(sol.status == SolveStatus.INFEASIBLE and sol.selection is None,
                 f"{name}: infeasible budget gave status {sol.status}")
+    check_conflicts(solver, exhaustive=ref)
     if time_limit_check:
         big = random_instance(7, 9, 400, seed=3, density=0.6)
         limit = 0.3

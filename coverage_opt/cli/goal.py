@@ -7,6 +7,7 @@ import sys
 from coverage_opt.cli.common import (
     add_scene_arg,
     emit_json,
+    nonneg_float,
     nonneg_int,
     poses_from_arg,
     positive_float,
@@ -38,7 +39,34 @@ def register(sub) -> None:
     p.add_argument("--quiet", action="store_true",
                    help="no progress bar and no per-iteration log on stderr")
     p.add_argument("-o", "--output", metavar="GOAL.json")
+    add_global_args(p)
     p.set_defaults(func=cmd_goal)
+
+
+def add_global_args(p) -> None:
+    """Options of ``goal --global``: the exact global stage before the polish."""
+    g = p.add_argument_group(
+        "global goal", "--global: every camera chooses among a grid of wall poses "
+        "reachable within the horizon (steps share the frames; no two goals closer than "
+        "d_col), solved exactly by --global-solver; the result is then polished by the "
+        "local iteration with --solver")
+    g.add_argument("--global", dest="global_goal", action="store_true",
+                   help="global goal poses: exact on the pose grid, then polished")
+    g.add_argument("--global-solver", default="bnb", metavar="NAME",
+                   help="exact solver of the global stage (default bnb; also milp-highs, cpsat)")
+    g.add_argument("--global-time-limit", type=positive_float, default=60.0, metavar="S",
+                   help="seconds for the global stage (default 60); past it the best "
+                        "selection is used and its gap reported")
+    g.add_argument("--position-step", type=positive_float, default=50.0, metavar="MM",
+                   help="spacing of the grid of positions (default 50 mm)")
+    g.add_argument("--n-rot", type=positive_int, default=3, metavar="N",
+                   help="orientation offsets per axis around the aimed one (default 3)")
+    g.add_argument("--rot-spacing", type=nonneg_float, default=0.25, metavar="RAD",
+                   help="spacing of the orientation offsets (default 0.25 rad)")
+    g.add_argument("--reserve", type=nonneg_int, default=60, metavar="FRAMES",
+                   help="frames kept back from the horizon for detours (default 60)")
+    g.add_argument("--no-polish", action="store_true",
+                   help="keep the global stage's poses as they are")
 
 
 def cmd_goal(args) -> int:
@@ -62,16 +90,51 @@ def cmd_goal(args) -> int:
         def log(line: str) -> None:
             tqdm.write(line, file=sys.stderr)
 
+    if getattr(args, "global_goal", False):
+        return _cmd_global(args, scene, poses, solver, log)
     res = find_goal_poses(scene, args.frame, poses, solver=solver, max_iter=args.max_iter,
                           config=InstanceConfig(semantics=args.semantics),
                           time_limit=args.time_limit, seed=args.seed,
                           progress=not args.quiet, log=log)
+    from coverage_opt.global_goal import local_search_block
+
+    extra = res.summary()
+    extra["search"] = local_search_block(res)
     data = poses_to_dict(res.poses, frame=res.frame, solver=res.solver,
-                         objective=res.objective_goal, extra=res.summary())
+                         objective=res.objective_goal, extra=extra)
     emit_json(data, args.output)
     if args.output:
         state = "converged" if res.converged else f"stopped at --max-iter {args.max_iter}"
         print(f"goal frame {res.frame} with {res.solver}: objective {res.objective_start:.6g} "
               f"-> {res.objective_goal:.6g} in {res.iterations} iterations ({state}), "
               f"{res.wall_time_s:.1f} s -> {args.output}")
+    return 0
+
+
+def _cmd_global(args, scene, poses, solver, log) -> int:
+    from coverage_opt.global_goal import find_global_goal
+    from coverage_opt.io import poses_to_dict
+    from problems.global_instance import GlobalConfig
+    from solvers.registry import make_solver
+
+    gsolver = make_solver(args.global_solver)
+    gcfg = GlobalConfig(position_step=args.position_step, n_rot=args.n_rot,
+                        rot_spacing=args.rot_spacing, reserve=args.reserve,
+                        semantics=args.semantics)
+    res = find_global_goal(scene, args.frame, poses, global_config=gcfg,
+                           global_solver=gsolver, global_time_limit=args.global_time_limit,
+                           solver=solver, polish=not args.no_polish, max_iter=args.max_iter,
+                           time_limit=args.time_limit, seed=args.seed, log=log)
+    data = poses_to_dict(res.poses, frame=res.frame, solver=res.solver,
+                         objective=res.objective_goal, extra=res.summary())
+    emit_json(data, args.output)
+    if args.output:
+        s = res.search
+        state = "proven optimal" if s["proven_optimal"] else (
+            f"gap {s['global_gap']:.2%}" if s["global_gap"] is not None else s["global_status"])
+        polished = s["objectives"]["polished"]
+        print(f"global goal frame {res.frame}: objective {res.objective_start:.6g} -> global "
+              f"{s['objectives']['global']:.6g} ({s['solver']}, {state}) -> polished "
+              f"{'-' if polished is None else f'{polished:.6g}'}, {s['total_steps']} of "
+              f"{s['budget_steps']:g} steps, {res.wall_time_s:.1f} s -> {args.output}")
     return 0

@@ -1,0 +1,310 @@
+"""Global goal poses: the best reachable placement, solved exactly, then polished.
+
+The local goal iteration (:func:`coverage_opt.goal.find_goal_poses`) settles on the
+first local optimum around its start. Here, on frame F:
+
+1. **global stage**: every camera chooses its goal among a dense grid of wall poses
+   (:func:`problems.global_instance.build_global_instance`): the motion cost of a
+   candidate is the number of unit interpolation steps from the camera's start, the
+   budget the horizon minus a reserve (one action per frame for all cameras
+   together, so their steps share the frames), and candidates closer than ``d_col``
+   conflict. An exact solver that handles conflicts (``bnb`` by default) solves it;
+   the result says whether the optimum is proven, or its gap at the time limit;
+2. **polish**: the local iteration at the default lattice from the global poses,
+   with each iteration's candidates restricted so that the steps from the start still
+   fit the budget (a candidate that would take a camera past its share of the slack
+   is replaced by a copy of stay).
+
+The objective of each stage is that of its poses on frame F (the all-stay objective
+of the instance built there), so the stages compare directly with the local goal.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from coverage_opt.errors import InfeasibleError, InvalidParameterError
+from coverage_opt.goal import GoalIteration, GoalResult, _resolve_collisions
+from coverage_opt.model import Instance, evaluate
+from coverage_opt.scoring import motion_terms
+
+__all__ = ["GlobalGoalResult", "find_global_goal", "random_start_poses", "local_search_block",
+           "pose_objective"]
+
+
+@dataclass
+class GlobalGoalResult(GoalResult):
+    """:class:`~coverage_opt.goal.GoalResult` of the global method.
+
+    ``poses`` and ``objective_goal`` are those after the polish (or of the global stage
+    when there is none); ``history`` is the polish's. ``global_poses`` and
+    ``global_objective`` are the global stage's; ``search`` is the goal file's
+    ``search`` block (method, densities, reserve, solvers, whether the global stage
+    is a proven optimum or its gap, objectives per stage, steps against the budget).
+    """
+
+    global_poses: np.ndarray | None = None
+    global_objective: float = float("nan")
+    search: dict[str, Any] = field(default_factory=dict)
+
+    def summary(self) -> dict[str, Any]:
+        out = super().summary()
+        out["search"] = self.search
+        return out
+
+
+def local_search_block(res: GoalResult, config=None) -> dict[str, Any]:
+    """The ``search`` block of a goal file written by the local iteration."""
+    from problems.instances import InstanceConfig
+
+    cfg = InstanceConfig() if config is None else config
+    return {"method": "local", "solver": res.solver,
+            "lattice": {"step_mm": float(cfg.step), "rot_step_rad": float(cfg.rot_step),
+                        "scales": [int(s) for s in cfg.scales]},
+            "objectives": {"start": float(res.objective_start),
+                           "local": float(res.objective_goal)}}
+
+
+def pose_objective(scene, frame: int, poses, config=None) -> float:
+    """Objective of ``poses`` on ``frame``: all-stay of the instance built there."""
+    from problems.instances import InstanceConfig, build_instance
+
+    inst = build_instance(scene, frame, poses, config=InstanceConfig() if config is None
+                          else config)
+    return float(evaluate(inst, np.zeros(inst.n_cameras, dtype=np.int64)).objective)
+
+
+def random_start_poses(scene, n_cameras: int = 6, seed=None, *, radius: float = 150.0,
+                       tilt: float = 0.3, min_distance: float = 22.5) -> np.ndarray:
+    """Seeded random start poses: positions uniform in a disc of ``radius`` mm (at
+    least ``min_distance`` apart), each looking at the scene's centre (the origin at
+    mid height) with a uniform tilt in ``[-tilt, tilt]`` per axis; z on the wall at
+    breathing offset 0.
+
+    Examples
+    --------
+    >>> from problems import make_scene
+    >>> p = random_start_poses(make_scene(frames=1, points=100), 4, seed=1)
+    >>> p.shape
+    (4, 5)
+    """
+    from problems.global_instance import aim_rotation
+
+    rng = np.random.default_rng(seed)
+    wall = scene.wall
+    pos: list = []
+    while len(pos) < n_cameras:
+        r = radius * np.sqrt(rng.random())
+        t = 2 * np.pi * rng.random()
+        p = np.array([r * np.cos(t), r * np.sin(t)])
+        if all(np.linalg.norm(p - q) >= min_distance for q in pos):
+            pos.append(p)
+    xy = np.array(pos)
+    poses = np.column_stack([xy, np.zeros(n_cameras), np.zeros(n_cameras),
+                             np.zeros(n_cameras)])
+    poses = wall.place(poses, 0.0)
+    aim = aim_rotation(poses[:, :3], np.array([0.0, 0.0, 70.0]))
+    poses[:, 3:5] = aim + rng.uniform(-tilt, tilt, (n_cameras, 2))
+    return poses
+
+
+def _restricted(inst: Instance, start, current, budget: float, trans: float) -> Instance:
+    """``inst`` with candidates that would break the step budget turned into stay."""
+    from problems.global_instance import unit_steps
+
+    cand = np.array(inst.metadata["candidates"], dtype=float)
+    n_c = cand.shape[0]
+    steps = unit_steps(start, cand, trans)                          # (N_C, N_K)
+    now = unit_steps(start, current[:, None, :], trans)[:, 0]       # (N_C,)
+    slack = budget - float(now.sum())
+    share = np.floor(max(slack, 0.0) / n_c)
+    bad = (steps - now[:, None]) > share
+    bad[:, 0] = False
+    if not bad.any():
+        return inst
+    a = np.array(inst.coverage)
+    m = np.array(inst.motion_cost)
+    ii, kk = np.nonzero(bad)
+    a[ii, kk] = a[ii, 0]
+    m[ii, kk] = m[ii, 0]
+    cand[ii, kk] = cand[ii, 0]
+    meta = dict(inst.metadata, candidates=cand.tolist())
+    return Instance(a, inst.weights, m, budget=inst.budget, semantics=inst.semantics,
+                    metadata=meta)
+
+
+def _polish(scene, frame, start, poses, budget, slv, config, max_iter, time_limit, seed, log):
+    """The local iteration from ``poses`` within the step budget (see the module)."""
+    from problems.instances import build_instance
+
+    trans = scene.d_m / 100.0
+    current = np.array(poses, dtype=float)
+    n_c = current.shape[0]
+    stay = np.zeros(n_c, dtype=np.int64)
+    inst = _restricted(build_instance(scene, frame, current, config=config), start, current,
+                       budget, trans)
+    best = (evaluate(inst, stay).objective, current.copy())
+    history: list = []
+    converged = False
+    for it in range(1, max_iter + 1):
+        if not inst.is_feasible:
+            break
+        sol = slv.solve(inst, time_limit=time_limit, seed=seed)
+        if sol.selection is None:
+            break
+        cand = np.array(inst.metadata["candidates"], dtype=float)
+        sel = _resolve_collisions(current, cand, sol.selection.copy(), config.camera.d_col)
+        ev = evaluate(inst, sel)
+        new = cand[np.arange(n_c), sel]
+        dof = [0, 1, 3, 4]
+        moved = [int(i) for i in np.flatnonzero(
+            (sel != 0) & np.any(new[:, dof] != current[:, dof], axis=1))]
+        m1, m2 = motion_terms(current, cand)
+        prev_m1, prev_m2 = m1[np.arange(n_c), sel], m2[np.arange(n_c), sel]
+        rec = GoalIteration(it, float(ev.objective), float(ev.motion_cost),
+                            [int(k) for k in sel], moved, sol.status.value,
+                            float(sol.wall_time_s))
+        history.append(rec)
+        if log is not None:
+            log(f"polish {it:3d}: objective {rec.objective:.6g}, moved "
+                f"{moved if moved else 'none'}")
+        if not moved:
+            converged = True
+            break
+        current = new
+        if rec.objective > best[0] + 1e-12 * max(1.0, abs(best[0])):
+            best = (rec.objective, current.copy())
+        inst = _restricted(build_instance(scene, frame, current, prev_m1=prev_m1,
+                                          prev_m2=prev_m2, config=config),
+                           start, current, budget, trans)
+    final = evaluate(inst, stay).objective
+    if best[0] > final + 1e-12 * max(1.0, abs(final)):
+        return best[1], float(best[0]), history, converged, True
+    return current, float(final), history, converged, False
+
+
+def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
+                     global_solver="bnb", global_time_limit: float | None = 60.0,
+                     solver="bnb", polish: bool = True, max_iter: int = 200, config=None,
+                     time_limit: float | None = None, seed: int | None = None,
+                     log: Callable[[str], None] | None = None) -> GlobalGoalResult:
+    """Global goal poses for ``frame``: exact on the global instance, then polished.
+
+    Parameters
+    ----------
+    scene : problems.scene.Scene
+    frame : int
+    start_poses : array_like (N_C, 5), optional
+        Default: the Table 1 initial poses.
+    global_config : problems.global_instance.GlobalConfig, optional
+        Grid densities, reserve, horizon.
+    global_solver : str or Solver
+        An exact solver that handles conflicts (``bnb``, ``milp-highs``, ``cpsat``).
+    global_time_limit : float or None
+        Seconds for the global stage; past it the best selection found is used and its
+        gap reported.
+    solver : str or Solver
+        Solver of the polish (any registered one).
+    polish : bool
+        Run the polish.
+    max_iter, config, time_limit, seed
+        Of the polish, as in :func:`coverage_opt.goal.find_goal_poses`.
+    log : callable, optional
+        One line per stage and polish iteration.
+
+    Returns
+    -------
+    GlobalGoalResult
+
+    Examples
+    --------
+    >>> from problems import make_scene
+    >>> from problems.global_instance import GlobalConfig
+    >>> scene = make_scene(frames=300, points=300)
+    >>> res = find_global_goal(scene, 299, global_config=GlobalConfig(position_step=100))
+    >>> res.search["method"], res.objective_goal >= res.global_objective - 1e-9
+    ('global', True)
+    """
+    from problems.global_instance import GlobalConfig, build_global_instance, unit_steps
+    from problems.instances import InstanceConfig
+    from problems.table1 import initial_poses
+    from solvers.base import Solver
+    from solvers.registry import make_solver
+
+    if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) \
+            or max_iter < 1:
+        raise InvalidParameterError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    gcfg = GlobalConfig() if global_config is None else global_config
+    gslv = global_solver if isinstance(global_solver, Solver) else make_solver(str(global_solver))
+    pslv = solver if isinstance(solver, Solver) else make_solver(str(solver))
+    if not gslv.supports_conflicts:
+        raise InvalidParameterError(
+            f"global solver {gslv.name!r} does not handle conflicts; use bnb, milp-highs "
+            "or cpsat")
+    config = replace(InstanceConfig(semantics=gcfg.semantics) if config is None else config,
+                     avoid_collisions=True)
+    frame = scene.check_frame(frame)
+    t0 = time.perf_counter()
+    poses = initial_poses(scene.wall) if start_poses is None else start_poses
+    inst = build_global_instance(scene, frame, poses, gcfg)
+    start = np.array(inst.metadata["poses"], dtype=float)
+    t_build = time.perf_counter() - t0
+    if log is not None:
+        log(f"global instance: {inst.n_cameras} cameras x {inst.n_candidates} candidates x "
+            f"{inst.n_points} points, {len(inst.conflicts)} conflicts, budget "
+            f"{inst.budget:g} steps ({t_build:.1f} s)")
+    sol = gslv.solve(inst, time_limit=global_time_limit, seed=seed)
+    if sol.selection is None:
+        raise InfeasibleError(
+            f"global stage: solver {gslv.name!r} found no selection (status {sol.status.value})")
+    cand = np.array(inst.metadata["candidates"], dtype=float)
+    n_c = cand.shape[0]
+    gposes = cand[np.arange(n_c), sol.selection]
+    obj_start = pose_objective(scene, frame, start, config)
+    g_obj = pose_objective(scene, frame, gposes, config)
+    proven = sol.status.value == "optimal"
+    if log is not None:
+        state = "proven optimal" if proven else (
+            f"{sol.status.value}, gap {sol.gap:.2%}" if sol.gap is not None else
+            sol.status.value)
+        log(f"global stage with {gslv.name}: objective {g_obj:.6g} ({state}, "
+            f"{sol.wall_time_s:.1f} s)")
+    trans = scene.d_m / 100.0
+    history: list = []
+    converged, best_kept = True, False
+    final, final_obj = gposes, g_obj
+    if polish:
+        final, final_obj, history, converged, best_kept = _polish(
+            scene, frame, start, gposes, float(inst.budget), pslv, config, max_iter,
+            time_limit, seed, log)
+    steps = unit_steps(start, final[:, None, :], trans)[:, 0]
+    search = {
+        "method": "global",
+        "densities": gcfg.densities(),
+        "candidates_per_camera": int(inst.n_candidates),
+        "reserve": int(gcfg.reserve),
+        "horizon": int(inst.metadata["horizon"]),
+        "budget_steps": float(inst.budget),
+        "solver": gslv.name,
+        "polish_solver": pslv.name if polish else None,
+        "global_status": sol.status.value,
+        "proven_optimal": bool(proven),
+        "global_bound": sol.bound,
+        "global_gap": sol.gap,
+        "global_time_s": float(sol.wall_time_s),
+        "build_time_s": float(t_build),
+        "objectives": {"start": float(obj_start), "global": float(g_obj),
+                       "polished": float(final_obj) if polish else None},
+        "steps": [int(s) for s in steps],
+        "total_steps": int(steps.sum()),
+    }
+    return GlobalGoalResult(
+        poses=np.array(final), start_poses=start, frame=int(frame), solver=pslv.name,
+        objective_start=float(obj_start), objective_goal=float(final_obj), history=history,
+        converged=converged, best_kept=best_kept, wall_time_s=time.perf_counter() - t0,
+        global_poses=gposes, global_objective=float(g_obj), search=search)

@@ -1,0 +1,289 @@
+"""The global goal instance: every camera chooses among a dense set of wall poses.
+
+The local goal iteration (:func:`coverage_opt.goal.find_goal_poses`) only ever looks
+one lattice step around the current poses. Here each camera chooses its goal at once
+among a grid of candidate poses on the wall:
+
+- positions: a square grid of spacing ``position_step`` over the footprint
+  (``|x|, |y| <= bound`` and on the wall sphere), centred on the origin;
+- orientations: at each position, the orientation that looks at the weighted centre
+  of the frame's points (weights ``W`` of eq. 2: the tissue near the tool) plus a
+  ``n_rot x n_rot`` grid of offsets of ``rot_spacing`` rad in (Q_X, Q_Y) around it.
+
+Candidate 0 of every camera is its start pose (stay). Interpolation moves one camera
+by one unit step per frame (``d_M / 100`` mm or ``pi / 100`` rad), so the motion cost
+of a candidate is the number of unit steps from the camera's start (as
+:func:`coverage_opt.interpolation.base.steps_to_goal` counts them) and the budget is
+the horizon minus a reserve: the cameras' steps share the frames left. Candidates
+that no budget can afford are dropped; rows of different length are padded with
+copies of stay. Two cameras whose candidates lie closer than ``d_col`` conflict
+(``Instance.conflicts``). Among the candidates of one camera at the same position
+(which conflict with the same candidates of the others), one whose coverage is at
+most another's on every point at no fewer steps is dropped.
+
+The coverage of all distinct poses is computed once with the shared kernel
+(:func:`coverage_opt.scoring.coverage_matrix`, blocked) and indexed per camera.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from coverage_opt.errors import InvalidParameterError
+from coverage_opt.geometry import CameraModel, optical_axis
+from coverage_opt.model import Instance
+from coverage_opt.scoring import coverage_matrix, tool_weights
+from problems.instances import check_poses
+from problems.scene import Scene
+
+__all__ = ["GlobalConfig", "global_candidates", "build_global_instance", "unit_steps",
+           "aim_rotation"]
+
+
+@dataclass(frozen=True)
+class GlobalConfig:
+    """How the global goal instance is built.
+
+    Parameters
+    ----------
+    position_step : float
+        Spacing (mm) of the grid of positions over the footprint.
+    n_rot : int
+        Orientation offsets per axis (odd keeps the aimed orientation itself).
+    rot_spacing : float
+        Spacing (rad) of the orientation offsets.
+    reserve : int
+        Frames kept back from the horizon for detours around other cameras.
+    horizon : int or None
+        Frames (one action each) the cameras have to reach their goals; None: the
+        scene's frame count (what ``interpolate`` runs).
+    camera : CameraModel
+    eps : float
+        Weight cap distance of ``W`` (mm).
+    semantics : {"binary", "soft"}
+    dominance : bool
+        Drop same-position candidates dominated in coverage and steps.
+    symmetry : bool
+        Add the exchange conflicts that break the symmetry between cameras (see
+        :func:`build_global_instance`); they keep the optimum.
+    """
+
+    position_step: float = 50.0
+    n_rot: int = 3
+    rot_spacing: float = 0.25
+    reserve: int = 60
+    horizon: int | None = None
+    camera: CameraModel = field(default_factory=CameraModel)
+    eps: float = 10.0
+    semantics: str = "binary"
+    dominance: bool = True
+    symmetry: bool = True
+
+    def __post_init__(self):
+        if not (np.isfinite(self.position_step) and self.position_step > 0):
+            raise InvalidParameterError(
+                f"position_step must be > 0 mm, got {self.position_step!r}")
+        if isinstance(self.n_rot, bool) or not isinstance(self.n_rot, (int, np.integer)) \
+                or self.n_rot < 1:
+            raise InvalidParameterError(f"n_rot must be an integer >= 1, got {self.n_rot!r}")
+        if not (np.isfinite(self.rot_spacing) and self.rot_spacing >= 0):
+            raise InvalidParameterError(
+                f"rot_spacing must be >= 0 rad, got {self.rot_spacing!r}")
+        if isinstance(self.reserve, bool) or not isinstance(self.reserve, (int, np.integer)) \
+                or self.reserve < 0:
+            raise InvalidParameterError(f"reserve must be an integer >= 0, got {self.reserve!r}")
+        if self.horizon is not None and (isinstance(self.horizon, bool) or not isinstance(
+                self.horizon, (int, np.integer)) or self.horizon < 1):
+            raise InvalidParameterError(
+                f"horizon must be an integer >= 1 or None, got {self.horizon!r}")
+
+    def densities(self) -> dict:
+        """The grid densities, as goal files record them."""
+        return {"position_step_mm": float(self.position_step), "n_rot": int(self.n_rot),
+                "rot_spacing_rad": float(self.rot_spacing)}
+
+
+def unit_steps(start, poses, trans: float, rot: float = float(np.pi / 100)) -> np.ndarray:
+    """Unit steps from ``start (N_C, 5)`` to ``poses (N_C, ..., 5)``: the sum over x, y,
+    Q_X, Q_Y of ``|rint(diff / step)|`` (shape ``poses.shape[:-1]``)."""
+    start = np.asarray(start, dtype=float)
+    poses = np.asarray(poses, dtype=float)
+    shape = (start.shape[0],) + (1,) * (poses.ndim - 2) + (5,)
+    diff = poses - start.reshape(shape)
+    per = np.array([trans, trans, rot, rot])
+    return np.abs(np.rint(diff[..., [0, 1, 3, 4]] / per)).sum(axis=-1).astype(np.int64)
+
+
+def aim_rotation(pos, target) -> np.ndarray:
+    """(Q_X, Q_Y) whose optical axis at ``pos (..., 3)`` points at ``target (3,)``."""
+    d = np.asarray(target, dtype=float) - np.asarray(pos, dtype=float)
+    d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+    # d = (-sin Q_X, -sin Q_Y cos Q_X, -cos Q_Y cos Q_X)
+    qx = np.arcsin(np.clip(-d[..., 0], -1.0, 1.0))
+    qy = np.arctan2(-d[..., 1], -d[..., 2])
+    return np.stack([qx, qy], axis=-1)
+
+
+def global_candidates(scene: Scene, frame: int, config: GlobalConfig = GlobalConfig()):
+    """The shared grid of candidate poses ``(M, 5)`` on the wall at ``frame``."""
+    t = scene.check_frame(frame)
+    wall = scene.wall
+    off = float(scene.wall_offset[t])
+    half = int(np.floor(wall.bound / config.position_step + 1e-9))
+    ticks = config.position_step * np.arange(-half, half + 1)
+    gx, gy = np.meshgrid(ticks, ticks, indexing="ij")
+    gx, gy = gx.ravel(), gy.ravel()
+    # inside the footprint and strictly inside the sphere (an action there is legal)
+    keep = gx**2 + gy**2 < wall.radius**2 - 1.0
+    gx, gy = gx[keep], gy[keep]
+    pos = np.column_stack([gx, gy, wall.height(gx, gy, off)])
+    fr = scene.frame(t)
+    w = tool_weights(fr["points"], fr["tool_tip"], config.eps)
+    target = (w[:, None] * fr["points"]).sum(axis=0) / w.sum()
+    aim = aim_rotation(pos, target)
+    offs = config.rot_spacing * (np.arange(config.n_rot) - (config.n_rot - 1) / 2.0)
+    ox, oy = np.meshgrid(offs, offs, indexing="ij")
+    ox, oy = ox.ravel(), oy.ravel()
+    n_pos, n_rot = pos.shape[0], ox.size
+    cand = np.zeros((n_pos, n_rot, 5))
+    cand[:, :, :3] = pos[:, None, :]
+    cand[:, :, 3] = aim[:, None, 0] + ox[None, :]
+    cand[:, :, 4] = aim[:, None, 1] + oy[None, :]
+    return cand.reshape(-1, 5)
+
+
+def _dominated_same_position(a: np.ndarray, steps: np.ndarray, pos_id: np.ndarray):
+    """Mask of candidates (rows of ``a``) dominated by another of the same position."""
+    out = np.zeros(a.shape[0], dtype=bool)
+    for p in np.unique(pos_id):
+        idx = np.flatnonzero(pos_id == p)
+        if idx.size < 2:
+            continue
+        sub = a[idx]
+        geq = np.all(sub[None, :, :] >= sub[:, None, :], axis=2)   # q covers what p covers
+        cheaper = steps[idx][None, :] <= steps[idx][:, None]
+        dom = geq & cheaper
+        np.fill_diagonal(dom, False)
+        twin = dom & dom.T
+        lower = np.arange(idx.size)[None, :] < np.arange(idx.size)[:, None]
+        beaten = (dom & ~twin) | (twin & lower)
+        out[idx[beaten.any(axis=1)]] = True
+    return out
+
+
+def build_global_instance(scene: Scene, frame: int, start_poses,
+                          config: GlobalConfig = GlobalConfig()) -> Instance:
+    """The global goal instance of ``frame`` from ``start_poses (N_C, 5)``.
+
+    Motion cost = unit steps from the start, budget = horizon - reserve, conflicts
+    between candidates closer than ``d_col``. ``metadata["candidates"]`` holds the
+    candidate poses ``(N_C, N_K, 5)`` (z on the wall at ``frame``) and
+    ``metadata["poses"]`` the start poses placed likewise.
+
+    Examples
+    --------
+    >>> from problems import make_scene, initial_poses
+    >>> scene = make_scene(frames=2, points=300)
+    >>> inst = build_global_instance(scene, 1, initial_poses(), GlobalConfig(position_step=100))
+    >>> inst.n_cameras, inst.has_conflicts
+    (6, True)
+    """
+    t = scene.check_frame(frame)
+    wall = scene.wall
+    off = float(scene.wall_offset[t])
+    start = wall.place(check_poses(start_poses, wall.bound, "start poses"), off)
+    n_c = start.shape[0]
+    horizon = scene.n_frames if config.horizon is None else int(config.horizon)
+    budget = float(horizon - config.reserve)
+    if budget < 0:
+        raise InvalidParameterError(
+            f"reserve {config.reserve} exceeds the horizon of {horizon} frames")
+    trans = scene.d_m / 100.0
+    grid = global_candidates(scene, t, config)
+    n_grid = grid.shape[0]
+    n_rot = config.n_rot**2
+    fr = scene.frame(t)
+    poses_all = np.concatenate([start, grid])
+    axis = optical_axis(poses_all[:, 3], poses_all[:, 4])
+    a_all = np.clip(coverage_matrix(poses_all[:, :3], axis, fr["points"], fr["normals"],
+                                    config.camera), 0.0, 1.0)
+    steps_all = unit_steps(start, np.repeat(grid[None], n_c, axis=0), trans)  # (N_C, M)
+    pos_id = np.arange(n_grid) // n_rot
+    rows = []
+    for i in range(n_c):
+        ok = steps_all[i] <= budget
+        if config.dominance:
+            sub = np.flatnonzero(ok)
+            dom = _dominated_same_position(a_all[n_c + sub], steps_all[i, sub], pos_id[sub])
+            ok[sub[dom]] = False
+        rows.append(np.flatnonzero(ok))
+    n_k = 1 + max(r.size for r in rows)
+    # index into poses_all: 0..N_C-1 the starts, N_C + g the grid pose g
+    idx = np.empty((n_c, n_k), dtype=np.int64)
+    for i in range(n_c):
+        idx[i] = i  # padding: copies of stay
+        idx[i, 1:1 + rows[i].size] = n_c + rows[i]
+    cand = poses_all[idx]                                        # (N_C, N_K, 5)
+    a = a_all[idx]                                               # (N_C, N_K, N_P)
+    m = unit_steps(start, cand, trans).astype(float)
+    m[:, 0] = 0.0
+    conflicts = _conflicts(cand, config.camera.d_col)
+    if config.symmetry:
+        conflicts = np.concatenate([conflicts, _symmetry_conflicts(idx, m, n_c)])
+    w = tool_weights(fr["points"], fr["tool_tip"], config.eps)
+    cfg = asdict(config)
+    meta = {
+        "kind": "global", "scene": scene.name, "scene_metadata": dict(scene.metadata),
+        "frame": int(t), "poses": start.tolist(), "candidates": cand.tolist(),
+        "config": cfg, "horizon": horizon, "step_mm": trans,
+        "grid_candidates": int(n_grid), "candidates_per_camera": [int(r.size) + 1 for r in rows],
+    }
+    return Instance(a, w, m, budget=budget, semantics=config.semantics, metadata=meta,
+                    conflicts=conflicts)
+
+
+def _symmetry_conflicts(idx: np.ndarray, steps: np.ndarray, n_c: int) -> np.ndarray:
+    """Exchange conflicts: rows ``(i, k, i2, k2)``, ``i < i2``, for grid poses
+    ``a = idx[i, k] != b = idx[i2, k2]`` that both cameras can take and whose exchange
+    (``i`` at ``b``, ``i2`` at ``a``) costs fewer steps, or as many with ``a > b``."""
+    out = []
+    for i in range(n_c):
+        for i2 in range(i + 1, n_c):
+            # positions of each grid pose in the other camera's row (-1: not a candidate)
+            gi, gi2 = idx[i], idx[i2]
+            real_i = np.flatnonzero(gi >= n_c)
+            real_i2 = np.flatnonzero(gi2 >= n_c)
+            if not (real_i.size and real_i2.size):
+                continue
+            at_i = {int(g): int(k) for k, g in zip(real_i, gi[real_i], strict=True)}
+            at_i2 = {int(g): int(k) for k, g in zip(real_i2, gi2[real_i2], strict=True)}
+            # i at k (pose a), i2 at k2 (pose b); the exchange needs b for i and a for i2
+            k_of_b = np.array([at_i.get(int(g), -1) for g in gi2])          # (n_k,) for k2
+            k2_of_a = np.array([at_i2.get(int(g), -1) for g in gi])         # (n_k,) for k
+            ok = (k2_of_a[:, None] >= 0) & (k_of_b[None, :] >= 0)
+            ok &= gi[:, None] != gi2[None, :]
+            ok &= (gi[:, None] >= n_c) & (gi2[None, :] >= n_c)
+            cur = steps[i][:, None] + steps[i2][None, :]
+            swapped = steps[i][np.maximum(k_of_b, 0)][None, :] + \
+                steps[i2][np.maximum(k2_of_a, 0)][:, None]
+            bad = ok & ((swapped < cur - 0.5) | ((np.abs(swapped - cur) < 0.5)
+                                                 & (gi[:, None] > gi2[None, :])))
+            k, k2 = np.nonzero(bad)
+            if k.size:
+                out.append(np.column_stack([np.full(k.size, i), k, np.full(k.size, i2), k2]))
+    return np.concatenate(out) if out else np.zeros((0, 4), dtype=np.int64)
+
+
+def _conflicts(cand: np.ndarray, d_col: float) -> np.ndarray:
+    """Rows ``(i, k, i2, k2)``, ``i < i2``, of candidates closer than ``d_col``."""
+    n_c = cand.shape[0]
+    out = []
+    for i in range(n_c):
+        for i2 in range(i + 1, n_c):
+            d = np.linalg.norm(cand[i][:, None, :3] - cand[i2][None, :, :3], axis=2)
+            k, k2 = np.nonzero(d < d_col)
+            if k.size:
+                out.append(np.column_stack([np.full(k.size, i), k, np.full(k.size, i2), k2]))
+    return np.concatenate(out) if out else np.zeros((0, 4), dtype=np.int64)
