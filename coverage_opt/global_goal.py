@@ -113,9 +113,10 @@ def random_start_poses(scene, n_cameras: int = 6, seed=None, *, radius: float = 
     return poses
 
 
-def _restricted(inst: Instance, start, current, budget: float, trans: float) -> Instance:
-    """``inst`` with candidates that would break the step budget turned into stay."""
-    from problems.global_instance import unit_steps
+def _restricted(inst: Instance, start, current, budget: float, trans: float, wall) -> Instance:
+    """``inst`` with candidates that would break the step budget, or that the step
+    lattice cannot reach, turned into stay."""
+    from problems.global_instance import lattice_reachable, unit_steps
 
     cand = np.array(inst.metadata["candidates"], dtype=float)
     n_c = cand.shape[0]
@@ -123,7 +124,7 @@ def _restricted(inst: Instance, start, current, budget: float, trans: float) -> 
     now = unit_steps(start, current[:, None, :], trans)[:, 0]       # (N_C,)
     slack = budget - float(now.sum())
     share = np.floor(max(slack, 0.0) / n_c)
-    bad = (steps - now[:, None]) > share
+    bad = ((steps - now[:, None]) > share) | ~lattice_reachable(start, cand, trans, wall)
     bad[:, 0] = False
     if not bad.any():
         return inst
@@ -147,7 +148,7 @@ def _polish(scene, frame, start, poses, budget, slv, config, max_iter, time_limi
     n_c = current.shape[0]
     stay = np.zeros(n_c, dtype=np.int64)
     inst = _restricted(build_instance(scene, frame, current, config=config), start, current,
-                       budget, trans)
+                       budget, trans, scene.wall)
     best = (evaluate(inst, stay).objective, current.copy())
     history: list = []
     converged = False
@@ -181,7 +182,7 @@ def _polish(scene, frame, start, poses, budget, slv, config, max_iter, time_limi
             best = (rec.objective, current.copy())
         inst = _restricted(build_instance(scene, frame, current, prev_m1=prev_m1,
                                           prev_m2=prev_m2, config=config),
-                           start, current, budget, trans)
+                           start, current, budget, trans, scene.wall)
     final = evaluate(inst, stay).objective
     if best[0] > final + 1e-12 * max(1.0, abs(final)):
         return best[1], float(best[0]), history, converged, True

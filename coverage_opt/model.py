@@ -253,7 +253,9 @@ def _check_conflicts(conflicts, n_c: int, n_k: int) -> np.ndarray | None:
     c[swap] = c[swap][:, [2, 3, 0, 1]]
     # one integer key per row: a 1-D unique is much faster than unique(axis=0)
     key = ((c[:, 0] * n_k + c[:, 1]) * n_c + c[:, 2]) * n_k + c[:, 3]
-    key = np.unique(key)
+    key.sort()
+    if key.size > 1:
+        key = key[np.concatenate([[True], key[1:] != key[:-1]])]
     key, k2 = np.divmod(key, n_k)
     key, i2 = np.divmod(key, n_c)
     i, k = np.divmod(key, n_k)

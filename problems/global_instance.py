@@ -15,7 +15,8 @@ by one unit step per frame (``d_M / 100`` mm or ``pi / 100`` rad), so the motion
 of a candidate is the number of unit steps from the camera's start (as
 :func:`coverage_opt.interpolation.base.steps_to_goal` counts them) and the budget is
 the horizon minus a reserve: the cameras' steps share the frames left. Candidates
-that no budget can afford are dropped; rows of different length are padded with
+that no budget can afford, or whose nearest point on the camera's step lattice lies
+outside the bounds (the interpolation could not end within half a step), are dropped; rows of different length are padded with
 copies of stay. Two cameras whose candidates lie closer than ``d_col`` conflict
 (``Instance.conflicts``). Among the candidates of one camera at the same position
 (which conflict with the same candidates of the others), one whose coverage is at
@@ -39,7 +40,7 @@ from problems.instances import check_poses
 from problems.scene import Scene
 
 __all__ = ["GlobalConfig", "global_candidates", "build_global_instance", "unit_steps",
-           "aim_rotation"]
+           "aim_rotation", "lattice_reachable"]
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,21 @@ def unit_steps(start, poses, trans: float, rot: float = float(np.pi / 100)) -> n
     diff = poses - start.reshape(shape)
     per = np.array([trans, trans, rot, rot])
     return np.abs(np.rint(diff[..., [0, 1, 3, 4]] / per)).sum(axis=-1).astype(np.int64)
+
+
+def lattice_reachable(start, poses, trans: float, wall, rot: float = float(np.pi / 100)):
+    """Whether each camera can end within half a step of ``poses (N_C, ..., 5)`` from
+    ``start (N_C, 5)``: the nearest point of its step lattice (start plus whole steps)
+    must lie inside the bounds and on the wall sphere, where actions are legal."""
+    start = np.asarray(start, dtype=float)
+    poses = np.asarray(poses, dtype=float)
+    shape = (start.shape[0],) + (1,) * (poses.ndim - 2)
+    n_x = np.rint((poses[..., 0] - start[:, 0].reshape(shape)) / trans)
+    n_y = np.rint((poses[..., 1] - start[:, 1].reshape(shape)) / trans)
+    x = start[:, 0].reshape(shape) + n_x * trans
+    y = start[:, 1].reshape(shape) + n_y * trans
+    return ((np.abs(x) <= wall.bound + 1e-9) & (np.abs(y) <= wall.bound + 1e-9)
+            & (x**2 + y**2 <= wall.radius**2))
 
 
 def aim_rotation(pos, target) -> np.ndarray:
@@ -212,8 +228,9 @@ def build_global_instance(scene: Scene, frame: int, start_poses,
     steps_all = unit_steps(start, np.repeat(grid[None], n_c, axis=0), trans)  # (N_C, M)
     pos_id = np.arange(n_grid) // n_rot
     rows = []
+    reach = lattice_reachable(start, np.repeat(grid[None], n_c, axis=0), trans, wall)
     for i in range(n_c):
-        ok = steps_all[i] <= budget
+        ok = (steps_all[i] <= budget) & reach[i]
         if config.dominance:
             sub = np.flatnonzero(ok)
             dom = _dominated_same_position(a_all[n_c + sub], steps_all[i, sub], pos_id[sub])

@@ -1,0 +1,206 @@
+"""Global goal poses: the grid instance, its exact stage, the polish, files, the command."""
+
+import json
+
+import numpy as np
+import pytest
+
+from coverage_opt.cli import main
+from coverage_opt.errors import InvalidFileError, InvalidParameterError
+from coverage_opt.global_goal import (
+    find_global_goal,
+    local_search_block,
+    pose_objective,
+    random_start_poses,
+)
+from coverage_opt.goal import find_goal_poses
+from coverage_opt.interpolation.base import Steps, run_interpolation, steps_to_goal
+from coverage_opt.interpolation.registry import make_interpolator
+from coverage_opt.io import goal_search, load_poses, poses_from_dict, poses_to_dict, read_json
+from coverage_opt.model import Instance
+from problems import initial_poses, make_scene
+from problems.global_instance import (
+    GlobalConfig,
+    build_global_instance,
+    lattice_reachable,
+    unit_steps,
+)
+from problems.scene import save_scene
+from solvers import make_solver
+
+COARSE = GlobalConfig(position_step=100.0)
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return make_scene(seed=0, points=400)
+
+
+@pytest.fixture(scope="module")
+def result(scene):
+    return find_global_goal(scene, scene.n_frames - 1, global_config=COARSE,
+                            global_time_limit=3.0, solver="greedy")
+
+
+def test_defaults_give_at_least_200_reachable_candidates(scene):
+    inst = build_global_instance(scene, scene.n_frames - 1, initial_poses(scene.wall))
+    assert min(inst.metadata["candidates_per_camera"]) >= 200
+    assert inst.has_conflicts
+    assert inst.budget == scene.n_frames - GlobalConfig().reserve
+    # every candidate is reachable alone: its steps fit the budget
+    assert inst.motion_cost.max() <= inst.budget
+
+
+def test_costs_are_interpolation_steps_and_conflicts_cover_collisions(scene):
+    frame = scene.n_frames - 1
+    inst = build_global_instance(scene, frame, initial_poses(scene.wall), COARSE)
+    cand = np.array(inst.metadata["candidates"])
+    start = np.array(inst.metadata["poses"])
+    steps = Steps.for_scene(scene)
+    for k in (0, 5, inst.n_candidates - 1):
+        goal = cand[:, k]
+        assert np.array_equal(np.abs(steps_to_goal(start, goal, steps)).sum(axis=1),
+                              inst.motion_cost[:, k])
+    assert np.array_equal(unit_steps(start, cand, steps.trans), inst.motion_cost)
+    # the step lattice can end within half a step of every candidate, inside the bounds
+    assert lattice_reachable(start, cand, steps.trans, scene.wall).all()
+    # any two candidates closer than d_col conflict
+    d_col = COARSE.camera.d_col
+    for i, i2 in ((0, 1), (2, 5)):
+        d = np.linalg.norm(cand[i][:, None, :3] - cand[i2][None, :, :3], axis=2)
+        assert np.all(inst.conflict_matrix(i, i2)[d < d_col])
+    # the coverage is the kernel's at the candidate poses
+    from problems import build_instance
+    k = 7
+    direct = build_instance(scene, frame, cand[:, k])
+    assert np.allclose(inst.coverage[:, k], direct.coverage[:, 0])
+
+
+def test_exchange_conflicts_keep_the_optimum():
+    tiny = make_scene(seed=3, frames=120, points=150)
+    start = initial_poses(tiny.wall)[:3]
+    cfg = GlobalConfig(position_step=100.0, n_rot=1, reserve=20)
+    full = build_global_instance(tiny, 119, start, cfg)
+    plain = build_global_instance(tiny, 119, start, GlobalConfig(
+        position_step=100.0, n_rot=1, reserve=20, symmetry=False))
+    assert len(full.conflicts) > len(plain.conflicts)
+    ex = make_solver("exhaustive")
+    assert ex.solve(full).objective == pytest.approx(ex.solve(plain).objective, abs=1e-12)
+    # and a tight budget, where the exchange's cost matters
+    tight = [Instance(x.coverage, x.weights, x.motion_cost, budget=60.0,
+                      conflicts=x.conflicts) for x in (full, plain)]
+    assert ex.solve(tight[0]).objective == pytest.approx(ex.solve(tight[1]).objective,
+                                                         abs=1e-12)
+
+
+def test_global_goal_stages_and_search_block(scene, result):
+    frame = scene.n_frames - 1
+    s = result.search
+    assert s["method"] == "global" and s["solver"] == "bnb"
+    assert s["densities"] == COARSE.densities() and s["reserve"] == COARSE.reserve
+    assert s["proven_optimal"] == (s["global_status"] == "optimal")
+    obj = s["objectives"]
+    assert obj["global"] == pytest.approx(pose_objective(scene, frame, result.global_poses))
+    assert obj["polished"] == pytest.approx(pose_objective(scene, frame, result.poses))
+    assert obj["polished"] >= obj["global"] - 1e-9 and obj["global"] >= obj["start"]
+    # the goal stays reachable: steps within the budget, no two goals collide
+    assert s["total_steps"] <= s["budget_steps"]
+    assert np.array_equal(unit_steps(result.start_poses, result.poses[:, None], scene.d_m / 100)[:, 0],
+                          s["steps"])
+    d = np.linalg.norm(result.poses[:, None, :3] - result.poses[None, :, :3], axis=2)
+    assert d[~np.eye(len(d), dtype=bool)].min() >= COARSE.camera.d_col
+
+
+def test_global_goal_without_polish_is_the_exact_stage(scene):
+    res = find_goal_poses(scene, scene.n_frames - 1, method="global", solver="greedy",
+                          global_config=COARSE, global_time_limit=2.0, polish=False)
+    assert np.array_equal(res.poses, res.global_poses)
+    assert res.search["objectives"]["polished"] is None and res.history == []
+
+
+def test_bad_global_options_are_refused(scene):
+    with pytest.raises(InvalidParameterError, match="does not handle conflicts"):
+        find_global_goal(scene, 10, global_solver="greedy")
+    with pytest.raises(InvalidParameterError, match="method"):
+        find_goal_poses(scene, 10, method="nearest")
+    with pytest.raises(InvalidParameterError, match="only to method='global'"):
+        find_goal_poses(scene, 10, polish=False)
+    with pytest.raises(InvalidParameterError, match="reserve"):
+        GlobalConfig(reserve=-1)
+    with pytest.raises(InvalidParameterError, match="exceeds the horizon"):
+        build_global_instance(scene, 10, initial_poses(), GlobalConfig(reserve=10_000))
+
+
+@pytest.mark.parametrize("method", ["st", "sd", "sv", "rh", "graph"])
+def test_every_interpolator_reaches_the_global_goal(scene, result, method):
+    run = run_interpolation(make_interpolator(method), scene, result.start_poses, result.poses)
+    assert run["summary"]["goal_reached"], method
+    assert run["summary"]["goal_frame"] < scene.n_frames
+
+
+@pytest.mark.slow
+def test_rl_reaches_the_global_goal(scene, result):
+    pytest.importorskip("torch")
+    run = run_interpolation(make_interpolator("rl"), scene, result.start_poses, result.poses)
+    assert run["summary"]["goal_reached"]
+
+
+def test_goal_files_carry_the_search_block(result, tmp_path):
+    data = poses_to_dict(result.poses, frame=result.frame, solver=result.solver,
+                         objective=result.objective_goal, extra=result.summary())
+    back = json.loads(json.dumps(data))
+    assert np.allclose(poses_from_dict(back), result.poses)
+    assert goal_search(back)["method"] == "global"
+    old = poses_to_dict(result.poses, frame=1)       # a file written before the block
+    assert goal_search(old) is None and poses_from_dict(old).shape == result.poses.shape
+    with pytest.raises(InvalidFileError, match="g.json.*search"):
+        poses_from_dict(dict(data, search={"method": "nearest"}), "g.json")
+
+
+def test_local_goal_file_search_block(scene):
+    res = find_goal_poses(scene, 10, solver="greedy", max_iter=3)
+    block = local_search_block(res)
+    assert block["method"] == "local" and block["objectives"]["local"] == res.objective_goal
+
+
+def test_random_start_poses_are_seeded_and_apart(scene):
+    a, b = random_start_poses(scene, 6, seed=4), random_start_poses(scene, 6, seed=4)
+    assert np.array_equal(a, b)
+    d = np.linalg.norm(a[:, None, :2] - a[None, :, :2], axis=2)
+    assert d[~np.eye(6, dtype=bool)].min() >= 22.5
+
+
+def test_goal_global_command(tmp_path, capsys):
+    scene_path = tmp_path / "scene.npz"
+    save_scene(make_scene(seed=1, frames=200, points=300), scene_path)
+    out = tmp_path / "goal.json"
+    rc = main(["goal", "--scene", str(scene_path), "--frame", "199", "--solver", "greedy",
+               "--global", "--position-step", "100", "--n-rot", "2", "--reserve", "30",
+               "--global-time-limit", "2", "--quiet", "-o", str(out)])
+    assert rc == 0
+    data = read_json(out)
+    assert data["search"]["method"] == "global" and data["search"]["reserve"] == 30
+    assert data["search"]["densities"]["n_rot"] == 2
+    assert load_poses(out).shape == (6, 5)
+    assert "global" in capsys.readouterr().out
+    local = tmp_path / "local.json"
+    assert main(["goal", "--scene", str(scene_path), "--frame", "199", "--solver", "greedy",
+                 "--max-iter", "2", "--quiet", "-o", str(local)]) == 0
+    assert read_json(local)["search"]["method"] == "local"
+    bad = tmp_path / "bad.json"
+    rc = main(["goal", "--scene", str(scene_path), "--frame", "199", "--solver", "greedy",
+               "--global", "--global-solver", "greedy", "--quiet", "-o", str(bad)])
+    assert rc == 1 and not bad.exists()
+    assert "conflicts" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_global_goal_beats_the_local_goals_on_the_built_in_scene():
+    full = make_scene(seed=0)
+    res = find_global_goal(full, 561, global_time_limit=60.0)
+    local = find_goal_poses(full, 561, solver="bnb").objective_goal
+    assert res.objective_goal >= 1.05 * local
+    for seed in range(10):
+        start = random_start_poses(full, 6, seed=seed)
+        assert res.objective_goal >= find_goal_poses(full, 561, start, solver="bnb").objective_goal
+
