@@ -9,7 +9,9 @@ first local optimum around its start. Here, on frame F:
    budget the horizon minus a reserve (one action per frame for all cameras
    together, so their steps share the frames), and candidates closer than ``d_col``
    conflict. An exact solver that handles conflicts (``bnb`` by default) solves it;
-   the result says whether the optimum is proven, or its gap at the time limit;
+   the result says whether the optimum is proven, or its gap at the time limit; an
+   unproven incumbent is then improved by moves of one or two cameras at once
+   (:func:`pair_moves`, a few seconds);
 2. **polish**: the local iteration at the default lattice from the global poses,
    with each iteration's candidates restricted so that the steps from the start still
    fit the budget (a candidate that would take a camera past its share of the slack
@@ -34,7 +36,7 @@ from coverage_opt.model import Instance, evaluate
 from coverage_opt.scoring import motion_terms
 
 __all__ = ["GlobalGoalResult", "find_global_goal", "random_start_poses", "local_search_block",
-           "pose_objective"]
+           "pose_objective", "pair_moves"]
 
 
 @dataclass
@@ -139,6 +141,71 @@ def _restricted(inst: Instance, start, current, budget: float, trans: float, wal
                     metadata=meta)
 
 
+def pair_moves(inst: Instance, selection, *, time_limit: float = 10.0, top: int = 24):
+    """Improve a feasible selection of an instance with conflicts by moves of one or two
+    cameras at once (the best move each round) until none gains or ``time_limit``.
+
+    For each pair of cameras, the ``top`` candidates of the first (ranked with the
+    second at its current candidate) are tried against every candidate of the
+    second; moves that break the budget or a conflict are skipped. The result is
+    never worse than ``selection``.
+    """
+    sel = np.array(selection, dtype=np.int64)
+    t_end = time.perf_counter() + time_limit
+    a, w = inst.coverage, inst.weights
+    n_c, n_k = inst.n_cameras, inst.n_candidates
+    cost = inst.motion_cost
+    budget = np.inf if inst.budget is None else inst.budget + 1e-9
+    conf = {(i, t): inst.conflict_matrix(i, t) for i in range(n_c) for t in range(n_c)
+            if t != i} if inst.has_conflicts else {}
+
+    def value(sums):
+        return (sums >= 2.0 - 1e-9) @ w if inst.semantics == "binary" \
+            else np.minimum(1.0, 0.5 * sums) @ w
+
+    def allowed(i, sel_, skip=()):
+        ok = np.ones(n_k, dtype=bool)
+        for t in range(n_c):
+            if t != i and t not in skip and (i, t) in conf:
+                ok &= ~conf[(i, t)][:, sel_[t]]
+        return ok
+
+    cur = float(value(a[np.arange(n_c), sel].sum(axis=0)))
+    improved = True
+    while improved and time.perf_counter() < t_end:
+        improved = False
+        sums = a[np.arange(n_c), sel].sum(axis=0)
+        spent = float(cost[np.arange(n_c), sel].sum())
+        best = (cur + 1e-12 * max(1.0, abs(cur)), None)
+        for i in range(n_c):
+            for i2 in range(i + 1, n_c):
+                if time.perf_counter() >= t_end:
+                    break
+                rest = sums - a[i, sel[i]] - a[i2, sel[i2]]
+                left = budget - (spent - cost[i, sel[i]] - cost[i2, sel[i2]])
+                ok1 = allowed(i, sel, skip=(i2,)) & (cost[i] <= left)
+                single = np.where(ok1, value(rest + a[i2, sel[i2]] + a[i]), -np.inf)
+                for k in np.argsort(-single, kind="stable")[:top]:
+                    if not np.isfinite(single[k]):
+                        break
+                    trial = sel.copy()
+                    trial[i] = k
+                    ok2 = allowed(i2, trial) & (cost[i2] <= left - cost[i, k])
+                    if not ok2.any():
+                        continue
+                    vals = np.where(ok2, value(rest[None, :] + a[i, k][None, :] + a[i2]),
+                                    -np.inf)
+                    k2 = int(np.argmax(vals))
+                    if vals[k2] > best[0]:
+                        best = (float(vals[k2]), (i, int(k), i2, k2))
+        if best[1] is not None:
+            i, k, i2, k2 = best[1]
+            sel[i], sel[i2] = k, k2
+            cur = best[0]
+            improved = True
+    return sel
+
+
 def _polish(scene, frame, start, poses, budget, slv, config, max_iter, time_limit, seed, log):
     """The local iteration from ``poses`` within the step budget (see the module)."""
     from problems.instances import build_instance
@@ -193,6 +260,7 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
                      global_solver="bnb", global_time_limit: float | None = 60.0,
                      solver="bnb", polish: bool = True, max_iter: int = 200, config=None,
                      time_limit: float | None = None, seed: int | None = None,
+                     pair_time: float = 10.0,
                      log: Callable[[str], None] | None = None) -> GlobalGoalResult:
     """Global goal poses for ``frame``: exact on the global instance, then polished.
 
@@ -215,6 +283,9 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
         Run the polish.
     max_iter, config, time_limit, seed
         Of the polish, as in :func:`coverage_opt.goal.find_goal_poses`.
+    pair_time : float
+        Seconds of :func:`pair_moves` on the global instance when the exact stage
+        stopped at its time limit (0: none).
     log : callable, optional
         One line per stage and polish iteration.
 
@@ -265,10 +336,18 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
             f"global stage: solver {gslv.name!r} found no selection (status {sol.status.value})")
     cand = np.array(inst.metadata["candidates"], dtype=float)
     n_c = cand.shape[0]
-    gposes = cand[np.arange(n_c), sol.selection]
+    sel = sol.selection
+    exact_obj = float(sol.objective)
+    proven = sol.status.value == "optimal"
+    if not proven and pair_time > 0:
+        # an unproven incumbent may still gain from moving two cameras at once
+        sel = pair_moves(inst, sel, time_limit=pair_time)
+        if log is not None:
+            log(f"pair moves on the global instance: {exact_obj:.6g} -> "
+                f"{evaluate(inst, sel).objective:.6g}")
+    gposes = cand[np.arange(n_c), sel]
     obj_start = pose_objective(scene, frame, start, config)
     g_obj = pose_objective(scene, frame, gposes, config)
-    proven = sol.status.value == "optimal"
     if log is not None:
         state = "proven optimal" if proven else (
             f"{sol.status.value}, gap {sol.gap:.2%}" if sol.gap is not None else
@@ -299,7 +378,9 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
         "global_gap": sol.gap,
         "global_time_s": float(sol.wall_time_s),
         "build_time_s": float(t_build),
-        "objectives": {"start": float(obj_start), "global": float(g_obj),
+        "pair_moves_time_s": float(pair_time) if not proven else 0.0,
+        "objectives": {"start": float(obj_start), "global_solver": exact_obj,
+                       "global": float(g_obj),
                        "polished": float(final_obj) if polish else None},
         "steps": [int(s) for s in steps],
         "total_steps": int(steps.sum()),

@@ -7,6 +7,10 @@
    iterated solve-and-move with ``hybrid``, write them to ``out/goal_poses.json``
    (coverage-opt/goal-poses@1) and print a start-versus-goal table shaped like the
    paper's Table 1, with the objective at start and at goal.
+4. Derive the global goal of the same frame (every camera chooses among a grid of
+   wall poses it can reach within the horizon, solved by ``bnb`` under
+   ``--global-time-limit``, then polished by the local iteration), write it to
+   ``out/global_goal_poses.json`` and show it in the table beside the local goal.
 
 Run: ``python examples/demo.py [--out-dir out] [--solver hybrid]`` (well under a
 minute on 2 cores).
@@ -36,10 +40,13 @@ def exact_solver_name() -> str:
     return "exhaustive"
 
 
-def pose_table(start: np.ndarray, goal: np.ndarray) -> str:
+def pose_table(start: np.ndarray, goal: np.ndarray, global_goal=None) -> str:
     head = f"{'Pose':<8} {'Cam':>3} {'P_X':>8} {'P_Y':>8} {'P_Z':>8} {'Q_X':>7} {'Q_Y':>7}"
     lines = [head, "-" * len(head)]
-    for label, poses in (("Initial", start), ("Goal", goal)):
+    rows = [("Initial", start), ("Goal", goal)]
+    if global_goal is not None:
+        rows.append(("Global", global_goal))
+    for label, poses in rows:
         for i, p in enumerate(poses):
             lines.append(f"{label if i == 0 else '':<8} {i + 1:>3} {p[0]:>8.2f} {p[1]:>8.2f} "
                          f"{p[2]:>8.2f} {p[3]:>7.3f} {p[4]:>7.3f}")
@@ -52,6 +59,8 @@ def main(argv=None) -> int:
     ap.add_argument("--solver", default="hybrid", help="solver of the goal iteration")
     ap.add_argument("--max-iter", type=int, default=200)
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--global-time-limit", type=float, default=15.0,
+                    help="seconds for the exact stage of the global goal (default 15)")
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()
@@ -93,12 +102,31 @@ def main(argv=None) -> int:
     state = "every camera chose stay" if res.converged else "iteration limit reached"
     print(f"  {res.iterations} iterations ({state}), {moves} camera moves, "
           f"{res.wall_time_s:.1f} s -> {path}")
+    # -- the global goal of the same frame ------------------------------------------
+    from coverage_opt.global_goal import find_global_goal
+
+    glob = find_global_goal(scene, frame, start, global_time_limit=args.global_time_limit,
+                            solver=args.solver, max_iter=args.max_iter)
+    gpath = out_dir / "global_goal_poses.json"
+    save_poses(glob.poses, gpath, frame=glob.frame, solver=glob.solver,
+               objective=glob.objective_goal, extra=glob.summary())
+    srch = glob.search
+    state = "proven optimal" if srch["proven_optimal"] else (
+        f"gap {srch['global_gap']:.1%} at the time limit" if srch["global_gap"] is not None
+        else srch["global_status"])
+    print(f"\nglobal goal for frame {frame}: {srch['candidates_per_camera']} candidates per "
+          f"camera, {srch['solver']} {state}, polished with {glob.solver}; "
+          f"{srch['total_steps']} of {srch['budget_steps']:g} steps, "
+          f"{glob.wall_time_s:.1f} s -> {gpath}")
     print()
-    print(pose_table(res.start_poses, res.poses))
+    print(pose_table(res.start_poses, res.poses, glob.poses))
     print()
     gain = res.objective_goal / res.objective_start - 1 if res.objective_start else float("nan")
     print(f"objective on frame {frame}: start {res.objective_start:.4f}, goal "
           f"{res.objective_goal:.4f} ({gain:+.1%})")
+    obj = srch["objectives"]
+    print(f"global goal: exact stage {obj['global']:.4f}, polished {obj['polished']:.4f} "
+          f"({obj['polished'] / res.objective_goal - 1:+.1%} over the local goal)")
     print(f"total {time.perf_counter() - t0:.1f} s")
     return 0
 

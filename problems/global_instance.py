@@ -67,8 +67,12 @@ class GlobalConfig:
     dominance : bool
         Drop same-position candidates dominated in coverage and steps.
     symmetry : bool
-        Add the exchange conflicts that break the symmetry between cameras (see
-        :func:`build_global_instance`); they keep the optimum.
+        Add the exchange conflicts that break the symmetry between cameras: of two
+        cameras that could swap their grid poses, only the assignment with fewer
+        steps (ties: the lower pose index on the lower camera) is allowed. They keep
+        the optimum and shrink the search a proof needs, but add about 2 million
+        rows at the defaults (slower to build, and heavy for the MILP and CP-SAT),
+        and did not help within time limits in our measurements: off by default.
     """
 
     position_step: float = 50.0
@@ -80,7 +84,7 @@ class GlobalConfig:
     eps: float = 10.0
     semantics: str = "binary"
     dominance: bool = True
-    symmetry: bool = True
+    symmetry: bool = False
 
     def __post_init__(self):
         if not (np.isfinite(self.position_step) and self.position_step > 0):

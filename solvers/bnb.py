@@ -156,7 +156,8 @@ class _Search:
         # nodes are small (a few thousand entries), so the number of numpy calls, not
         # the arithmetic, sets the cost: the steps below are arranged to keep it low
         self.nodes += 1
-        if self.nodes % 32 == 0 and self.deadline.expired():
+        # big nodes (a dense goal grid) take long enough to look at the clock every time
+        if (self.nodes % 32 == 0 or A.size >= 1_000_000) and self.deadline.expired():
             self.timed_out = True
             return
         R = len(rem)

@@ -10,6 +10,7 @@ from coverage_opt.errors import InvalidFileError, InvalidParameterError
 from coverage_opt.global_goal import (
     find_global_goal,
     local_search_block,
+    pair_moves,
     pose_objective,
     random_start_poses,
 )
@@ -17,7 +18,7 @@ from coverage_opt.goal import find_goal_poses
 from coverage_opt.interpolation.base import Steps, run_interpolation, steps_to_goal
 from coverage_opt.interpolation.registry import make_interpolator
 from coverage_opt.io import goal_search, load_poses, poses_from_dict, poses_to_dict, read_json
-from coverage_opt.model import Instance
+from coverage_opt.model import Instance, evaluate
 from problems import initial_poses, make_scene
 from problems.global_instance import (
     GlobalConfig,
@@ -79,7 +80,7 @@ def test_costs_are_interpolation_steps_and_conflicts_cover_collisions(scene):
 def test_exchange_conflicts_keep_the_optimum():
     tiny = make_scene(seed=3, frames=120, points=150)
     start = initial_poses(tiny.wall)[:3]
-    cfg = GlobalConfig(position_step=100.0, n_rot=1, reserve=20)
+    cfg = GlobalConfig(position_step=100.0, n_rot=1, reserve=20, symmetry=True)
     full = build_global_instance(tiny, 119, start, cfg)
     plain = build_global_instance(tiny, 119, start, GlobalConfig(
         position_step=100.0, n_rot=1, reserve=20, symmetry=False))
@@ -204,3 +205,12 @@ def test_global_goal_beats_the_local_goals_on_the_built_in_scene():
         start = random_start_poses(full, 6, seed=seed)
         assert res.objective_goal >= find_goal_poses(full, 561, start, solver="bnb").objective_goal
 
+
+
+def test_pair_moves_never_lose_and_keep_the_constraints(scene):
+    inst = build_global_instance(scene, scene.n_frames - 1, initial_poses(scene.wall), COARSE)
+    start = np.zeros(inst.n_cameras, dtype=np.int64)
+    sel = pair_moves(inst, start, time_limit=5.0)
+    before, after = evaluate(inst, start), evaluate(inst, sel)
+    assert after.feasible and after.conflicts == 0
+    assert after.objective >= before.objective
