@@ -2,12 +2,12 @@
 
     python examples/bench_global.py                      # default grid, 60 s per solver
     python examples/bench_global.py --time-limit 20 --position-step 100
-    python examples/bench_global.py --no-symmetry        # without the exchange conflicts
+    python examples/bench_global.py --symmetry           # with the exchange conflicts
 
 The instance: built-in scene, frame 561, Table 1 initial poses as the start, every
 camera choosing among the grid of wall poses it can reach (motion cost = unit steps,
-budget = horizon - reserve, conflicts between candidates closer than d_col and the
-exchange conflicts that break the cameras' symmetry). Each exact solver runs on it in
+budget = horizon - reserve, conflicts between candidates closer than d_col; with
+``--symmetry`` also the exchange conflicts that break the cameras' symmetry). Each exact solver runs on it in
 this one process, one after the other; ``exhaustive`` refuses it (too many
 selections). Everything printed is measured in this run, with the load average.
 """
@@ -30,14 +30,14 @@ def main() -> None:
     ap.add_argument("--position-step", type=float, default=GlobalConfig().position_step)
     ap.add_argument("--n-rot", type=int, default=GlobalConfig().n_rot)
     ap.add_argument("--rot-spacing", type=float, default=GlobalConfig().rot_spacing)
-    ap.add_argument("--no-symmetry", action="store_true")
+    ap.add_argument("--symmetry", action="store_true", help="add the exchange conflicts")
     ap.add_argument("--frame", type=int, default=561)
     ap.add_argument("--solvers", default="bnb,milp-highs,cpsat,exhaustive")
     args = ap.parse_args()
 
     scene = make_scene(seed=0)
     cfg = GlobalConfig(position_step=args.position_step, n_rot=args.n_rot,
-                       rot_spacing=args.rot_spacing, symmetry=not args.no_symmetry)
+                       rot_spacing=args.rot_spacing, symmetry=args.symmetry)
     t0 = time.perf_counter()
     inst = build_global_instance(scene, args.frame, initial_poses(scene.wall), cfg)
     build = time.perf_counter() - t0
