@@ -298,7 +298,8 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     >>> from problems import make_scene
     >>> from problems.global_instance import GlobalConfig
     >>> scene = make_scene(frames=300, points=300)
-    >>> res = find_global_goal(scene, 299, global_config=GlobalConfig(position_step=100))
+    >>> res = find_global_goal(scene, 299, global_config=GlobalConfig(position_step=100),
+    ...                        global_time_limit=2, pair_time=1, solver="greedy")
     >>> res.search["method"], res.objective_goal >= res.global_objective - 1e-9
     ('global', True)
     """
