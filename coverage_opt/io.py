@@ -336,6 +336,8 @@ def instance_to_dict(instance: Instance) -> dict:
         "motion_cost": instance.motion_cost.tolist(),
         "coverage": rows,
         "metadata": instance.metadata,
+        **({} if instance.conflicts is None else
+           {"conflicts": instance.conflicts.tolist()}),
     }
 
 
@@ -419,9 +421,11 @@ def _coverage_dense(n_c, n_k, n_p, ijk, vals, path) -> np.ndarray:
     return a.reshape(n_c, n_k, n_p)
 
 
-def _make_instance(n_c, n_k, n_p, semantics, budget, meta, w, m, a, path) -> Instance:
+def _make_instance(n_c, n_k, n_p, semantics, budget, meta, w, m, a, path,
+                   conflicts=None) -> Instance:
     try:
-        return Instance(a, w, m, budget=budget, semantics=semantics, metadata=meta)
+        return Instance(a, w, m, budget=budget, semantics=semantics, metadata=meta,
+                        conflicts=conflicts)
     except CoverageOptError as exc:
         raise InvalidFileError(path, str(exc)) from None
 
@@ -436,7 +440,23 @@ def instance_from_dict(data: dict, path="<instance>") -> Instance:
     arr = _rows_array(_field(data, "coverage", path), path)
     ijk = arr[:, :3].astype(np.int64)
     a = _coverage_dense(n_c, n_k, n_p, ijk, arr[:, 3], path)
-    return _make_instance(n_c, n_k, n_p, semantics, budget, meta, w, m, a, path)
+    conflicts = _conflict_rows(data.get("conflicts"), path)
+    return _make_instance(n_c, n_k, n_p, semantics, budget, meta, w, m, a, path, conflicts)
+
+
+def _conflict_rows(rows, path):
+    """Optional ``conflicts``: a list of ``[i, k, i2, k2]`` integer rows (or null)."""
+    if rows is None:
+        return None
+    if not isinstance(rows, list) or any(
+            not isinstance(r, list) or len(r) != 4
+            or any(isinstance(x, bool) or not isinstance(x, int) for x in r) for r in rows):
+        raise InvalidFileError(path, "field 'conflicts' must be a list of [i, k, i2, k2] "
+                                     "integer rows")
+    try:
+        return np.array(rows, dtype=np.int64).reshape(-1, 4)
+    except OverflowError:
+        raise InvalidFileError(path, "field 'conflicts': an integer is out of range") from None
 
 
 def write_instance_json(instance: Instance, fh) -> None:
@@ -459,16 +479,20 @@ def write_instance_json(instance: Instance, fh) -> None:
             fh.write(("\n  " if first else ",\n  ") + text)
             first = False
     fh.write("\n ],\n")
+    if instance.conflicts is not None:
+        fh.write(f' "conflicts": {json.dumps(instance.conflicts.tolist())},\n')
     fh.write(f' "metadata": {json.dumps(_clean(instance.metadata), allow_nan=False)}\n}}\n')
 
 
 def _save_instance_npz(instance: Instance, fh) -> None:
     idx, v = _coverage_coo(instance)
     head = {**_header_dict(instance), "metadata": instance.metadata}
+    extra = {} if instance.conflicts is None else {
+        "conflicts": np.asarray(instance.conflicts, dtype=np.int64)}
     np.savez(fh, header=np.array(json.dumps(_clean(head), allow_nan=False)),
              weights=np.asarray(instance.weights, dtype=float),
              motion_cost=np.asarray(instance.motion_cost, dtype=float),
-             coverage_index=idx, coverage_value=v)
+             coverage_index=idx, coverage_value=v, **extra)
 
 
 _NPZ_KEYS = ("header", "weights", "motion_cost", "coverage_index", "coverage_value")
@@ -497,7 +521,7 @@ def load_instance_npz(path) -> Instance:
     ``header`` (schema, counts, semantics, budget, metadata), ``weights`` (N_P,),
     ``motion_cost`` (N_C, N_K), ``coverage_index`` (nnz, 3) integers and
     ``coverage_value`` (nnz,). Read without pickle, with the JSON reader's checks."""
-    z = load_npz(path, _NPZ_KEYS)
+    z = load_npz(path, _NPZ_KEYS, optional=("conflicts",))
     head = _npz_header(z["header"], path)
     _check_schema(head, INSTANCE_SCHEMA, path)
     n_c, n_k, n_p, semantics, budget, meta = _header_fields(head, path)
@@ -509,7 +533,14 @@ def load_instance_npz(path) -> Instance:
                                      f"[nnz, 3], got {idx.dtype} {list(idx.shape)}")
     vals = _npz_numbers(z["coverage_value"], "coverage_value", path, (idx.shape[0],), "f")
     a = _coverage_dense(n_c, n_k, n_p, idx.astype(np.int64), vals.astype(float), path)
-    return _make_instance(n_c, n_k, n_p, semantics, budget, meta, w, m, a, path)
+    conflicts = None
+    if "conflicts" in z:
+        conflicts = z["conflicts"]
+        if conflicts.ndim != 2 or conflicts.shape[1] != 4 or conflicts.dtype.kind not in "iu":
+            raise InvalidFileError(path, "member 'conflicts' must be integers of shape "
+                                         f"[n, 4], got {conflicts.dtype} {list(conflicts.shape)}")
+        conflicts = conflicts.astype(np.int64)
+    return _make_instance(n_c, n_k, n_p, semantics, budget, meta, w, m, a, path, conflicts)
 
 
 #: Peak memory of parsing a JSON instance, in bytes per byte of file (measured: a
@@ -680,7 +711,20 @@ def poses_from_dict(data: dict, path="<poses>") -> np.ndarray:
         out[i, :3] = pos
         out[i, 3:] = rot
         _check_pose_consistency(cam, i, pos, rot, path)
+    goal_search(data, path)
     return out
+
+
+def goal_search(data: dict, path="<poses>") -> dict | None:
+    """The optional ``search`` block of a goal-poses object (how the goal was found),
+    checked: an object whose ``method`` is ``local`` or ``global``; None if absent."""
+    block = data.get("search")
+    if block is None:
+        return None
+    if not isinstance(block, dict) or block.get("method") not in ("local", "global"):
+        raise InvalidFileError(path, "field 'search' must be an object with 'method' "
+                                     "'local' or 'global'")
+    return block
 
 
 def _check_conventions(data: dict, path) -> None:
