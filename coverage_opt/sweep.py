@@ -817,8 +817,8 @@ def _solve_into(tasks, scene_ref, ctx, workers, scheduler, output, progress, chu
     n_k = len(ctx.config.moves()) if hasattr(ctx.config, "moves") else None
     done = {}
     for k, r in on_file.items():
-        if r.get("error") is not None:
-            continue
+        if r.get("error") is not None or r.get("status") == "error":
+            continue  # a failed task: retried, as documented
         problem = _result_problem(r, n_k) if n_k is not None else None
         if problem is None:
             done[k] = r

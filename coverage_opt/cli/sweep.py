@@ -92,13 +92,13 @@ def cmd_sweep(args) -> int:
                       scheduler=args.scheduler, output=args.output,
                       progress=not args.no_progress, chunk_size=args.chunk_size,
                       stats=stats)
-    failed = sum(r["error"] is not None for r in rows)
+    failed = sum(r["error"] is not None or r.get("status") == "error" for r in rows)
     invalid = stats.get("invalid", 0)
     note = f", {invalid} resumed rows did not validate and were recomputed" if invalid else ""
     print(f"sweep: {len(rows)} tasks, {failed} failed ({stats.get('resumed', 0)} resumed, "
           f"{stats.get('run', len(rows))} run{note}) -> {args.output}")
     if failed:
-        first = next(r for r in rows if r["error"] is not None)
+        first = next(r for r in rows if r["error"] is not None or r.get("status") == "error")
         print(f"coverage-opt: error: sweep: {failed} of {len(rows)} tasks failed (first: frame "
               f"{first['frame']} {first['solver']}: {first['error']}); all rows are in "
               f"{args.output}", file=sys.stderr)
