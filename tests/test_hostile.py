@@ -303,6 +303,10 @@ CASES = [
     Case("rows-selection-99", lambda d, b: (_rows_with(
         b, d, lambda rows: rows[1].update(selection=[99])), _sweep(d, b))[1], rc=0,
         stream="out", message="1 resumed rows did not validate", check=lambda d: _rows_ok(d)),
+    Case("rows-status-error-retried", lambda d, b: (_rows_with(
+        b, d, lambda rows: rows[0].update(status="error")), _sweep(d, b))[1], rc=0,
+        stream="out", message=r"2 tasks, 0 failed \(1 resumed, 1 run\) ",
+        check=lambda d: _rows_ok(d)),
     Case("rows-line-not-json", lambda d, b: (_write(d / "rows.jsonl", "oops\n" + (
         b / "rows.jsonl").read_text()), _sweep(d, b))[1], message="line 1 is not a valid JSON"),
     Case("rows-duplicate-key", lambda d, b: (_write(d / "rows.jsonl", '{"a": 1, "a": 2}\n'
