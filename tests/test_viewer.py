@@ -191,3 +191,12 @@ def test_view_command_errors(files, tmp_path, capsys, case, message):
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
     assert not out.exists()
+
+
+def test_view_command_without_plotly(files, tmp_path, capsys, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "plotly", None)  # import plotly now raises
+    assert main(["view", str(files / "st.json"), "-o", str(tmp_path / "v.html")]) == 1
+    assert "install coverage-opt[plot]" in capsys.readouterr().err
+    assert not (tmp_path / "v.html").exists()

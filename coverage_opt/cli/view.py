@@ -6,7 +6,7 @@ from pathlib import Path
 
 from coverage_opt.cli.common import positive_float, positive_int, require_output_folder
 from coverage_opt.cli.progress import add_progress_arg, want_progress
-from coverage_opt.errors import InvalidFileError, InvalidParameterError
+from coverage_opt.errors import InvalidFileError, InvalidParameterError, SolverUnavailableError
 
 
 def register(sub) -> None:
@@ -51,6 +51,10 @@ def cmd_view(args) -> int:
     from coverage_opt.io import POSES_SCHEMA, RUN_SCHEMA, load_poses, read_json
     from coverage_opt.viewer import GoalView, RunView, write_view
 
+    try:
+        import plotly  # noqa: F401 - only to fail early with a clear message
+    except ImportError:
+        raise SolverUnavailableError("view needs plotly: install coverage-opt[plot]") from None
     out = Path(args.output)
     require_output_folder(out)
     if args.max_frames < 2:
