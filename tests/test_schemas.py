@@ -33,8 +33,8 @@ def errors(data, name):
     return [e.message for e in v.iter_errors(data)]
 
 
-def run_cli(*argv):
-    assert main([str(a) for a in argv]) == 0, argv
+def run_cli(*argv, status=0):
+    assert main([str(a) for a in argv]) == status, argv
 
 
 @pytest.fixture(scope="module")
@@ -56,10 +56,11 @@ def files(tmp_path_factory):
             "-o", f["run"])
     run_cli("interpolate", "--scene", f["scene"], "--goal", f["goal"], "--method", "rl",
             "-o", f["run_rl"])
-    # cameras 12: exhaustive refuses (too many selections), so error rows are covered too
+    # cameras 12: exhaustive refuses (too many selections), so error rows are covered too;
+    # a sweep with failed rows writes every row and then exits 1
     run_cli("sweep", "--scene", f["scene"], "--frames", "0:2", "--solver", "exhaustive",
             "--cameras", "3,12", "--budgets", "40,none", "--workers", 0, "--no-progress",
-            "-o", f["sweep"])
+            "-o", f["sweep"], status=1)
     return f
 
 
@@ -168,7 +169,7 @@ def test_compare_file_with_an_error_row(tmp_path):
     save_instance(random_instance(9, 9, 20, seed=1), inst)  # 9^9 selections: too many
     out = tmp_path / "cmp.json"
     run_cli("compare", inst, "--solvers", "greedy,exhaustive", "--time-limit", 5,
-            "--seed", 1, "-o", out)
+            "--seed", 1, "-o", out, status=1)  # a row failed: written, then exit 1
     data = _json(out)
     validate(data, "compare")
     assert data["rows"][1]["status"] == "error" and data["rows"][1]["error"]
