@@ -978,9 +978,10 @@ def _execute(todo, scene_ref, ctx, workers, scheduler, chunk_size, retries, rows
         if scheduler is None:
             cluster = local_cluster(workers)
             client = Client(cluster, set_as_default=False)
-            if not bar.disable and cluster.scheduler_info.get("services", {}).get("dashboard"):
+            if cluster.scheduler_info.get("services", {}).get("dashboard"):
                 import sys
 
+                # a log line, not progress: shown with or without the bar
                 bar.write(f"sweep: dask dashboard at {cluster.dashboard_link}", file=sys.stderr)
             own = True
         elif isinstance(scheduler, Client):

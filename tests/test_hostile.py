@@ -235,7 +235,7 @@ CASES = [
         message="position_mm.*string"),
     Case("poses-position-1e300", lambda d, b: _interp(b, _poses_with(
         b, d / "p.json", lambda x: x["cameras"][1].update(position_mm=[1e300, 0, 0]))),
-        message="outside"),
+        message="outside|contradicts"),  # the matrix written beside it no longer agrees
     Case("poses-camera-not-object", lambda d, b: _interp(b, _poses_with(
         b, d / "p.json", lambda x: x["cameras"].__setitem__(0, [1, 2]))),
         message="camera 0 must be an object"),
@@ -484,7 +484,7 @@ def test_goal_warns_about_close_start_poses(base, tmp_path, capsys):
                "-o", str(tmp_path / "g.json")])
     err = capsys.readouterr().err
     assert rc == 0
-    assert "warning: start poses of cameras 1 and 2 are 0.0 mm apart" in err
+    assert "warning: start: cameras 0 and 1 are 0.0 mm apart" in err
 
 
 @pytest.mark.parametrize("exc, text", [
