@@ -205,10 +205,11 @@ def build_global_instance(scene: Scene, frame: int, start_poses,
     Examples
     --------
     >>> from problems import make_scene, initial_poses
-    >>> scene = make_scene(frames=2, points=300)
-    >>> inst = build_global_instance(scene, 1, initial_poses(), GlobalConfig(position_step=100))
-    >>> inst.n_cameras, inst.has_conflicts
-    (6, True)
+    >>> scene = make_scene(frames=100, points=300)
+    >>> cfg = GlobalConfig(position_step=100, reserve=20)
+    >>> inst = build_global_instance(scene, 99, initial_poses(), cfg)
+    >>> inst.n_cameras, inst.budget, inst.has_conflicts
+    (6, 80.0, True)
     """
     t = scene.check_frame(frame)
     wall = scene.wall
