@@ -154,3 +154,25 @@ def test_cli_refuses_conflicts_for_an_approximate_solver(tmp_path, capsys):
     assert len(err) == 1 and "conflicts" in err[0]
     out = tmp_path / "sol.json"
     assert main(["solve", str(path), "--solver", "bnb", "-o", str(out)]) == 0
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_bnb_branching_paths_with_conflicts(seed):
+    # four or five cameras and no tabulated leaves: every ban/unban path of the search
+    from solvers.bnb import BranchAndBoundSolver
+
+    rng = np.random.default_rng(seed)
+    n_c, n_k = int(rng.integers(4, 6)), 3
+    base = random_instance(n_c, n_k, 25, semantics=("binary", "soft")[seed % 2], seed=seed)
+    rows = []
+    for _ in range(2 * n_c * n_k):
+        i, i2 = rng.choice(n_c, 2, replace=False)
+        rows.append((int(i), int(rng.integers(n_k)), int(i2), int(rng.integers(n_k))))
+    inst = with_conflicts(base, rows)
+    opt = make_solver("exhaustive").solve(inst)
+    for solver in (BranchAndBoundSolver(tabulate_elems=0), make_solver("bnb")):
+        sol = solver.solve(inst)
+        if opt.selection is None:
+            assert sol.selection is None and sol.status == SolveStatus.INFEASIBLE
+        else:
+            assert sol.objective == pytest.approx(opt.objective, abs=1e-9)
