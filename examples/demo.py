@@ -95,8 +95,11 @@ def main(argv=None) -> int:
     out_dir = Path(args.out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "goal_poses.json"
+    from coverage_opt.global_goal import local_search_block
+
     save_poses(res.poses, path, frame=res.frame, solver=res.solver,
-               objective=res.objective_goal, extra=res.summary())
+               objective=res.objective_goal,
+               extra=dict(res.summary(), search=local_search_block(res)))
     assert np.array_equal(load_poses(path), res.poses)  # the file round-trips exactly
     moves = sum(len(h.moved) for h in res.history)
     state = "every camera chose stay" if res.converged else "iteration limit reached"
