@@ -44,3 +44,9 @@ def __getattr__(name: str):
 
 def __dir__():
     return sorted(__all__)
+
+
+# the Gymnasium env id, registered once gymnasium is imported (imports neither)
+from coverage_opt.rl.registration import install as _install_env  # noqa: E402
+
+_install_env()

@@ -1,102 +1,115 @@
-"""Evaluate (and optionally train) the rl interpolator on the default scenario.
+"""Train and evaluate the rl interpolator on the scenario protocol.
 
-    python examples/train_rl.py                       # evaluate the shipped policy
-    python examples/train_rl.py --policy P.npz        # evaluate another policy
-    python examples/train_rl.py --held-out 20         # also random held-out pairs
-    python examples/train_rl.py --json OUT.json       # write the figures as JSON
-    python examples/train_rl.py --policy coverage_opt/data/rl_policy_random.npz --held-out 20
+    python examples/train_rl.py train -o coverage_opt/data/rl_policy.npz   # the shipped policy
+    python examples/train_rl.py evaluate                  # every method on the 30 test scenarios
+    python examples/train_rl.py evaluate --policy P.npz --card coverage_opt/data/rl_policy.json
 
-The shipped policy was trained with ``coverage-opt train --steps 200000 --seed 0``
-(see ``coverage_opt/data/rl_policy.json``). Everything printed is measured in this
-run: the default scene (562 frames), Table 1 initial to goal poses, ``rl`` against
-``st`` and ``sv``; inference time is the median of the per-frame decision times.
-``rl_policy_random.npz`` is the generalist trained on random start and goal pairs
-over scene seeds 0 to 3; ``--held-out`` draws pairs on scene seeds 100 to 104.
+``train`` runs :func:`coverage_opt.rl.training.train_generalist` (training scenarios
+only; choices on the validation scenarios only). ``evaluate`` runs every method
+(st, sd, sv, rh, graph, rl) on the test scenarios of :mod:`coverage_opt.rl.scenarios`
+(15 scene seeds x 2 scene families, never used for any choice) and prints, per
+method, the mean and worst ratio to st of mean VR and of aggregate reconstructed
+points, the goal-reached rate and the median step time. Solved goals are cached
+(``$COVERAGE_OPT_CACHE``, default a folder in the temporary directory).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import platform
+import sys
 import time
 
-import numpy as np
 
-from coverage_opt.interpolation.base import run_interpolation
-from coverage_opt.interpolation.registry import make_interpolator
-from coverage_opt.rl.interpolator import RLInterpolator
-from problems.scene import make_scene
-from problems.table1 import goal_poses, initial_poses
+def cmd_train(args) -> int:
+    from coverage_opt.rl.training import train_generalist
 
+    t0 = time.time()
+    pol = train_generalist(seed=args.seed, steps=args.steps, hidden=tuple(args.hidden),
+                           log_path=args.log, progress=args.progress,
+                           recon_weight=args.recon_weight)
+    wall = time.time() - t0
+    command = ("python examples/train_rl.py train --seed {} --steps {} --hidden {} "
+               "--recon-weight {} -o {}".format(
+                   args.seed, args.steps, " ".join(map(str, args.hidden)), args.recon_weight,
+                   args.output))
+    meta = dict(pol.meta)
+    meta["command"] = command
+    meta["made_on"] = {"wall_time_s": wall, "python": platform.python_version(),
+                       "machine": platform.machine(), "loadavg": _loadavg()}
+    from coverage_opt.rl.policy import Policy
 
-def summary(run: dict) -> dict:
-    s = run["summary"]
-    return {k: s[k] for k in ("mean_vr", "aggregate_reconstructed", "goal_reached",
-                              "goal_frame", "median_step_time_s", "illegal_actions")}
-
-
-def default_scenario(policy) -> dict:
-    scene = make_scene()
-    start, goal = initial_poses(), goal_poses()
-    out = {}
-    for name in ("st", "sv", "rl"):
-        interp = RLInterpolator(policy) if name == "rl" else make_interpolator(name)
-        t0 = time.perf_counter()
-        out[name] = summary(run_interpolation(interp, scene, start, goal))
-        out[name]["run_time_s"] = time.perf_counter() - t0
-    rl, sv, st = out["rl"], out["sv"], out["st"]
-    out["ratios"] = {"vr_rl_over_sv": rl["mean_vr"] / sv["mean_vr"],
-                     "vr_rl_over_st": rl["mean_vr"] / st["mean_vr"],
-                     "recon_rl_over_sv": rl["aggregate_reconstructed"]
-                     / sv["aggregate_reconstructed"]}
-    return out
+    Policy(pol.layers, pol.obs_shift, pol.obs_scale, meta).save(args.output)
+    print(json.dumps({"policy": args.output, "wall_time_s": wall,
+                      "validation": meta["training"]["validation"]}, indent=1))
+    return 0
 
 
-def held_out(policy, n: int, seed: int = 12345) -> dict:
-    """Random start and goal pairs (and scene seeds) never used in training."""
-    from coverage_opt.rl.env import random_pose_pair
-
-    rng = np.random.default_rng(seed)
-    rows = []
-    for k in range(n):
-        scene = make_scene(seed=int(100 + k % 5))
-        start, goal = random_pose_pair(rng, 6, scene, scene.n_frames)
-        rl = summary(run_interpolation(RLInterpolator(policy), scene, start, goal))
-        sv = summary(run_interpolation(make_interpolator("sv"), scene, start, goal))
-        rows.append({"rl": rl, "sv": sv})
-    return {
-        "pairs": n,
-        "rl_goal_rate": float(np.mean([r["rl"]["goal_reached"] for r in rows])),
-        "sv_goal_rate": float(np.mean([r["sv"]["goal_reached"] for r in rows])),
-        "rl_mean_vr": float(np.mean([r["rl"]["mean_vr"] for r in rows])),
-        "sv_mean_vr": float(np.mean([r["sv"]["mean_vr"] for r in rows])),
-        "rl_vr_ge_sv": float(np.mean([r["rl"]["mean_vr"] >= r["sv"]["mean_vr"] for r in rows])),
-    }
+def _loadavg():
+    try:
+        return os.getloadavg()
+    except OSError:  # pragma: no cover
+        return None
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--policy", help="policy .npz (default: the shipped one)")
-    ap.add_argument("--held-out", type=int, default=0, metavar="N",
-                    help="also evaluate on N random held-out start/goal pairs")
-    ap.add_argument("--json", help="write the figures here")
-    args = ap.parse_args()
-    res = {"default_scenario": default_scenario(args.policy)}
-    for name in ("st", "sv", "rl"):
-        r = res["default_scenario"][name]
-        print(f"{name:>3}: mean VR {r['mean_vr']:.4f}  reconstructed {r['aggregate_reconstructed']}"
-              f"  goal {r['goal_reached']} (frame {r['goal_frame']})"
-              f"  median step {1e3 * r['median_step_time_s']:.3f} ms")
-    ratios = res["default_scenario"]["ratios"]
-    print("ratios: " + ", ".join(f"{k} {v:.3f}" for k, v in ratios.items()))
-    if args.held_out:
-        res["held_out"] = held_out(args.policy, args.held_out)
-        print("held out:", json.dumps(res["held_out"]))
+def cmd_evaluate(args) -> int:
+    from coverage_opt.rl.evaluation import METHODS, evaluate_methods, format_table
+    from coverage_opt.rl.scenarios import make_scenarios
+
+    seeds = None if args.seeds is None else [int(s) for s in args.seeds.split(",")]
+    sc = make_scenarios(args.split, seeds=seeds)
+    methods = args.methods.split(",") if args.methods else list(METHODS)
+    t0 = time.time()
+    res = evaluate_methods(sc, methods, policy=args.policy, progress=args.progress)
+    text = format_table(res["table"])
+    print(f"{len(sc)} {args.split} scenarios, {time.time() - t0:.0f} s, load average "
+          f"{_loadavg()}")
+    print(text)
     if args.json:
         from coverage_opt.io import write_json
 
-        write_json(args.json, res)
+        write_json(args.json, {"table": res["table"],
+                               "rows": [{k: v for k, v in r.items() if k != "step_times_s"}
+                                        for r in res["rows"]]})
+    if args.card:
+        from pathlib import Path
+
+        card = json.loads(Path(args.card).read_text()) if Path(args.card).is_file() else {}
+        card[f"{args.split}_table"] = res["table"]
+        card[f"{args.split}_scenarios"] = [s.name for s in sc]
+        card[f"{args.split}_table_markdown"] = text
+        card[f"{args.split}_measured"] = {"loadavg": _loadavg(), "wall_time_s": time.time() - t0}
+        Path(args.card).write_text(json.dumps(card, indent=1) + "\n")
+    return 0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("train", help="train the shipped policy")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--steps", type=int, default=120_000)
+    t.add_argument("--hidden", type=int, nargs="*", default=[64, 64])
+    t.add_argument("--recon-weight", type=float, default=2.0,
+                   help="weight of the reconstructed fraction in the learner's reward")
+    t.add_argument("-o", "--output", default="rl_policy.npz")
+    t.add_argument("--log", help="JSON-lines training log")
+    t.add_argument("--progress", action="store_true")
+    t.set_defaults(func=cmd_train)
+    e = sub.add_parser("evaluate", help="every method on a split's scenarios")
+    e.add_argument("--policy", help="rl policy (default: the shipped one)")
+    e.add_argument("--split", default="test", choices=["test", "validation", "train"])
+    e.add_argument("--seeds", help="scene seeds of the split (default: all)")
+    e.add_argument("--methods", help="comma-separated (default: st,sd,sv,rh,graph,rl)")
+    e.add_argument("--json", help="write the table and rows here")
+    e.add_argument("--card", help="add the table to this policy card (JSON)")
+    e.add_argument("--progress", action="store_true")
+    e.set_defaults(func=cmd_evaluate)
+    args = ap.parse_args(argv)
+    return args.func(args)
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

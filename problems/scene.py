@@ -249,3 +249,12 @@ def load_scene(path) -> Scene:
                      metadata=header.get("metadata", {}))
     except (TypeError, ValueError) as exc:
         raise InvalidFileError(path, str(exc)) from None
+
+
+def _bowel_loops_v0(**kw) -> Scene:
+    from problems.scene_loops import make_bowel_loops
+
+    return make_bowel_loops(**kw)
+
+
+SCENES["bowel-loops-v0"] = _bowel_loops_v0

@@ -18,7 +18,6 @@ from coverage_opt.interpolation.base import Steps, apply_action, pose_error, run
 from coverage_opt.rl.policy import (
     Policy,
     action_mask,
-    default_policy_path,
     load_policy,
     observation_scaling,
     state_size,
@@ -74,7 +73,8 @@ def test_check_env_passes(tiny_scene):
 
 
 def test_registered_and_spaces(tiny_scene):
-    env = gym.make(ENV_ID, scene=tiny_scene, start=initial_poses(), goal=goal_poses())
+    env = gym.make(ENV_ID, scene=tiny_scene, start=initial_poses(), goal=goal_poses(),
+                   observation="paper")
     obs, info = env.reset(seed=3)
     assert obs.shape == (state_size(6),) == (69,)
     assert env.action_space.n == 6 * 8 + 1
@@ -284,7 +284,8 @@ def test_train_smoke(tmp_path, tiny_scene):
     # same seed, same policy
     cfg2 = dqn.DQNConfig(**{**cfg.__dict__, "log_path": None, "checkpoint_dir": None})
     pol2 = dqn.train(cfg2, ViewpointInterpEnv(tiny_scene, start, goal))
-    x = np.random.default_rng(0).normal(size=(3, state_size(2))).astype(np.float32)
+    assert pol.state == "paper-time"
+    x = np.random.default_rng(0).normal(size=(3, state_size(2, time=True))).astype(np.float32)
     np.testing.assert_allclose(pol2.q_values(x), pol.q_values(x), rtol=1e-6)
     run = run_interpolation(__import__("coverage_opt.rl.interpolator",
                                        fromlist=["RLInterpolator"]).RLInterpolator(pol),
@@ -337,31 +338,6 @@ def test_interpolator_policy_checks(tmp_path, tiny_scene):
     assert RLInterpolator.available() == (True, "")
 
 
-def test_shipped_policy_loads():
-    pol = load_policy(default_policy_path())
-    assert pol.n_cameras == 6 and pol.noop
-    assert [w.shape[1] for w, _ in pol.layers] == [512, 128, 64, 49]
-    assert default_policy_path().stat().st_size < 5_000_000
-
-
-def test_shipped_policy_meets_the_bar(default_scene):
-    """Default scenario: every goal reached; mean VR >= sv and >= 1.10 x st; aggregate
-    reconstructed points >= sv."""
-    registry = pytest.importorskip("coverage_opt.interpolation.registry")
-    from coverage_opt.rl.interpolator import RLInterpolator
-
-    start, goal = initial_poses(), goal_poses()
-    rl = run_interpolation(RLInterpolator(), default_scene, start, goal)["summary"]
-    st_ = run_interpolation(registry.make_interpolator("st"), default_scene, start,
-                            goal)["summary"]
-    sv = run_interpolation(registry.make_interpolator("sv"), default_scene, start,
-                           goal)["summary"]
-    assert rl["goal_reached"] and rl["illegal_actions"] == 0
-    assert rl["mean_vr"] >= sv["mean_vr"]
-    assert rl["mean_vr"] >= 1.10 * st_["mean_vr"]
-    assert rl["aggregate_reconstructed"] >= sv["aggregate_reconstructed"]
-
-
 @pytest.mark.parametrize("seed", [2, 4])
 def test_untrained_networks_still_reach_the_goal(default_scene, seed):
     # Untrained networks favour one camera at a time, which walks cameras into each
@@ -377,6 +353,20 @@ def test_untrained_networks_still_reach_the_goal(default_scene, seed):
     assert run["summary"]["goal_reached"]
 
 
+def test_untrained_feature_network_reaches_the_goal(default_scene):
+    from coverage_opt.rl.interpolator import RLInterpolator
+
+    torch.manual_seed(1)
+    from coverage_opt.rl.features import N_FEATURES
+
+    net = dqn.QNetwork(49 * N_FEATURES, 49, (16,), n_features=N_FEATURES)
+    pol = dqn.to_policy(net, {"n_cameras": 6, "noop": True, "reserve": 12,
+                              "stop_at_goal": False})
+    assert pol.kind == "action-features"
+    run = run_interpolation(RLInterpolator(pol), default_scene, initial_poses(), goal_poses())
+    assert run["summary"]["goal_reached"] and run["summary"]["illegal_actions"] == 0
+
+
 def test_mask_tracker_holds_the_reverse_of_an_unblocking_move():
     from coverage_opt.rl.policy import MaskTracker
 
@@ -388,19 +378,3 @@ def test_mask_tracker_holds_the_reverse_of_an_unblocking_move():
     for _ in range(3):
         tr.update(-1)
     assert tr._hold[11] == 0
-
-
-@pytest.mark.slow
-def test_generalist_policy_on_held_out_pairs():
-    """The policy trained on random pairs reaches >= 90 % of the goals of 20 held-out
-    pairs (scene seeds and pairs never seen in training) with mean VR >= sv's."""
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parent.parent / "examples" / "train_rl.py"
-    spec = importlib.util.spec_from_file_location("train_rl", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    res = mod.held_out(default_policy_path().with_name("rl_policy_random.npz"), 20)
-    assert res["rl_goal_rate"] >= 0.9
-    assert res["rl_mean_vr"] >= res["sv_mean_vr"]

@@ -33,8 +33,10 @@ def register(sub) -> None:
     add_scene_arg(p)
     p.add_argument("--start", metavar="POSES.json", help="start poses (default: Table 1 "
                                                          "initial poses)")
-    p.add_argument("--goal", metavar="GOAL.json", help="goal poses (default: Table 1 goal "
-                                                       "poses)")
+    p.add_argument("--goal", metavar="GOAL.json",
+                   help="goal poses, or 'table1' for the paper's Table 1 goal poses "
+                        "(default: solve goal poses for the last frame from the start "
+                        "poses with hybrid, as 'coverage-opt goal' does)")
     p.add_argument("--method", required=True, metavar="NAME",
                    help="interpolator: st, sd, sv, rh, graph, rl, or a plugin's name")
     p.add_argument("--frames", type=positive_int, metavar="N",
@@ -83,7 +85,15 @@ def cmd_interpolate(args) -> int:
     scene = scene_from_args(args)
     bound = scene.wall.bound
     start = poses_from_arg(args.start, lambda: initial_poses(scene.wall), bound)
-    goal = poses_from_arg(args.goal, lambda: goal_poses(scene.wall), bound)
+    if args.frames is not None and args.frames > scene.n_frames:
+        raise InvalidParameterError(f"n_frames must be in [1, {scene.n_frames}], got "
+                                    f"{args.frames}")
+    if args.goal == "table1":
+        goal = goal_poses(scene.wall)
+    elif args.goal is None:
+        goal = _solved_goal(scene, start, args.frames)
+    else:
+        goal = poses_from_arg(args.goal, None, bound)
     if start.shape != goal.shape:
         raise InvalidParameterError(f"start poses have {start.shape[0]} cameras but goal "
                                     f"poses have {goal.shape[0]}")
@@ -103,6 +113,17 @@ def cmd_interpolate(args) -> int:
           f"{s['aggregate_reconstructed']:,}, {reached}, median step "
           f"{s['median_step_time_s'] * 1e3:.3g} ms", file=sys.stderr)
     return 0
+
+
+def _solved_goal(scene, start, frames=None):
+    """Goal poses for the run's last frame, solved from the start poses (said on stderr)."""
+    from coverage_opt.goal import find_goal_poses
+
+    last = min(frames or scene.n_frames, scene.n_frames) - 1
+    print(f"coverage-opt: no --goal: solving goal poses for the last frame ({last}) from "
+          "the start poses with hybrid (--goal table1 for the paper's poses)",
+          file=sys.stderr)
+    return np.asarray(find_goal_poses(scene, last, start, solver="hybrid").poses, dtype=float)
 
 
 def _warn_collisions(scene, poses, what, frame, d_col=None):

@@ -1,4 +1,10 @@
-"""Command ``train``: train the ``rl`` interpolator's double DQN policy."""
+"""Command ``train``: train the ``rl`` interpolator's double DQN policy.
+
+``--protocol`` trains the shipped generalist on the scenario protocol
+(:func:`coverage_opt.rl.training.train_generalist`, the same as
+``examples/train_rl.py train``); otherwise a paper-state double DQN on one scenario
+(or random pairs with ``--randomize``).
+"""
 
 from __future__ import annotations
 
@@ -29,6 +35,12 @@ def register(sub) -> None:
     p.add_argument("--scene-seeds", metavar="A,B,...",
                    help="with --randomize: seeds of built-in scenes to draw from")
     p.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1)")
+    p.add_argument("--state", choices=["paper-time", "paper"], default="paper-time",
+                   help="the paper's state of eq. 21 with the time to go (default) or "
+                        "exactly")
+    p.add_argument("--protocol", action="store_true",
+                   help="train the shipped generalist on the scenario protocol (feature "
+                        "policy; ignores --scene, --start, --goal, --randomize)")
     p.add_argument("--eval-every", type=nonneg_int, default=10_000, metavar="N",
                    help="steps between greedy evaluations (default 10000)")
     p.add_argument("--checkpoint-dir", metavar="DIR", help="write policy checkpoints here")
@@ -54,6 +66,20 @@ def cmd_train(args) -> int:
             f"training needs torch and gymnasium ({exc}); install coverage-opt[rl]") from None
     from problems.table1 import goal_poses, initial_poses
 
+    if args.protocol:
+        from coverage_opt.rl.training import train_generalist
+
+        t0 = time.time()
+        policy = train_generalist(seed=args.seed, steps=args.steps, log_path=args.log,
+                                  progress=not args.no_progress)
+        meta = {**policy.meta, "command": f"coverage-opt train --protocol --steps "
+                                          f"{args.steps} --seed {args.seed}"}
+        from coverage_opt.rl.policy import Policy
+
+        Policy(policy.layers, policy.obs_shift, policy.obs_scale, meta).save(args.output)
+        emit_json({"policy": args.output, "wall_time_s": time.time() - t0,
+                   "validation": meta["training"]["validation"]}, None)
+        return 0
     scene = scene_from_args(args)
     bound = scene.wall.bound
     start = poses_from_arg(args.start, lambda: initial_poses(scene.wall), bound)
@@ -70,7 +96,8 @@ def cmd_train(args) -> int:
             raise InvalidParameterError(f"--scene-seeds must be integers separated by commas, "
                                         f"got {args.scene_seeds!r}") from None
         scenes = [make_scene(seed=s) for s in seeds]
-    env = ViewpointInterpEnv(scene, start, goal, randomize=args.randomize, scenes=scenes)
+    env = ViewpointInterpEnv(scene, start, goal, randomize=args.randomize, scenes=scenes,
+                             observation=args.state)
     config = dqn.DQNConfig(total_steps=args.steps, seed=args.seed, threads=args.threads,
                            learning_starts=min(5_000, args.steps // 10),
                            eval_every=args.eval_every, checkpoint_dir=args.checkpoint_dir,
@@ -84,7 +111,7 @@ def cmd_train(args) -> int:
         init = load_policy(args.init)
     command = "coverage-opt train " + " ".join(
         f"--{k.replace('_', '-')} {v}" for k, v in (("steps", args.steps), ("seed", args.seed))
-    ) + (" --randomize" if args.randomize else "") + (
+    ) + f" --state {args.state}" + (" --randomize" if args.randomize else "") + (
         f" --scene-seeds {args.scene_seeds}" if args.scene_seeds else "") + (
         f" --init {args.init} --eps-start {args.eps_start}" if args.init else "")
     t0 = time.time()

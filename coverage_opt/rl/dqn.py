@@ -41,6 +41,7 @@ __all__ = [
     "double_dqn_target",
     "vanilla_dqn_target",
     "train",
+    "imitate",
     "evaluate_policy",
     "to_policy",
     "network_from_policy",
@@ -78,7 +79,8 @@ class DQNConfig:
     max_grad_norm : float
         Gradient norm clip.
     hidden : tuple of int
-        Widths of the fully connected hidden layers (the paper's (512, 128, 64)).
+        Widths of the fully connected hidden layers (the paper's (512, 128, 64));
+        empty: a linear Q-function.
     reward_scale : float
         Rewards are multiplied by this before learning; a positive constant factor
         leaves the optimal policy unchanged and keeps Q-values of order one to ten.
@@ -86,16 +88,17 @@ class DQNConfig:
         Potential-based shaping (Ng, Harada, Russell 1999) on the coverage level:
         the learner sees ``r + gamma Phi(s') - Phi(s)`` with ``Phi(s) = Gamma_r(s) /
         (1 - gamma)``, ``Gamma_r(s)`` the coverage reward of the poses of ``s``
-        (``info["gamma_r"]``, measured on the frame they were reached on). This
-        removes the large, nearly action-independent coverage level from the
-        Q-values, so the network spends its precision on the differences between
-        actions. ``Phi`` of a terminal state is kept at its coverage level too: it
-        is then the value of staying at the goal for good, which is what an
-        interpolation run does after the goal (frames after it still count).
+        (``info["level"]``, else ``info["gamma_r"]``, measured on the frame they were
+        reached on). This removes the large, nearly action-independent coverage
+        level from the Q-values, so the network spends its precision on the
+        differences between actions. ``Phi`` of a terminal state is 0, as
+        potential-based shaping needs to leave the optimal policy unchanged.
     seed : int
         Seeds torch, the exploration and the environment's first reset.
     threads : int
         torch intra-op threads (keep it small on shared machines).
+    select_every : int
+        Episodes between calls of ``train``'s ``select`` (validation) callback.
     eval_every : int
         Steps between greedy evaluation episodes (0: evaluate only at the end).
     eval_episodes : int
@@ -135,6 +138,7 @@ class DQNConfig:
     checkpoint_dir: str | None = None
     log_path: str | None = None
     progress: bool = True
+    select_every: int = 20
 
     def __post_init__(self):
         for name in ("total_steps", "buffer_size", "batch_size", "target_sync_every",
@@ -152,7 +156,7 @@ class DQNConfig:
             raise InvalidParameterError("need 0 <= eps_end <= eps_start <= 1 and "
                                         "0 < eps_fraction <= 1")
         self.hidden = tuple(int(h) for h in self.hidden)
-        if not self.hidden or min(self.hidden) < 1:
+        if self.hidden and min(self.hidden) < 1:
             raise InvalidParameterError(f"hidden must be positive widths, got {self.hidden!r}")
 
     def epsilon(self, step: int) -> float:
@@ -162,23 +166,34 @@ class DQNConfig:
 
 
 class QNetwork(nn.Module):
-    """Fully connected Q-network; the state is normalised inside (fixed buffers)."""
+    """Fully connected Q-network; the input is normalised inside (fixed buffers).
+
+    With ``n_features`` the network is shared across actions: an observation of
+    ``n_out * n_features`` values is read as one row per action, each row mapped to
+    that action's Q-value (``kind="action-features"`` policies).
+    """
 
     def __init__(self, n_in: int, n_out: int, hidden=(512, 128, 64), obs_shift=None,
-                 obs_scale=None):
+                 obs_scale=None, n_features: int | None = None):
         super().__init__()
-        widths = [n_in, *hidden]
+        self.n_features = n_features
+        self.n_out = n_out
+        width_in = n_features if n_features else n_in
+        widths = [width_in, *hidden]
         layers: list[nn.Module] = []
         for a, b in zip(widths[:-1], widths[1:], strict=True):
             layers += [nn.Linear(a, b), nn.ReLU()]
-        layers.append(nn.Linear(widths[-1], n_out))
+        layers.append(nn.Linear(widths[-1], 1 if n_features else n_out))
         self.net = nn.Sequential(*layers)
-        shift = torch.zeros(n_in) if obs_shift is None else torch.as_tensor(obs_shift)
-        scale = torch.ones(n_in) if obs_scale is None else torch.as_tensor(obs_scale)
+        shift = torch.zeros(width_in) if obs_shift is None else torch.as_tensor(obs_shift)
+        scale = torch.ones(width_in) if obs_scale is None else torch.as_tensor(obs_scale)
         self.register_buffer("obs_shift", shift.float())
         self.register_buffer("obs_scale", scale.float())
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if self.n_features:
+            x = obs.reshape(obs.shape[0], self.n_out, self.n_features)
+            return self.net((x - self.obs_shift) / self.obs_scale).squeeze(-1)
         return self.net((obs - self.obs_shift) / self.obs_scale)
 
 
@@ -195,8 +210,8 @@ def double_dqn_target(q_online_next: torch.Tensor, q_target_next: torch.Tensor,
         ``dones`` is 1.0 where the episode terminated (no bootstrap).
     gamma : float
     next_mask : Tensor of bool (B, A), optional
-        Actions allowed in the next states; the argmax runs over them (rows with
-        none allowed fall back to every action).
+        Actions allowed in the next states; the argmax runs over them. A row with
+        none allowed (which the env never produces) bootstraps nothing.
 
     Examples
     --------
@@ -206,12 +221,15 @@ def double_dqn_target(q_online_next: torch.Tensor, q_target_next: torch.Tensor,
     tensor([2.5000])
     """
     q_sel = q_online_next
+    live = torch.ones_like(dones)
     if next_mask is not None:
-        none = ~next_mask.any(dim=1, keepdim=True)
-        q_sel = q_online_next.masked_fill(~(next_mask | none), float("-inf"))
+        none = ~next_mask.any(dim=1)
+        q_sel = q_online_next.masked_fill(~next_mask, float("-inf"))
+        q_sel = torch.where(none[:, None], torch.zeros_like(q_sel), q_sel)
+        live = (~none).to(dones.dtype)
     best = q_sel.argmax(dim=1, keepdim=True)
     value = q_target_next.gather(1, best).squeeze(1)
-    return rewards + gamma * (1.0 - dones) * value
+    return rewards + gamma * (1.0 - dones) * live * value
 
 
 def vanilla_dqn_target(q_target_next: torch.Tensor, rewards: torch.Tensor,
@@ -258,7 +276,11 @@ class ReplayBuffer:
 
 
 def to_policy(net: QNetwork, meta: dict) -> Policy:
-    """The numpy policy of a Q-network (weights copied, transposed to ``x @ W``)."""
+    """The numpy policy of a Q-network (weights copied, transposed to ``x @ W``).
+
+    A shared network (``n_features``) gives a policy of kind ``action-features``."""
+    if net.n_features:
+        meta = {**meta, "kind": "action-features"}
     linears = [m for m in net.net if isinstance(m, nn.Linear)]
     layers = [(m.weight.detach().cpu().numpy().T.copy(), m.bias.detach().cpu().numpy().copy())
               for m in linears]
@@ -268,8 +290,10 @@ def to_policy(net: QNetwork, meta: dict) -> Policy:
 def network_from_policy(policy: Policy) -> QNetwork:
     """A torch Q-network holding a numpy policy's weights (e.g. to train further)."""
     hidden = tuple(w.shape[1] for w, _ in policy.layers[:-1])
-    net = QNetwork(policy.layers[0][0].shape[0], policy.n_actions, hidden,
-                   policy.obs_shift, policy.obs_scale)
+    feats = policy.n_inputs if policy.kind == "action-features" else None
+    n_in = policy.n_actions * feats if feats else policy.n_inputs
+    net = QNetwork(n_in, policy.n_actions, hidden, policy.obs_shift, policy.obs_scale,
+                   n_features=feats)
     linears = [m for m in net.net if isinstance(m, nn.Linear)]
     with torch.no_grad():
         for m, (w, b) in zip(linears, policy.layers, strict=True):
@@ -314,8 +338,96 @@ def evaluate_policy(policy, env, seed: int | None = None) -> dict:
             "goal_reached": reached, "length": length}
 
 
+def _make_network(env, hidden) -> QNetwork:
+    """The Q-network for ``env``'s observation kind (shared across actions for
+    ``observation="features"``)."""
+    n_obs = int(np.prod(env.observation_space.shape))
+    n_act = int(env.action_space.n)
+    if getattr(env, "observation", "paper") == "features":
+        from coverage_opt.rl.features import N_FEATURES
+
+        return QNetwork(n_obs, n_act, hidden, n_features=N_FEATURES)
+    shift, scale = observation_scaling(env.n_cameras,
+                                       getattr(env, "observation", "paper") == "paper-time")
+    return QNetwork(n_obs, n_act, hidden, shift, scale)
+
+
+def _policy_meta(env, meta: dict | None) -> dict:
+    obs = getattr(env, "observation", "paper")
+    out = {"n_cameras": env.n_cameras, "noop": bool(getattr(env, "noop", True)),
+           "reserve": int(getattr(env, "reserve", 0)),
+           "stop_at_goal": bool(getattr(env, "terminate_at_goal", True)),
+           "kind": "action-features" if obs == "features" else "state",
+           "reward": getattr(env, "reward_kind", "paper")}
+    if obs == "features":
+        out["stride"] = int(env.stride)
+    else:
+        out["state"] = obs
+    return {**out, **(meta or {})}
+
+
+def imitate(env, teacher, *, episodes: int = 20, epochs: int = 60, hidden=(64, 64),
+            learning_rate: float = 3e-3, batch_size: int = 256, epsilon: float = 0.1,
+            seed: int = 0, threads: int = 1, meta: dict | None = None,
+            progress: bool = False) -> Policy:
+    """Behaviour cloning: a Q-network whose greedy masked action copies ``teacher``.
+
+    ``teacher(obs, mask, env) -> action`` acts in ``env`` for ``episodes`` episodes
+    (with probability ``epsilon`` a random allowed action is taken instead, so the
+    data covers states off the teacher's path); the network is then fitted by a
+    cross-entropy loss over the allowed actions (its Q-values as logits). Returns
+    the numpy policy (``meta["training"]["imitation"]`` records the fit).
+    """
+    torch.set_num_threads(int(threads))
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    t0 = time.time()
+    obs_l, mask_l, act_l = [], [], []
+    for ep in range(int(episodes)):
+        obs, info = env.reset(seed=seed + ep)
+        while True:
+            mask = info["action_mask"]
+            a = int(teacher(obs, mask, env))
+            obs_l.append(obs)
+            mask_l.append(mask)
+            act_l.append(a)
+            if rng.random() < epsilon:
+                a = int(rng.choice(np.flatnonzero(mask)))
+            obs, _, term, trunc, info = env.step(a)
+            if term or trunc:
+                break
+    t_collect = time.time() - t0
+    X = torch.from_numpy(np.array(obs_l, dtype=np.float32))
+    M = torch.from_numpy(np.array(mask_l, dtype=bool))
+    Y = torch.from_numpy(np.array(act_l, dtype=np.int64))
+    net = _make_network(env, hidden)
+    opt = torch.optim.Adam(net.parameters(), lr=learning_rate)
+    n = len(X)
+    losses = []
+    for _ in range(int(epochs)):
+        perm = torch.from_numpy(rng.permutation(n))
+        total = 0.0
+        for k in range(0, n, batch_size):
+            idx = perm[k:k + batch_size]
+            logits = net(X[idx]).masked_fill(~M[idx], -1e9)
+            loss = nn.functional.cross_entropy(logits, Y[idx])
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += loss.item() * len(idx)
+        losses.append(total / n)
+    with torch.no_grad():
+        agree = float((net(X).masked_fill(~M, -1e9).argmax(1) == Y).float().mean())
+    info = {"imitation": {"episodes": int(episodes), "epochs": int(epochs),
+                          "samples": int(n), "final_loss": losses[-1], "agreement": agree,
+                          "epsilon": epsilon, "hidden": list(hidden),
+                          "learning_rate": learning_rate, "seed": seed,
+                          "collect_time_s": t_collect, "wall_time_s": time.time() - t0}}
+    return to_policy(net, {**_policy_meta(env, meta), "training": info})
+
+
 def train(config: DQNConfig, env, *, meta: dict | None = None,
-          init: Policy | None = None) -> Policy:
+          init: Policy | None = None, select=None) -> Policy:
     """Train a double DQN on ``env`` and return the best evaluated policy.
 
     Parameters
@@ -326,7 +438,13 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
     meta : dict, optional
         Extra provenance stored in the policy file.
     init : Policy, optional
-        Start from this policy's weights (to train further, e.g. from a checkpoint).
+        Start from this policy's weights (to train further, e.g. from a checkpoint or
+        from :func:`imitate`).
+    select : callable, optional
+        ``select(policy) -> dict`` with a ``"score"`` (higher is better), called on the
+        initial network and every ``config.select_every`` episodes: the best-scoring
+        network is returned (e.g. the figures on validation scenarios). Without it,
+        greedy evaluation episodes in ``env`` every ``eval_every`` steps decide.
 
     Returns
     -------
@@ -341,8 +459,7 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
     env.action_space.seed(cfg.seed)
     n_obs = int(np.prod(env.observation_space.shape))
     n_act = int(env.action_space.n)
-    shift, scale = observation_scaling(env.n_cameras)
-    q_net = QNetwork(n_obs, n_act, cfg.hidden, shift, scale)
+    q_net = _make_network(env, cfg.hidden)
     if init is not None:
         start = network_from_policy(init)
         if start.state_dict().keys() != q_net.state_dict().keys() or any(
@@ -351,16 +468,25 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
             raise InvalidParameterError("the initial policy's network does not match this "
                                         "environment and config")
         q_net.load_state_dict(start.state_dict())
-    target = QNetwork(n_obs, n_act, cfg.hidden, shift, scale)
+    target = _make_network(env, cfg.hidden)
     target.load_state_dict(q_net.state_dict())
     optimizer = torch.optim.Adam(q_net.parameters(), lr=cfg.learning_rate, foreach=True)
     # Acting one state at a time is cheaper in numpy; these views share memory with
     # the online network's parameters, which the optimizer updates in place.
     views = [(m.weight.detach().numpy(), m.bias.detach().numpy())
              for m in q_net.net if isinstance(m, nn.Linear)]
-    np_shift, np_scale = shift.astype(np.float32), scale.astype(np.float32)
+    np_shift = q_net.obs_shift.numpy().copy()
+    np_scale = q_net.obs_scale.numpy().copy()
+    feats = q_net.n_features
 
     def greedy_q(x: np.ndarray) -> np.ndarray:
+        if feats:
+            x = (x.reshape(n_act, feats) - np_shift) / np_scale
+            for i, (w, b) in enumerate(views):
+                x = x @ w.T + b
+                if i < len(views) - 1:
+                    np.maximum(x, 0.0, out=x)
+            return x[:, 0]
         x = (x - np_shift) / np_scale
         for i, (w, b) in enumerate(views):
             x = w @ x + b
@@ -369,8 +495,9 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
         return x
 
     buffer = ReplayBuffer(min(cfg.buffer_size, cfg.total_steps), n_obs, n_act)
-    base_meta = {"n_cameras": env.n_cameras, "noop": bool(getattr(env, "noop", True)),
-                 "reserve": int(getattr(env, "reserve", 0)), **(meta or {})}
+    base_meta = _policy_meta(env, meta)
+    if init is not None and "training" in init.meta:
+        base_meta["init_training"] = init.meta["training"]
 
     log = open(cfg.log_path, "w") if cfg.log_path else None  # noqa: SIM115
     ckpt = Path(cfg.checkpoint_dir) if cfg.checkpoint_dir else None
@@ -389,6 +516,11 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
 
     def evaluate(step: int) -> dict:
         pol = to_policy(q_net, base_meta)
+        if select is not None:
+            res = {"kind": "select", "step": step, **select(pol),
+                   "time_s": time.time() - t_start}
+            emit(res)
+            return res
         runs = [evaluate_policy(pol, env, seed=cfg.seed + 10_000 + k)
                 for k in range(cfg.eval_episodes)]
         res = {"kind": "eval", "step": step,
@@ -399,8 +531,16 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
         emit(res)
         return res
 
+    def key_of(res: dict):
+        if select is not None:
+            return (float(res["score"]),)
+        return (res["goal_reached"], res["mean_vr"])
+
     t_start = time.time()
     best, best_key = None, None
+    if select is not None:  # the starting network competes too (e.g. the imitation)
+        res = evaluate(0)
+        best_key, best = key_of(res), snapshot(0, res)
     last_loss = None
     episode, ep_return, ep_vrs = 0, 0.0, []
     next_eval = cfg.eval_every if cfg.eval_every else None
@@ -409,7 +549,9 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
     kappa = 1.0 / (1.0 - cfg.gamma)
 
     def potential(info: dict) -> float:
-        return kappa * float(info.get("gamma_r", 0.0)) if cfg.shaping else 0.0
+        if not cfg.shaping:
+            return 0.0
+        return kappa * float(info.get("level", info.get("gamma_r", 0.0)))
 
     phi = potential(info)
 
@@ -429,12 +571,14 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
                 action = int(allowed[np.argmax(q[allowed])])
             next_obs, reward, term, trunc, info = env.step(action)
             next_mask = info["action_mask"]
-            phi_next = potential(info)
+            # the potential of a terminal state is 0 (Ng et al.), so shaping leaves
+            # the optimal policy unchanged
+            phi_next = 0.0 if term else potential(info)
             learn_reward = reward + cfg.gamma * phi_next - phi
             phi = phi_next
-            # a truncated transition still bootstraps, over every action
+            # a truncated transition bootstraps over the actions its next state allows
             buffer.add(obs, action, learn_reward * cfg.reward_scale, next_obs, term,
-                       next_mask if not trunc else np.ones(n_act, dtype=bool))
+                       next_mask)
             ep_return += reward
             ep_vrs.append(info["vr"])
 
@@ -464,15 +608,20 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
                 bar.set_postfix(ret=f"{ep_return:.0f}", vr=f"{_episode_vr(ep_vrs, env.horizon):.3f}",
                                 eps=f"{eps:.2f}", refresh=False)
                 ep_return, ep_vrs = 0.0, []
-                if next_eval is not None and step >= next_eval and step > cfg.learning_starts:
+                due = False
+                if select is not None:
+                    due = episode % max(1, cfg.select_every) == 0 and step > cfg.learning_starts
+                elif next_eval is not None and step >= next_eval and step > cfg.learning_starts:
                     next_eval += cfg.eval_every
+                    due = True
+                if due:
                     res = evaluate(step)
-                    key = (res["goal_reached"], res["mean_vr"])
+                    key = key_of(res)
                     if best_key is None or key > best_key:
                         best_key, best = key, snapshot(step, res)
                         if ckpt is not None:
                             best.save(ckpt / "best.npz")
-                    # evaluation reseeded the env: draw the next seed of the training stream
+                    # evaluation may reseed the env: draw the next seed of the stream
                     obs, info = env.reset(seed=int(rng.integers(2**31 - 1)))
                 else:
                     obs, info = env.reset()
@@ -483,7 +632,7 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
             if ckpt is not None and cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
                 snapshot(step, None).save(ckpt / f"step_{step}.npz")
         res = evaluate(cfg.total_steps)
-        key = (res["goal_reached"], res["mean_vr"])
+        key = key_of(res)
         if best_key is None or key >= best_key:
             best = snapshot(cfg.total_steps, res)
             if ckpt is not None:

@@ -1,10 +1,14 @@
 """The Gymnasium environment of RL viewpoint interpolation (SPEC section 6).
 
 ``coverage_opt/ViewpointInterp-v0``: from start poses to goal poses over the frames of
-a scene, one action per frame. Importing this module registers the id.
+a scene, one action per frame. The id is registered as soon as both coverage_opt and
+gymnasium are imported (:mod:`coverage_opt.rl.registration`; torch is not needed).
 
-- **State** (eq. 21): see :func:`coverage_opt.rl.policy.build_observation`,
-  ``10 N_C + 9`` float32 values.
+- **Observation** (``observation=``): ``"paper-time"`` (default), the state of
+  eq. 21 (:func:`coverage_opt.rl.policy.build_observation`) and the time to go,
+  ``10 N_C + 10`` float32 values; ``"paper"``, eq. 21 exactly (``10 N_C + 9``);
+  ``"features"``, the per-action feature rows of :mod:`coverage_opt.rl.features`
+  flattened, ``(8 N_C + 1) * N_FEATURES`` values (no coordinates).
 - **Actions**: ``Discrete(8 N_C + 1)``: ``camera * 8 + move`` (moves +x, -x, +y, -y,
   +Q_X, -Q_X, +Q_Y, -Q_Y, applied by
   :func:`coverage_opt.interpolation.base.apply_action`) and, last, the no-op
@@ -20,8 +24,16 @@ a scene, one action per frame. Importing this module registers the id.
   ``Gamma_g = (1 - alpha[tau]) / N_C * sum_k (O_G(k, tau) - O_G(k, tau + 1))`` with
   ``alpha[tau]`` rising linearly from ``alpha[0] = 0.1`` to ``alpha[H - 1] = 0.9``
   (goal progress counts most early, when there is time to make use of it).
-- **Episode**: terminates when every camera is at its goal, is truncated after the
-  horizon (the scene's frames, or ``n_frames``). ``reset(seed=...)`` draws all its
+  ``reward="coverage"`` instead gives ``VR + recon_weight * reconstructed fraction``
+  (``recon_weight`` default 1) at the new
+  poses (scored as :mod:`coverage_opt.rl.features` scores, on every ``stride``-th
+  point) and -2 for an illegal action; ``info["level"]`` is the coverage part of
+  either reward (the potential of the learner's shaping).
+- **Episode**: terminates when every camera is at its goal (``terminate_at_goal``,
+  default True; with False the episode always runs the horizon, as an interpolation
+  run does), is truncated after the horizon (the scene's frames, or ``n_frames``).
+  The mask after the last step allows the no-op only (never nothing, so wrappers
+  that read it on autoreset do not fail). ``reset(seed=...)`` draws all its
   randomness (random start and goal pairs, the scene among several) from
   ``self.np_random``.
 
@@ -51,6 +63,7 @@ from coverage_opt.interpolation.base import (
 )
 from coverage_opt.rl.policy import (
     RESERVE,
+    Endgame,
     MaskTracker,
     build_observation,
     n_actions,
@@ -58,9 +71,12 @@ from coverage_opt.rl.policy import (
 )
 from coverage_opt.scoring import MotionParams, coverage_matrix, tool_weights
 
-__all__ = ["ENV_ID", "ViewpointInterpEnv", "register_envs", "random_pose_pair", "FrameScorer"]
+__all__ = ["ENV_ID", "ViewpointInterpEnv", "register_envs", "random_pose_pair", "FrameScorer",
+           "OBSERVATIONS", "REWARDS"]
 
 ENV_ID = "coverage_opt/ViewpointInterp-v0"
+OBSERVATIONS = ("paper-time", "paper", "features")
+REWARDS = ("paper", "coverage")
 
 
 def _qdot(qx1, qy1, qx2, qy2) -> float:
@@ -210,6 +226,18 @@ class ViewpointInterpEnv(gym.Env):
         Weights of the motion penalty in ``Gamma_a``.
     reserve : int
         Frames the action mask keeps back (see :func:`coverage_opt.rl.policy.action_mask`).
+    observation : {"paper-time", "paper", "features"}
+    reward : {"paper", "coverage"}
+    terminate_at_goal : bool
+    stride : int, optional
+        Points stride of the feature scoring (:mod:`coverage_opt.rl.features`).
+    scenarios : sequence of Scenario, optional
+        Draw one of these (:mod:`coverage_opt.rl.scenarios`) at every reset
+        (``options={"scenario": k}`` picks one).
+    render_mode : None
+        Accepted for Gymnasium's ``make``; there is nothing to render.
+    recon_weight : float
+        Weight of the reconstructed fraction in the coverage reward.
 
     Examples
     --------
@@ -219,7 +247,7 @@ class ViewpointInterpEnv(gym.Env):
     ...                          goal_poses())
     >>> obs, info = env.reset(seed=0)
     >>> obs.shape, int(env.action_space.n)
-    ((69,), 49)
+    ((70,), 49)
     """
 
     metadata = {"render_modes": [], "render_fps": 33}
@@ -228,8 +256,32 @@ class ViewpointInterpEnv(gym.Env):
                  noop: bool = True, randomize: bool = False,
                  scenes: Sequence | None = None, alpha=(0.1, 0.9),
                  camera: CameraModel | None = None, eps: float = 10.0,
-                 motion: MotionParams | None = None, reserve: int = RESERVE):
+                 motion: MotionParams | None = None, reserve: int = RESERVE,
+                 observation: str = "paper-time", reward: str = "paper",
+                 terminate_at_goal: bool = True, stride: int | None = None,
+                 scenarios: Sequence | None = None, render_mode: str | None = None,
+                 recon_weight: float = 1.0):
         super().__init__()
+        if render_mode is not None:
+            raise InvalidParameterError(f"render_mode must be None (nothing to render), got "
+                                        f"{render_mode!r}")
+        self.render_mode = None
+        if observation not in OBSERVATIONS:
+            raise InvalidParameterError(f"observation must be one of {OBSERVATIONS}, got "
+                                        f"{observation!r}")
+        if reward not in REWARDS:
+            raise InvalidParameterError(f"reward must be one of {REWARDS}, got {reward!r}")
+        self.observation, self.reward_kind = observation, reward
+        self.recon_weight = float(recon_weight)
+        self.terminate_at_goal = bool(terminate_at_goal)
+        from coverage_opt.rl.features import DEFAULT_STRIDE
+
+        self.stride = DEFAULT_STRIDE if stride is None else int(stride)
+        # scenarios: objects with .scene(), .start, .goal (coverage_opt.rl.scenarios)
+        self.scenarios = list(scenarios) if scenarios else None
+        if self.scenarios:
+            scene = self.scenarios[0].scene()
+            start, goal = self.scenarios[0].start, self.scenarios[0].goal
         if scene is None:
             from problems.scene import make_scene
 
@@ -266,11 +318,17 @@ class ViewpointInterpEnv(gym.Env):
         self._scorers = {id(s): FrameScorer(s, self.camera, eps) for s in self.scenes}
         # d_M scans every point of every frame: once per scene, not per reset
         self._d_m = {id(s): s.d_m for s in self.scenes}
+        self._feats: dict = {}
         n_a = n_actions(self.n_cameras, self.noop)
         self.noop_action = n_a - 1 if self.noop else None
         self.action_space = spaces.Discrete(n_a)
-        self.observation_space = spaces.Box(-1e4, 1e4, (state_size(self.n_cameras),),
-                                            dtype=np.float32)
+        if observation == "features":
+            from coverage_opt.rl.features import N_FEATURES
+
+            shape = (n_a * N_FEATURES,)
+        else:
+            shape = (state_size(self.n_cameras, observation == "paper-time"),)
+        self.observation_space = spaces.Box(-1e4, 1e4, shape, dtype=np.float32)
         self._frame = 0
         self._poses = None
 
@@ -290,16 +348,75 @@ class ViewpointInterpEnv(gym.Env):
     def _offset(self, f: int) -> float:
         return float(self.scene.wall_offset[min(f, self.scene.n_frames - 1)])
 
+    def _featurizer(self):
+        from coverage_opt.rl.features import ActionFeaturizer
+
+        key = id(self.scene)
+        fz = self._feats.get(key)
+        if fz is None:
+            if len(self._feats) >= 4:
+                self._feats.pop(next(iter(self._feats)))
+            fz = self._feats[key] = ActionFeaturizer(self.scene, self.camera, self.eps,
+                                                     self.stride)
+        return fz
+
+    def _compute_features(self) -> None:
+        f = min(self._frame, self.scene.n_frames - 1)
+        left = max(self.horizon - self._frame, 1)
+        x, extra = self._featurizer().features(f, self._poses, self.goal, self.steps, left,
+                                               self.horizon)
+        if not self.noop:
+            x = x[:-1]
+        self._x, self._extra = x, extra
+
     def _obs(self) -> np.ndarray:
         f = min(self._frame, self.scene.n_frames - 1)
-        return build_observation(self._poses, self.goal, self.scene, f)
+        if self.observation == "features" or self.reward_kind == "coverage":
+            self._compute_features()
+        if self.observation == "features":
+            return self._x.ravel()
+        ttg = None
+        if self.observation == "paper-time":
+            ttg = max(self.horizon - self._frame, 0) / self.horizon
+        return build_observation(self._poses, self.goal, self.scene, f, ttg)
+
+    def _final_mask(self) -> np.ndarray:
+        """After the last step: the no-op, or (without one) the legal moves."""
+        m = np.zeros(self.action_space.n, dtype=bool)
+        if self.noop:
+            m[-1] = True
+            return m
+        from coverage_opt.interpolation.base import legal_mask
+
+        f = min(self._frame, self.scene.n_frames - 1)
+        lg = legal_mask(self._poses, self.steps, self.scene.wall, self._offset(f),
+                        self.camera.d_col)
+        return lg if lg.any() else np.ones_like(m)
 
     def _mask(self) -> np.ndarray:
         if self._frame >= self.horizon:
-            return np.zeros(self.action_space.n, dtype=bool)
-        return self._tracker.mask(self._poses, self.goal, self.steps,
-                                  self.horizon - self._frame, wall=self.scene.wall,
-                                  offset=self._offset(self._frame), d_col=self.camera.d_col)
+            return self._final_mask()
+        m = None
+        if not self._endgame.active:
+            m = self._tracker.mask(self._poses, self.goal, self.steps,
+                                   self.horizon - self._frame, wall=self.scene.wall,
+                                   offset=self._offset(self._frame), d_col=self.camera.d_col)
+        if self._endgame.active or self._tracker.tight:
+            # the reserve is reached: the one action of the sv endgame (as rh and the
+            # rl interpolator do), so training sees what inference does
+            from coverage_opt.interpolation.base import InterpolationContext
+
+            ctx = InterpolationContext(self.scene, self._poses, self.goal, self.steps,
+                                       self.camera, self.horizon, self.eps)
+            a = self._endgame.act(ctx, self._frame, self._poses)
+            m = np.zeros(self.action_space.n, dtype=bool)
+            if a >= 0:
+                m[a] = True
+            elif self.noop:
+                m[-1] = True
+            else:
+                m = self._final_mask()
+        return m
 
     def _info(self, **extra) -> dict:
         self._last_mask = self._mask()
@@ -315,7 +432,16 @@ class ViewpointInterpEnv(gym.Env):
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         options = options or {}
-        if self.randomize:
+        if self.scenarios:
+            k = int(options.get("scenario", self.np_random.integers(len(self.scenarios))))
+            sc = self.scenarios[k]
+            self.scene = sc.scene()
+            if id(self.scene) not in self._d_m:
+                self._d_m[id(self.scene)] = self.scene.d_m
+                self._scorers[id(self.scene)] = FrameScorer(self.scene, self.camera, self.eps)
+            start, goal = sc.start, sc.goal
+            self.horizon = min(int(sc.horizon), self.scene.n_frames)
+        elif self.randomize:
             self.scene = self.scenes[int(self.np_random.integers(len(self.scenes)))]
             start, goal = random_pose_pair(self.np_random, self.n_cameras, self.scene,
                                            self.horizon, d_col=self.camera.d_col)
@@ -336,8 +462,14 @@ class ViewpointInterpEnv(gym.Env):
         self._prev_m1 = np.zeros((self.n_cameras, 3))
         self._prev_m2 = np.ones(self.n_cameras)
         self._tracker = MaskTracker(self.n_cameras, noop=self.noop, reserve=self.reserve)
+        self._endgame = Endgame()
         gw, gvr = self._scorer.terms(self._poses, 0)
-        return self._obs(), self._info(gamma_r=float(gw.sum()), vr=float(gvr.sum() / self.n_cameras))
+        obs = self._obs()
+        level = float(gw.sum())
+        if self.reward_kind == "coverage":
+            level = float(self._extra["vr"] + self.recon_weight * self._extra["recon"])
+        return obs, self._info(gamma_r=float(gw.sum()), vr=float(gvr.sum() / self.n_cameras),
+                               level=level)
 
     def step(self, action):
         if self._poses is None:
@@ -388,24 +520,37 @@ class ViewpointInterpEnv(gym.Env):
             progress = self._o_g(cur[moved], moved, off) - self._o_g(new[moved], moved, off)
         g_g = (1.0 - self.alpha_at(f)) / self.n_cameras * progress
         reward = g_a + g_r + g_g
+        level = g_r
+        if self.reward_kind == "coverage":
+            # scored on this frame's cloud when the observation was built
+            idx = a if (legal and a != self.noop_action) else -1
+            idx = idx if (self.noop or idx >= 0) else None
+            ex = self._extra
+            if idx is None:
+                level = float(ex["vr"] + self.recon_weight * ex["recon"])
+            else:
+                level = float(ex["vr_after"][idx] + self.recon_weight * ex["recon_after"][idx])
+            reward = level + (-2.0 if not legal else 0.0)
 
         self._prev_m1, self._prev_m2 = m1_now, m2_now
         self._tracker.update(a)
         self._frame = f + 1
         self._poses = self.scene.wall.place(new, self._offset(self._frame))
-        terminated = done
-        truncated = (not done) and self._frame >= self.horizon
+        terminated = done and self.terminate_at_goal
+        truncated = (not terminated) and self._frame >= self.horizon
+        obs = self._obs()
         info = self._info(legal=legal, goal_reached=done, vr=float(gvr.sum() / self.n_cameras),
-                          reward_terms=(g_a, g_r, g_g), gamma_r=g_r)
+                          reward_terms=(g_a, g_r, g_g), gamma_r=g_r, level=level)
         if terminated or truncated:
-            info["action_mask"] = np.zeros(self.action_space.n, dtype=bool)
-        return self._obs(), float(reward), terminated, truncated, info
+            info["action_mask"] = self._last_mask = self._final_mask()
+        return obs, float(reward), terminated, truncated, info
 
 
 def register_envs() -> None:
     """Register ``coverage_opt/ViewpointInterp-v0`` with Gymnasium (idempotent)."""
-    if ENV_ID not in gym.registry:
-        gym.register(id=ENV_ID, entry_point="coverage_opt.rl.env:ViewpointInterpEnv")
+    from coverage_opt.rl.registration import register
+
+    register()
 
 
 register_envs()

@@ -1,9 +1,15 @@
 """The ``rl`` interpolator: a trained double DQN policy, evaluated with numpy only.
 
-At every frame it builds the state of eq. 21, masks the actions that are illegal or
-would leave too few frames to reach every goal (:func:`coverage_opt.rl.policy.action_mask`),
-and takes the allowed action of highest Q-value; the policy's no-op becomes -1 (no
-action). Once every camera is at its goal it stays there.
+At every frame it builds the policy's observation (the state of eq. 21, with the
+time to go for ``state="paper-time"`` policies, or the per-action feature rows of
+:mod:`coverage_opt.rl.features` for ``kind="action-features"`` policies), masks the
+actions that are illegal or would leave too few frames to reach every goal
+(:func:`coverage_opt.rl.policy.action_mask`), and takes the allowed action of highest
+Q-value; the policy's no-op becomes -1 (no action). Policies with
+``stop_at_goal`` (the default) stay once every camera is at its goal; the others go
+on choosing (the mask still brings every camera back by the last frame). Once the
+reserve of frames is reached, ``sv`` takes over from the current poses
+(:class:`coverage_opt.rl.policy.Endgame`), as in ``rh``.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ from coverage_opt.errors import InvalidParameterError
 from coverage_opt.interpolation.base import InterpolationContext, Interpolator, at_goal
 from coverage_opt.rl.policy import (
     RESERVE,
+    Endgame,
     MaskTracker,
     Policy,
     build_observation,
@@ -71,16 +78,37 @@ class RLInterpolator(Interpolator):
         self._goal = np.asarray(ctx.goal, dtype=float)
         self._noop = self.policy.n_actions - 1 if self.policy.noop else None
         self._tracker = MaskTracker(n_c, noop=self.policy.noop, reserve=self.reserve)
+        self._stop = bool(self.policy.meta.get("stop_at_goal", True))
+        self._endgame = Endgame()
+        self._feat = None
+        if self.policy.kind == "action-features":
+            from coverage_opt.rl.features import DEFAULT_STRIDE, ActionFeaturizer
+
+            self._feat = ActionFeaturizer(ctx.scene, ctx.camera, ctx.eps,
+                                          int(self.policy.meta.get("stride", DEFAULT_STRIDE)))
 
     def act(self, frame: int, poses: np.ndarray) -> int:
         ctx = self.ctx
-        if np.all(at_goal(poses, self._goal, ctx.steps)):
+        if self._stop and np.all(at_goal(poses, self._goal, ctx.steps)):
             return -1
         scene = ctx.scene
-        mask = self._tracker.mask(poses, self._goal, ctx.steps, ctx.n_frames - frame,
+        left = ctx.n_frames - frame
+        if self._endgame.active:
+            return self._endgame.act(ctx, frame, poses)
+        mask = self._tracker.mask(poses, self._goal, ctx.steps, left,
                                   wall=scene.wall, offset=float(scene.wall_offset[frame]),
                                   d_col=ctx.camera.d_col)
-        obs = build_observation(poses, self._goal, scene, frame)
+        if self._tracker.tight:  # the reserve is reached: sv brings everyone home
+            return self._endgame.act(ctx, frame, poses)
+        if self._feat is not None:
+            obs, _ = self._feat.features(frame, poses, self._goal, ctx.steps, left,
+                                         ctx.n_frames)
+            if not self.policy.noop:
+                obs = obs[:-1]
+        elif self.policy.state == "paper-time":
+            obs = build_observation(poses, self._goal, scene, frame, left / ctx.n_frames)
+        else:
+            obs = build_observation(poses, self._goal, scene, frame)
         action = self.policy.act(obs, mask)
         self._tracker.update(action)
         return -1 if action == self._noop else action

@@ -8,6 +8,12 @@ State (SPEC section 6, eq. 21), a vector of length ``10 N_C + 9``::
     [poses (N_C x 5: x, y, z, Q_X, Q_Y), goal poses (N_C x 5),
      tool tip (3), tool tip velocity (3), tool rotation (2), breathing phase t_b]
 
+``state="paper-time"`` appends the time to go (frames left / horizon), which the
+mask and the alpha schedule depend on; ``state="paper"`` is eq. 21 exactly. Policies
+of kind ``action-features`` see no coordinates at all but one row of per-action
+features per action (:mod:`coverage_opt.rl.features`), valued by one network shared
+across actions.
+
 The network does not see the raw state but ``(state - shift) / scale`` with the
 fixed, documented constants of :func:`observation_scaling` (millimetres and radians
 brought to order one); they are stored in every policy file.
@@ -26,8 +32,11 @@ do not block each other for longer than the reserve (measured, not proven).
 Policy file (``.npz``, read with ``allow_pickle=False``, never executed): arrays
 ``w0, b0, w1, b1, ...`` (layer ``l`` maps ``x -> x @ w_l + b_l``, ReLU between
 layers), ``obs_shift``, ``obs_scale`` and ``meta``, a JSON string with
-``schema = "coverage-opt/rl-policy@1"``, ``n_cameras``, ``noop`` and free
-provenance fields.
+``schema = "coverage-opt/rl-policy@1"``, ``n_cameras`` (integer), ``noop``
+(boolean), optionally ``kind`` (``"state"`` or ``"action-features"``), ``state``
+(``"paper"`` or ``"paper-time"``), ``reserve`` (integer >= 0), ``stride`` (integer
+>= 1), ``stop_at_goal`` (boolean), and free provenance fields. Anything else of the
+wrong type is refused with a one-line error naming the file and the field.
 """
 
 from __future__ import annotations
@@ -50,7 +59,10 @@ __all__ = [
     "observation_scaling",
     "action_mask",
     "MaskTracker",
+    "Endgame",
     "Policy",
+    "KINDS",
+    "STATES",
     "load_policy",
     "default_policy_path",
 ]
@@ -64,15 +76,15 @@ _MOVE_SIGN = np.array([1, -1, 1, -1, 1, -1, 1, -1])
 _DOF_COLS = np.array([0, 1, 3, 4])
 
 
-def state_size(n_cameras: int) -> int:
-    """Length ``10 N_C + 9`` of the state vector (eq. 21).
+def state_size(n_cameras: int, time: bool = False) -> int:
+    """Length ``10 N_C + 9`` of the state vector (eq. 21), plus one with the time to go.
 
     Examples
     --------
-    >>> state_size(6)
-    69
+    >>> state_size(6), state_size(6, time=True)
+    (69, 70)
     """
-    return 10 * int(n_cameras) + 9
+    return 10 * int(n_cameras) + 9 + int(bool(time))
 
 
 def n_actions(n_cameras: int, noop: bool = True) -> int:
@@ -86,8 +98,10 @@ def n_actions(n_cameras: int, noop: bool = True) -> int:
     return N_MOVES * int(n_cameras) + int(bool(noop))
 
 
-def build_observation(poses, goal, scene, frame: int) -> np.ndarray:
-    """The state of eq. 21 at ``frame`` as float32, shape ``(10 N_C + 9,)``.
+def build_observation(poses, goal, scene, frame: int, time_to_go: float | None = None
+                      ) -> np.ndarray:
+    """The state of eq. 21 at ``frame`` as float32, shape ``(10 N_C + 9,)``; with
+    ``time_to_go`` (frames left / horizon) appended, ``(10 N_C + 10,)``.
 
     ``poses`` and ``goal`` (N_C, 5) are placed on the wall at the frame's breathing
     offset (z is not free), so the state does not depend on stale z values.
@@ -95,18 +109,19 @@ def build_observation(poses, goal, scene, frame: int) -> np.ndarray:
     off = float(scene.wall_offset[frame])
     p = scene.wall.place(poses, off)
     g = scene.wall.place(goal, off)
+    extra = [] if time_to_go is None else [float(time_to_go)]
     return np.concatenate([
         p.ravel(), g.ravel(), scene.tool_tip[frame], scene.tool_velocity[frame],
-        scene.tool_rotation[frame], [float(scene.wall.phase(frame))],
+        scene.tool_rotation[frame], [float(scene.wall.phase(frame))], extra,
     ]).astype(np.float32)
 
 
-def observation_scaling(n_cameras: int) -> tuple[np.ndarray, np.ndarray]:
+def observation_scaling(n_cameras: int, time: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Fixed ``(shift, scale)`` that bring the state to order one for the network.
 
     x, y by 200 mm (the bound), z about 250 mm by 50 mm, angles unscaled, the tool
     tip about (0, 0, 70) by (150, 150, 70) mm, its velocity by 3 mm per frame, and the
-    breathing phase from [0, 1) to [-1, 1).
+    breathing phase from [0, 1) to [-1, 1) (and the time to go likewise).
 
     Examples
     --------
@@ -117,9 +132,11 @@ def observation_scaling(n_cameras: int) -> tuple[np.ndarray, np.ndarray]:
     pose_shift = np.array([0.0, 0.0, 250.0, 0.0, 0.0])
     pose_scale = np.array([200.0, 200.0, 50.0, 1.0, 1.0])
     n = int(n_cameras)
-    shift = np.concatenate([np.tile(pose_shift, 2 * n), [0, 0, 70.0], [0, 0, 0], [0, 0], [0.5]])
+    t = [0.5] if time else []
+    shift = np.concatenate([np.tile(pose_shift, 2 * n), [0, 0, 70.0], [0, 0, 0], [0, 0], [0.5],
+                            t])
     scale = np.concatenate([np.tile(pose_scale, 2 * n), [150, 150, 70.0], [3, 3, 3], [1, 1],
-                            [0.5]])
+                            [0.5], t])
     return shift.astype(np.float32), scale.astype(np.float32)
 
 
@@ -168,7 +185,8 @@ def action_mask(poses, goal, steps: Steps, actions_left: int, *, wall, offset: f
 
 def _mask(poses, goal, steps, actions_left, wall, offset, d_col, noop, reserve, hold,
           priority=-1):
-    """The action mask, and for each unblocking move the camera it lets pass (else -1)."""
+    """The action mask, for each unblocking move the camera it lets pass (else -1),
+    and whether the reserve is reached (no free move left)."""
     p = np.asarray(poses, dtype=float)
     n_c = p.shape[0]
     per_dof = steps.per_dof()
@@ -185,16 +203,22 @@ def _mask(poses, goal, steps, actions_left, wall, offset, d_col, noop, reserve, 
     allowed = legal & (new_dist <= budget)
     noop_ok = noop and dist <= budget
     unblock = np.full(n_c * N_MOVES, -1, dtype=np.int64)
-    if not (allowed.any() or noop_ok):
+    tight = not (allowed.any() or noop_ok)
+    if tight:
         allowed, unblock = _finishing_moves(p, s, legal, new_dist, dist, actions_left,
                                             d_col + 2 * steps.trans, priority)
         noop_ok = noop and not allowed.any()
     allowed = allowed.ravel()
     if noop:
-        return np.append(allowed, noop_ok), unblock
+        return np.append(allowed, noop_ok), unblock, tight
     if not allowed.any():
-        allowed = legal.ravel() if legal.any() else np.ones(N_MOVES * n_c, dtype=bool)
-    return allowed, unblock
+        # Without a no-op something must be allowed: the legal moves (never an illegal
+        # one while a legal one exists). Only when no move at all is legal (cameras
+        # hemmed in on every side) is the mask every move, each of which then leaves
+        # the poses unchanged (apply_action), i.e. acts as a no-op.
+        lg = legal_mask(p, steps, wall, offset, d_col)
+        allowed = lg if lg.any() else np.ones(N_MOVES * n_c, dtype=bool)
+    return allowed, unblock, tight
 
 
 def _finishing_moves(p, s, legal, new_dist, dist, actions_left, near, priority=-1):
@@ -272,15 +296,16 @@ class MaskTracker:
         self.reset()
 
     def reset(self) -> None:
+        self.tight = False
         self._hold = np.zeros(self.n_cameras * N_MOVES, dtype=np.int64)
         self._unblock = np.full(self.n_cameras * N_MOVES, -1, dtype=np.int64)
         self._priority, self._priority_left = -1, 0
 
     def mask(self, poses, goal, steps: Steps, actions_left: int, *, wall, offset: float,
              d_col: float = 15.0) -> np.ndarray:
-        allowed, self._unblock = _mask(poses, goal, steps, actions_left, wall, offset, d_col,
-                                       self.noop, self.reserve, self._hold > 0,
-                                       self._priority if self._priority_left > 0 else -1)
+        allowed, self._unblock, self.tight = _mask(
+            poses, goal, steps, actions_left, wall, offset, d_col, self.noop, self.reserve,
+            self._hold > 0, self._priority if self._priority_left > 0 else -1)
         return allowed
 
     def update(self, action) -> None:
@@ -292,6 +317,39 @@ class MaskTracker:
             self._priority, self._priority_left = int(self._unblock[a]), 4 * self.hold_frames
 
 
+class Endgame:
+    """``sv`` from the current poses, once the reserve is reached (as ``rh`` hands
+    over): its straight-line plans and kept sidesteps get cameras that block each
+    other past one another, where the mask's finishing moves alone can cycle.
+
+    Call :meth:`act` once per frame from the first frame at which
+    :attr:`MaskTracker.tight` is set; it stays active for the rest of the run.
+    """
+
+    def __init__(self):
+        self._sv = None
+
+    @property
+    def active(self) -> bool:
+        return self._sv is not None
+
+    def act(self, ctx, frame: int, poses) -> int:
+        """The endgame's action (-1: none) at ``frame``; ``ctx`` is the run's
+        :class:`coverage_opt.interpolation.base.InterpolationContext`."""
+        if self._sv is None:
+            from coverage_opt.interpolation.base import steps_to_goal
+            from coverage_opt.interpolation.slerp import GreedyVisibility
+
+            self._sv = GreedyVisibility()
+            self._sv.reset(ctx)
+            self._sv.total = steps_to_goal(poses, ctx.goal, ctx.steps).tolist()
+        return int(self._sv.act(frame, np.asarray(poses, dtype=float)))
+
+
+KINDS = ("state", "action-features")
+STATES = ("paper", "paper-time")
+
+
 class Policy:
     """A trained Q-network evaluated with numpy (fully connected, ReLU).
 
@@ -300,9 +358,14 @@ class Policy:
     layers : list of (W, b)
         ``W`` of shape (in, out), ``b`` of shape (out,).
     obs_shift, obs_scale : array_like
-        Normalisation of the state (see :func:`observation_scaling`).
+        Normalisation of the network's input (see :func:`observation_scaling`).
     meta : dict
-        ``n_cameras``, ``noop`` and provenance (JSON-serialisable).
+        ``n_cameras``, ``noop``, ``kind`` and provenance (JSON-serialisable).
+
+    ``kind="state"``: the network maps the state (``state`` "paper" or "paper-time")
+    to one Q-value per action. ``kind="action-features"``: the network maps one
+    action's feature row (:mod:`coverage_opt.rl.features`) to that action's Q-value;
+    the observation is the ``(n_actions, N_FEATURES)`` matrix of rows.
     """
 
     def __init__(self, layers, obs_shift, obs_scale, meta):
@@ -311,16 +374,31 @@ class Policy:
         self.obs_shift = np.asarray(obs_shift, dtype=np.float32)
         self.obs_scale = np.asarray(obs_scale, dtype=np.float32)
         self.meta = dict(meta)
+        _check_meta(self.meta)
         self.n_cameras = int(self.meta["n_cameras"])
         self.noop = bool(self.meta.get("noop", True))
+        self.kind = self.meta.get("kind", "state")
+        self.state = self.meta.get("state", "paper")
         self._check()
 
+    @property
+    def n_inputs(self) -> int:
+        if self.kind == "action-features":
+            from coverage_opt.rl.features import N_FEATURES
+
+            return N_FEATURES
+        return state_size(self.n_cameras, self.state == "paper-time")
+
     def _check(self):
-        n_in = state_size(self.n_cameras)
+        n_in = self.n_inputs
         if self.obs_shift.shape != (n_in,) or self.obs_scale.shape != (n_in,):
-            raise InvalidParameterError(f"state normalisation must have length {n_in}")
+            raise InvalidParameterError(f"input normalisation must have length {n_in}")
+        if not (np.all(np.isfinite(self.obs_shift)) and np.all(np.isfinite(self.obs_scale))):
+            raise InvalidParameterError("input normalisation holds NaN or infinite values")
         if not np.all(self.obs_scale > 0):
-            raise InvalidParameterError("state scale must be > 0")
+            raise InvalidParameterError("input scale must be > 0")
+        if not self.layers:
+            raise InvalidParameterError("the network has no layers")
         width = n_in
         for i, (w, b) in enumerate(self.layers):
             if w.ndim != 2 or w.shape[0] != width or b.shape != (w.shape[1],):
@@ -329,23 +407,33 @@ class Policy:
             if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
                 raise InvalidParameterError(f"layer {i} holds NaN or infinite weights")
             width = w.shape[1]
-        if width != n_actions(self.n_cameras, self.noop):
-            raise InvalidParameterError(f"the network has {width} outputs, expected "
-                                        f"{n_actions(self.n_cameras, self.noop)}")
+        want = 1 if self.kind == "action-features" else n_actions(self.n_cameras, self.noop)
+        if width != want:
+            raise InvalidParameterError(f"the network has {width} outputs, expected {want}")
 
     @property
     def n_actions(self) -> int:
         return n_actions(self.n_cameras, self.noop)
 
-    def q_values(self, obs) -> np.ndarray:
-        """Q-values of every action for one state (n_actions,) or a batch (B, n_actions)."""
-        x = (np.asarray(obs, dtype=np.float32) - self.obs_shift) / self.obs_scale
+    def _forward(self, x) -> np.ndarray:
+        x = (np.asarray(x, dtype=np.float32) - self.obs_shift) / self.obs_scale
         last = len(self.layers) - 1
         for i, (w, b) in enumerate(self.layers):
             x = x @ w + b
             if i < last:
                 np.maximum(x, 0.0, out=x)
         return x
+
+    def q_values(self, obs) -> np.ndarray:
+        """Q-values of every action for one observation (n_actions,) or a batch
+        (B, n_actions)."""
+        if self.kind == "action-features":
+            obs = np.asarray(obs, dtype=np.float32)
+            n_a = self.n_actions
+            batch = obs.ndim == 3 or (obs.ndim == 2 and obs.shape[0] != n_a)
+            q = self._forward(obs.reshape(-1, self.n_inputs))[:, 0]
+            return q.reshape(-1, n_a) if batch else q.reshape(n_a)
+        return self._forward(obs)
 
     def act(self, obs, mask=None) -> int:
         """Greedy action: the allowed action of highest Q-value."""
@@ -356,7 +444,7 @@ class Policy:
 
     def save(self, path) -> None:
         """Write the policy as a plain ``.npz`` (atomically)."""
-        from coverage_opt.io import atomic_write
+        from coverage_opt.files import atomic_write
 
         arrays = {}
         for i, (w, b) in enumerate(self.layers):
@@ -371,13 +459,43 @@ class Policy:
         return load_policy(path)
 
 
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _check_meta(meta: dict) -> None:
+    """Types of the metadata fields the policy uses (see the module docstring);
+    raises InvalidParameterError naming the field."""
+    if "n_cameras" not in meta:
+        raise InvalidParameterError("field 'n_cameras' is missing")
+    checks = (
+        ("n_cameras", lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+        ("noop", lambda v: isinstance(v, bool), "a boolean (true or false)"),
+        ("reserve", lambda v: _is_int(v) and v >= 0, "an integer >= 0"),
+        ("stride", lambda v: _is_int(v) and v >= 1, "an integer >= 1"),
+        ("stop_at_goal", lambda v: isinstance(v, bool), "a boolean (true or false)"),
+        ("kind", lambda v: v in KINDS, "one of " + ", ".join(map(repr, KINDS))),
+        ("state", lambda v: v in STATES, "one of " + ", ".join(map(repr, STATES))),
+    )
+    for name, ok, what in checks:
+        if name in meta and not ok(meta[name]):
+            raise InvalidParameterError(f"field {name!r} must be {what}, got "
+                                        f"{_short(meta[name])}")
+
+
+def _short(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
 def load_policy(path) -> Policy:
     """Read a policy ``.npz`` without executing anything from it.
 
     Raises
     ------
     InvalidFileError
-        The file is missing, truncated, tampered with, or not a policy of this schema.
+        The file is missing, truncated, tampered with, or not a policy of this schema
+        (one line naming the file and, where one is at fault, the field).
     """
     path = Path(path)
     if path.is_file() and not zipfile.is_zipfile(path):
@@ -389,7 +507,16 @@ def load_policy(path) -> Policy:
             missing = {"meta", "obs_shift", "obs_scale", "w0", "b0"} - files
             if missing:
                 raise InvalidFileError(path, f"not a policy file: lacks {', '.join(sorted(missing))}")
-            meta = json.loads(str(z["meta"][()]))
+            raw = z["meta"]
+            if raw.dtype.kind != "U" or raw.ndim != 0:
+                raise InvalidFileError(path, "field 'meta' must be one JSON string")
+            text = str(raw[()])
+            if len(text) > 1_000_000:
+                raise InvalidFileError(path, "field 'meta' is longer than 1,000,000 characters")
+            try:
+                meta = json.loads(text)
+            except RecursionError:
+                raise InvalidFileError(path, "field 'meta': JSON nested too deeply") from None
             layers = []
             i = 0
             while f"w{i}" in files:
@@ -405,13 +532,17 @@ def load_policy(path) -> Policy:
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile,
             json.JSONDecodeError) as exc:
         raise InvalidFileError(path, f"not a readable policy .npz ({type(exc).__name__}: "
-                                     f"{exc})") from None
+                                     f"{str(exc)[:200]})") from None
     if not isinstance(meta, dict) or meta.get("schema") != POLICY_SCHEMA:
         got = meta.get("schema") if isinstance(meta, dict) else None
-        raise InvalidFileError(path, f"unknown schema {got!r}, expected {POLICY_SCHEMA!r}")
-    for (w, b) in layers:
-        if w.dtype.kind != "f" or b.dtype.kind != "f":
-            raise InvalidFileError(path, "weights must be floating-point arrays")
+        raise InvalidFileError(path, f"unknown schema {_short(got)}, expected {POLICY_SCHEMA!r}")
+    for name, arr in [("obs_shift", shift), ("obs_scale", scale)] + [
+            (f"w{i}", w) for i, (w, _) in enumerate(layers)] + [
+            (f"b{i}", b) for i, (_, b) in enumerate(layers)]:
+        if arr.dtype.kind != "f":
+            raise InvalidFileError(path, f"field {name!r} must be a floating-point array")
+        if not np.all(np.isfinite(arr)):
+            raise InvalidFileError(path, f"field {name!r} holds NaN or infinite values")
     try:
         return Policy(layers, shift, scale, meta)
     except (InvalidParameterError, KeyError, TypeError, ValueError) as exc:

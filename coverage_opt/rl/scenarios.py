@@ -1,0 +1,203 @@
+"""Scenarios of the RL evaluation protocol (numpy only).
+
+A scenario is a scene (a registered family and a seed), start poses, goal poses
+solved by :func:`coverage_opt.goal.find_goal_poses` for the target frame (the last
+one) from those starts, and the horizon (the scene's frames). Starts are drawn from
+the scenario's own seed: positions uniform over the inner wall, at least ``2 d_col``
+apart, inside the bounds and on the wall's footprint, each camera looking at a
+random point of the tissue.
+
+Splits are by scene seed, so no scene of one split appears in another:
+
+==========  ====================  =========================================
+split       scene seeds           use
+==========  ====================  =========================================
+train       0 to 5                training only
+validation  100 to 102            checkpoint and model selection only
+test        200 to 214            reporting only, never used for a choice
+==========  ====================  =========================================
+
+each over every family in :data:`FAMILIES` (so 30 test scenarios: 15 seeds x 2
+families, one start each; training draws several starts per scene).
+
+Solved goals are cached as small JSON files (``cache_dir``, default
+``$COVERAGE_OPT_CACHE`` or ``<tmp>/coverage-opt-scenarios``), keyed by everything
+that determines them, so repeated evaluation does not solve them again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from coverage_opt.errors import InvalidParameterError
+
+__all__ = ["FAMILIES", "SPLITS", "Scenario", "make_scenarios", "sample_start",
+           "scene_for", "default_cache_dir"]
+
+FAMILIES = ("deforming-abdomen-v0", "bowel-loops-v0")
+SPLITS = {"train": range(0, 6), "validation": range(100, 103), "test": range(200, 215)}
+_VERSION = 2  # bump when the start sampler or the goal solving changes
+
+
+@dataclass(frozen=True, eq=False)
+class Scenario:
+    """One evaluation scenario (see the module docstring)."""
+
+    family: str
+    scene_seed: int
+    index: int
+    split: str
+    start: np.ndarray = field(repr=False)
+    goal: np.ndarray = field(repr=False)
+    horizon: int = 562
+    frames: int | None = None
+    points: int | None = None
+
+    @property
+    def name(self) -> str:
+        return f"{self.family}/s{self.scene_seed}/k{self.index}"
+
+    def scene(self):
+        return scene_for(self.family, self.scene_seed, self.frames, self.points)
+
+
+@lru_cache(maxsize=24)
+def scene_for(family: str, seed: int, frames=None, points=None):
+    """The scene of a family and seed (the last few are kept in memory)."""
+    from problems.scene import make_scene
+
+    return make_scene(family, seed=int(seed), frames=frames, points=points)
+
+
+def default_cache_dir() -> Path:
+    return Path(os.environ.get("COVERAGE_OPT_CACHE")
+                or Path(tempfile.gettempdir()) / "coverage-opt-scenarios")
+
+
+def sample_start(rng: np.random.Generator, scene, n_cameras: int = 6, *, d_col: float = 15.0,
+                 extent: float = 130.0, max_tries: int = 10_000) -> np.ndarray:
+    """Start poses ``(n_cameras, 5)`` drawn from ``rng``: valid on the wall at frame 0.
+
+    Examples
+    --------
+    >>> from problems.scene import make_scene
+    >>> p = sample_start(np.random.default_rng(0), make_scene(frames=2, points=50))
+    >>> p.shape
+    (6, 5)
+    """
+    wall = scene.wall
+    off = float(scene.wall_offset[0])
+    lim = min(extent, wall.bound)
+    for _ in range(max_tries):
+        xy = rng.uniform(-lim, lim, (n_cameras, 2))
+        if np.any((xy**2).sum(axis=1) >= wall.radius**2):
+            continue
+        d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + np.eye(n_cameras) * 1e9
+        if n_cameras > 1 and d.min() < 2 * d_col:
+            continue
+        p = np.zeros((n_cameras, 5))
+        p[:, :2] = xy
+        p = wall.place(p, off)
+        pts = scene.points[0]
+        target = pts[rng.integers(0, len(pts), n_cameras)]
+        dvec = target - p[:, :3]
+        dvec /= np.linalg.norm(dvec, axis=1, keepdims=True)
+        p[:, 3] = np.arcsin(np.clip(-dvec[:, 0], -1, 1)) + rng.normal(0, 0.05, n_cameras)
+        p[:, 4] = np.arctan2(-dvec[:, 1], -dvec[:, 2]) + rng.normal(0, 0.05, n_cameras)
+        return p
+    raise InvalidParameterError("could not draw separated start poses")
+
+
+def _key(family, seed, index, solver, frames, points, n_cameras) -> str:
+    text = json.dumps([_VERSION, family, int(seed), int(index), solver, frames, points,
+                       n_cameras])
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def _solve(family, seed, index, split, *, solver, frames, points, n_cameras, cache_dir):
+    from coverage_opt.goal import find_goal_poses
+
+    cache = None
+    if cache_dir is not False:
+        cache = Path(cache_dir or default_cache_dir())
+        path = cache / f"{family}_{seed}_{index}_{_key(family, seed, index, solver, frames, points, n_cameras)}.json"
+        if path.is_file():
+            try:
+                d = json.loads(path.read_text())
+                start, goal = np.array(d["start"], dtype=float), np.array(d["goal"], dtype=float)
+                if start.shape == goal.shape == (n_cameras, 5):
+                    return start, goal, int(d["horizon"])
+            except (ValueError, KeyError, TypeError):
+                pass  # a damaged cache entry is solved again
+    scene = scene_for(family, seed, frames, points)
+    ss = np.random.SeedSequence([int(seed), int(index), 7919])
+    rng = np.random.default_rng(ss)
+    start = sample_start(rng, scene, n_cameras)
+    res = find_goal_poses(scene, scene.n_frames - 1, start, solver=solver)
+    goal = np.asarray(res.poses, dtype=float)
+    horizon = int(scene.n_frames)
+    if cache is not None:
+        from coverage_opt.files import atomic_write
+
+        cache.mkdir(parents=True, exist_ok=True)
+        text = json.dumps({"family": family, "seed": int(seed), "index": int(index),
+                           "solver": solver, "start": start.tolist(), "goal": goal.tolist(),
+                           "horizon": horizon})
+        atomic_write(path, lambda fh: fh.write(text))
+    return start, goal, horizon
+
+
+def make_scenarios(split: str, *, families=FAMILIES, seeds=None, per_scene: int = 1,
+                   solver: str = "hybrid", frames: int | None = None,
+                   points: int | None = None, n_cameras: int = 6,
+                   cache_dir=None) -> list[Scenario]:
+    """The scenarios of a split (see the module docstring).
+
+    Parameters
+    ----------
+    split : {"train", "validation", "test"}
+    families : sequence of str
+        Scene families (registered scene ids).
+    seeds : sequence of int, optional
+        Scene seeds (default: the split's); must lie in the split's range.
+    per_scene : int
+        Starts per scene (``index`` 0 to ``per_scene - 1``).
+    solver : str
+        Goal solver (``hybrid`` or ``bnb``).
+    frames, points : int, optional
+        Smaller scenes (tests); the horizon is the scene's frames.
+    cache_dir : path, None or False
+        Where solved goals are cached (None: :func:`default_cache_dir`; False: no cache).
+
+    Examples
+    --------
+    >>> sc = make_scenarios("test", seeds=[200], families=["deforming-abdomen-v0"],
+    ...                     frames=4, points=60, solver="greedy", cache_dir=False)
+    >>> sc[0].name, sc[0].split, sc[0].start.shape
+    ('deforming-abdomen-v0/s200/k0', 'test', (6, 5))
+    """
+    if split not in SPLITS:
+        raise InvalidParameterError(f"unknown split {split!r}; known: {', '.join(SPLITS)}")
+    allowed = SPLITS[split]
+    seeds = list(allowed) if seeds is None else [int(s) for s in seeds]
+    bad = [s for s in seeds if s not in allowed]
+    if bad:
+        raise InvalidParameterError(f"scene seeds {bad} are not in the {split} split "
+                                    f"({allowed.start} to {allowed.stop - 1})")
+    out = []
+    for fam in families:
+        for s in seeds:
+            for k in range(int(per_scene)):
+                start, goal, horizon = _solve(fam, s, k, split, solver=solver, frames=frames,
+                                              points=points, n_cameras=n_cameras,
+                                              cache_dir=cache_dir)
+                out.append(Scenario(fam, s, k, split, start, goal, horizon, frames, points))
+    return out

@@ -1,0 +1,150 @@
+"""How the shipped policy is made: the whole pipeline in one function (torch).
+
+:func:`train_generalist` trains on the ``train`` scenarios of
+:mod:`coverage_opt.rl.scenarios` and chooses on the ``validation`` scenarios only;
+the ``test`` scenarios are never touched here.
+
+1. **Teachers**: linear scorers of the per-action features (weights on the changes of
+   VR, reconstructed fraction and eq. 3 that an action brings; a one-layer
+   ``action-features`` policy each) are scored on validation; the best is the teacher.
+2. **Imitation**: a Q-network shared across actions (hidden layers ``hidden``) is
+   fitted to the teacher's choices on training scenarios
+   (:func:`coverage_opt.rl.dqn.imitate`); a linear Q-function (``hidden=()``) starts
+   at the teacher's weights instead.
+3. **Double DQN** from the imitation, on the training scenarios with
+   ``reward="coverage"`` (VR plus ``recon_weight`` times the reconstructed fraction
+   per frame) and the learner's
+   shaping; the network is scored on validation every ``select_every`` episodes (the
+   imitation's network competes as step 0) and the best one is kept.
+
+The validation score is ``10 * goal rate + mean VR ratio + 2 * mean points ratio``
+(ratios to ``st``), which puts reaching the goal first and weighs reconstructed
+points, the harder target, double. Every figure measured for a choice lands in
+``policy.meta["training"]["validation"]``.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from coverage_opt.rl.evaluation import evaluate_methods
+from coverage_opt.rl.features import FEATURE_NAMES, N_FEATURES
+from coverage_opt.rl.policy import RESERVE, Policy
+
+__all__ = ["TEACHERS", "linear_policy", "validation_score", "train_generalist"]
+
+#: Candidate teachers: weights on (d_vr, d_recon, d_eq3[, toward]).
+TEACHERS = {"vr+0.3recon+0.3eq3+0.3toward": (1.0, 0.3, 0.3, 0.3),
+            "vr+recon+eq3+0.3toward": (1.0, 1.0, 1.0, 0.3),
+            "vr+0.3recon+0.3eq3": (1.0, 0.3, 0.3)}
+
+
+def linear_policy(weights, n_cameras: int = 6, *, reserve: int = RESERVE,
+                  stride: int | None = None, meta: dict | None = None) -> Policy:
+    """An ``action-features`` policy scoring each action by ``weights`` on the first
+    feature columns (d_vr, d_recon, d_eq3, toward, ...).
+
+    Examples
+    --------
+    >>> linear_policy((1.0, 0.3, 0.3)).kind
+    'action-features'
+    """
+    from coverage_opt.rl.features import DEFAULT_STRIDE
+
+    w = np.zeros((N_FEATURES, 1), dtype=np.float32)
+    w[:len(weights), 0] = weights
+    m = {"n_cameras": int(n_cameras), "noop": True, "kind": "action-features",
+         "reserve": int(reserve), "stop_at_goal": False,
+         "stride": int(DEFAULT_STRIDE if stride is None else stride),
+         "teacher_weights": {FEATURE_NAMES[i]: float(v) for i, v in enumerate(weights)},
+         **(meta or {})}
+    return Policy([(w, np.zeros(1, dtype=np.float32))], np.zeros(N_FEATURES),
+                  np.ones(N_FEATURES), m)
+
+
+def validation_score(table: dict) -> float:
+    """``10 * goal rate + VR ratio + 2 * points ratio`` of the ``rl`` row."""
+    t = table["rl"]
+    return 10 * t["goal_rate"] + t["vr_ratio_mean"] + 2 * t["points_ratio_mean"]
+
+
+def train_generalist(*, seed: int = 0, steps: int = 60_000, imitation_episodes: int = 12,
+                     per_scene: int = 2, hidden=(64, 64), select_every: int = 25,
+                     log_path=None, progress: bool = False, cache_dir=None,
+                     teachers: dict | None = None, validation_seeds=None,
+                     recon_weight: float = 2.0) -> Policy:
+    """Train the shipped ``rl`` policy (see the module docstring); same seed, same
+    machine, same weights."""
+    import torch
+
+    from coverage_opt.rl import dqn
+    from coverage_opt.rl.env import ViewpointInterpEnv
+    from coverage_opt.rl.scenarios import make_scenarios
+
+    t0 = time.time()
+    torch.set_num_threads(1)
+    train_sc = make_scenarios("train", per_scene=per_scene, cache_dir=cache_dir)
+    val_sc = make_scenarios("validation", seeds=validation_seeds, cache_dir=cache_dir)
+    baselines: dict = {}
+    record: dict = {"teachers": {}, "dqn": []}
+
+    def score(policy) -> dict:
+        res = evaluate_methods(val_sc, ["st", "rl"], policy=policy, baseline_cache=baselines)
+        t = res["table"]["rl"]
+        return {"score": validation_score(res["table"]), **{k: t[k] for k in (
+            "vr_ratio_mean", "vr_ratio_worst", "points_ratio_mean", "points_ratio_worst",
+            "goal_rate", "median_step_time_ms")}}
+
+    teachers = TEACHERS if teachers is None else teachers
+    best_name, best_val = None, None
+    for name, w in teachers.items():
+        v = score(linear_policy(w))
+        record["teachers"][name] = v
+        if progress:
+            print(f"teacher {name}: {v}", flush=True)
+        if best_val is None or v["score"] > best_val["score"]:
+            best_name, best_val = name, v
+    teacher = linear_policy(teachers[best_name])
+
+    def make_env():
+        return ViewpointInterpEnv(scenarios=train_sc, observation="features",
+                                  reward="coverage", terminate_at_goal=False,
+                                  recon_weight=recon_weight)
+
+    env = make_env()
+
+    def act_teacher(obs, mask, env):
+        return teacher.act(obs, mask)
+
+    if hidden:
+        bc = dqn.imitate(env, act_teacher, episodes=imitation_episodes, hidden=hidden,
+                         seed=seed, meta={"teacher": best_name})
+        record["imitation"] = {**bc.meta["training"]["imitation"], "validation": score(bc)}
+        if progress:
+            print(f"imitation: {record['imitation']}", flush=True)
+    else:  # a linear Q-function starts at the teacher's weights exactly
+        bc = teacher
+        record["imitation"] = {"linear_start": best_name, "validation": best_val}
+
+    def select(policy):
+        v = score(policy)
+        record["dqn"].append(v)
+        if progress:
+            print(f"dqn select: {v}", flush=True)
+        return v
+
+    cfg = dqn.DQNConfig(total_steps=steps, learning_rate=1e-4, buffer_size=50_000,
+                        batch_size=64, gamma=0.95, target_sync_every=1_000,
+                        learning_starts=2_000, train_every=4, eps_start=0.1, eps_end=0.02,
+                        eps_fraction=0.5, hidden=tuple(hidden), reward_scale=10.0,
+                        shaping=True, seed=seed, threads=1, eval_every=0,
+                        select_every=select_every, log_path=log_path, progress=progress)
+    env = make_env()
+    pol = dqn.train(cfg, env, init=bc, select=select, meta={"teacher": best_name})
+    training = dict(pol.meta.get("training", {}))
+    training.update({"validation": record, "wall_time_s_total": time.time() - t0,
+                     "train_scenarios": [s.name for s in train_sc],
+                     "validation_scenarios": [s.name for s in val_sc]})
+    return Policy(pol.layers, pol.obs_shift, pol.obs_scale, {**pol.meta, "training": training})
