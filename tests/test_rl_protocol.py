@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from coverage_opt.errors import InvalidFileError, InvalidParameterError
-from coverage_opt.interpolation.base import Steps, legal_mask
+from coverage_opt.interpolation.base import Steps, legal_mask, run_interpolation
 from coverage_opt.rl.features import N_FEATURES, ActionFeaturizer
 from coverage_opt.rl.policy import (
     Policy,
@@ -389,3 +389,92 @@ def test_cli_interpolate_solves_the_goal_without_goal_option(tmp_path, capsys):
     assert "solving" not in capsys.readouterr().err
     np.testing.assert_allclose(np.array(json.loads(out2.read_text())["goal"]),
                                goal_poses(), atol=1e-9)
+
+
+def test_feature_learning_is_deterministic(small_loops):
+    """Imitation and double DQN on the feature env: same seed, same weights."""
+    from coverage_opt.rl.training import linear_policy
+
+    start, goal = _pair(small_loops, n_steps=6, n_c=6)
+    teacher = linear_policy((1.0, 0.3, 0.3, 0.3), 6)
+
+    def once():
+        env = ViewpointInterpEnv(small_loops, start, goal, observation="features",
+                                 reward="coverage", terminate_at_goal=False, recon_weight=2)
+        bc = dqn.imitate(env, lambda o, m, e: teacher.act(o, m), episodes=2, epochs=3,
+                         hidden=(8,), seed=1)
+        cfg = dqn.DQNConfig(total_steps=120, learning_starts=20, batch_size=8, train_every=2,
+                            target_sync_every=20, hidden=(8,), eval_every=0, progress=False,
+                            seed=1, reward_scale=10.0, eps_start=0.1, eps_end=0.02)
+        return dqn.train(cfg, env, init=bc, select=lambda p: {"score": 0.0})
+
+    a, b = once(), once()
+    assert a.kind == "action-features" and a.meta["stop_at_goal"] is False
+    for (wa, ba), (wb, bb) in zip(a.layers, b.layers):
+        np.testing.assert_array_equal(wa, wb)
+        np.testing.assert_array_equal(ba, bb)
+    run = run_interpolation(__import__("coverage_opt.rl.interpolator",
+                                       fromlist=["RLInterpolator"]).RLInterpolator(a),
+                            small_loops, start, goal)
+    assert run["summary"]["goal_reached"]
+
+
+# -- the shipped policy ----------------------------------------------------------------------
+def _card():
+    return json.loads(default_policy_path().with_suffix(".json").read_text())
+
+
+def test_shipped_policy_is_a_feature_policy_with_its_card():
+    pol = load_policy(default_policy_path())
+    assert pol.kind == "action-features" and pol.n_cameras == 6
+    card = _card()
+    assert card["command"].startswith("python examples/train_rl.py train")
+    assert {"st", "sd", "sv", "rh", "graph", "rl"} <= set(card["test_table"])
+    assert card["test_table"]["rl"]["scenarios"] == 30
+    assert not default_policy_path().with_name("rl_policy_random.npz").exists()
+
+
+def test_shipped_policy_on_two_test_scenarios(tmp_path):
+    """Two test scenarios (one per family): every goal reached, and the figures are
+    those the card recorded for them (same code, same weights)."""
+    from coverage_opt.rl.evaluation import evaluate_methods
+
+    sc = make_scenarios("test", seeds=[200], cache_dir=tmp_path)
+    res = evaluate_methods(sc, ["st", "rl"])
+    rows = {(r["scenario"], r["method"]): r for r in res["rows"]}
+    card_rows = {(r["scenario"], r["method"]): r for r in _card()["test_rows"]}
+    for s in sc:
+        rl, st_ = rows[(s.name, "rl")], rows[(s.name, "st")]
+        assert rl["goal_reached"]
+        want = card_rows[(s.name, "rl")]
+        assert rl["mean_vr"] == pytest.approx(want["mean_vr"], rel=1e-6)
+        assert rl["aggregate_reconstructed"] == pytest.approx(
+            want["aggregate_reconstructed"], rel=1e-4)
+        assert rl["mean_vr"] >= 1.05 * st_["mean_vr"]
+
+
+@pytest.mark.slow
+def test_shipped_policy_on_the_30_test_scenarios():
+    """The card's claims on the 30 test scenarios, measured again."""
+    from coverage_opt.rl.evaluation import evaluate_methods
+
+    res = evaluate_methods(make_scenarios("test"), ["st", "rh", "rl"])
+    t, card = res["table"], _card()["test_table"]
+    assert t["rl"]["goal_rate"] == 1.0
+    for k in ("vr_ratio_mean", "points_ratio_mean", "vr_ratio_worst", "points_ratio_worst"):
+        assert t["rl"][k] == pytest.approx(card["rl"][k], rel=1e-4)
+    assert t["rl"]["vr_ratio_mean"] >= 1.10
+    assert t["rl"]["vr_ratio_mean"] >= t["rh"]["vr_ratio_mean"]
+
+
+def test_reachable_rejects_goals_the_step_lattice_cannot_reach():
+    from coverage_opt.rl.scenarios import reachable
+
+    scene = make_scene(frames=2, points=50)
+    trans = Steps.for_scene(scene).trans
+    start = scene.wall.place(np.array([[0.0, 0, 0, 0, 0], [13.4 + 4 * trans, 0, 0, 0, 0]]), 0.0)
+    goal = start.copy()
+    goal[0, 0], goal[1, 0] = -2.1, 13.4  # goals 15.5 mm apart, lattice end points 13.4 mm
+    assert not reachable(scene, start, goal)
+    goal[1, 0] = start[1, 0] - 3 * trans  # one step less: end points 17.9 mm apart
+    assert reachable(scene, start, goal)

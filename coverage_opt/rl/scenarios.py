@@ -5,7 +5,9 @@ solved by :func:`coverage_opt.goal.find_goal_poses` for the target frame (the la
 one) from those starts, and the horizon (the scene's frames). Starts are drawn from
 the scenario's own seed: positions uniform over the inner wall, at least ``2 d_col``
 apart, inside the bounds and on the wall's footprint, each camera looking at a
-random point of the tissue.
+random point of the tissue. A start whose solved goal no method can reach (two
+cameras' end points on the step lattice closer than ``d_col``, see
+:func:`reachable`) is drawn again from the same stream.
 
 Splits are by scene seed, so no scene of one split appears in another:
 
@@ -39,12 +41,12 @@ import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
 
-__all__ = ["FAMILIES", "SPLITS", "Scenario", "make_scenarios", "sample_start",
+__all__ = ["FAMILIES", "SPLITS", "Scenario", "make_scenarios", "sample_start", "reachable",
            "scene_for", "default_cache_dir"]
 
 FAMILIES = ("deforming-abdomen-v0", "bowel-loops-v0")
 SPLITS = {"train": range(0, 6), "validation": range(100, 103), "test": range(200, 215)}
-_VERSION = 2  # bump when the start sampler or the goal solving changes
+_VERSION = 3  # bump when the start sampler or the goal solving changes
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,6 +118,32 @@ def sample_start(rng: np.random.Generator, scene, n_cameras: int = 6, *, d_col: 
     raise InvalidParameterError("could not draw separated start poses")
 
 
+def reachable(scene, start, goal, d_col: float = 15.0) -> bool:
+    """Whether the goal can be reached by unit steps at all: the lattice points nearest
+    the goal (where every interpolator stops, within half a step of it) keep every
+    pair of cameras at least ``d_col`` apart on the last frame's wall. Goal poses
+    that are ``d_col`` apart can still fail this by the rounding to whole steps.
+
+    Examples
+    --------
+    >>> from problems.scene import make_scene
+    >>> scene = make_scene(frames=2, points=50)
+    >>> p = sample_start(np.random.default_rng(0), scene)
+    >>> reachable(scene, p, p)
+    True
+    """
+    from coverage_opt.interpolation.base import Steps, steps_to_goal
+
+    steps = Steps.for_scene(scene)
+    end = np.array(start, dtype=float)
+    end[:, [0, 1, 3, 4]] += steps_to_goal(start, goal, steps) * steps.per_dof()
+    end = scene.wall.place(end, float(scene.wall_offset[-1]))
+    if len(end) < 2:
+        return True
+    d = np.linalg.norm(end[:, None, :3] - end[None, :, :3], axis=2) + np.eye(len(end)) * 1e9
+    return bool(d.min() >= d_col)
+
+
 def _key(family, seed, index, solver, frames, points, n_cameras) -> str:
     text = json.dumps([_VERSION, family, int(seed), int(index), solver, frames, points,
                        n_cameras])
@@ -140,9 +168,14 @@ def _solve(family, seed, index, split, *, solver, frames, points, n_cameras, cac
     scene = scene_for(family, seed, frames, points)
     ss = np.random.SeedSequence([int(seed), int(index), 7919])
     rng = np.random.default_rng(ss)
-    start = sample_start(rng, scene, n_cameras)
-    res = find_goal_poses(scene, scene.n_frames - 1, start, solver=solver)
-    goal = np.asarray(res.poses, dtype=float)
+    for _ in range(50):
+        start = sample_start(rng, scene, n_cameras)
+        res = find_goal_poses(scene, scene.n_frames - 1, start, solver=solver)
+        goal = np.asarray(res.poses, dtype=float)
+        if reachable(scene, start, goal):
+            break
+    else:  # pragma: no cover - never seen
+        raise InvalidParameterError(f"no reachable goal for {family} seed {seed}")
     horizon = int(scene.n_frames)
     if cache is not None:
         from coverage_opt.files import atomic_write

@@ -17,9 +17,10 @@ the ``test`` scenarios are never touched here.
    shaping; the network is scored on validation every ``select_every`` episodes (the
    imitation's network competes as step 0) and the best one is kept.
 
-The validation score is ``10 * goal rate + mean VR ratio + 2 * mean points ratio``
-(ratios to ``st``), which puts reaching the goal first and weighs reconstructed
-points, the harder target, double. Every figure measured for a choice lands in
+The validation score is ``10 * goal rate + min(mean VR ratio, 1.15) + 2 * mean
+points ratio`` (ratios to ``st``): reaching the goal first, then reconstructed points
+(the harder target, weighed double); VR counts up to 1.15 x ``st`` (the target is
+1.10), beyond which it buys nothing. Every figure measured for a choice lands in
 ``policy.meta["training"]["validation"]``.
 """
 
@@ -36,9 +37,9 @@ from coverage_opt.rl.policy import RESERVE, Policy
 __all__ = ["TEACHERS", "linear_policy", "validation_score", "train_generalist"]
 
 #: Candidate teachers: weights on (d_vr, d_recon, d_eq3[, toward]).
-TEACHERS = {"vr+0.3recon+0.3eq3+0.3toward": (1.0, 0.3, 0.3, 0.3),
-            "vr+recon+eq3+0.3toward": (1.0, 1.0, 1.0, 0.3),
-            "vr+0.3recon+0.3eq3": (1.0, 0.3, 0.3)}
+TEACHERS = {"vr+recon+0.3toward": (1.0, 1.0, 0.0, 0.3),
+            "0.3vr+recon": (0.3, 1.0, 0.0),
+            "0.5vr+recon+0.5eq3+0.3toward": (0.5, 1.0, 0.5, 0.3)}
 
 
 def linear_policy(weights, n_cameras: int = 6, *, reserve: int = RESERVE,
@@ -65,16 +66,16 @@ def linear_policy(weights, n_cameras: int = 6, *, reserve: int = RESERVE,
 
 
 def validation_score(table: dict) -> float:
-    """``10 * goal rate + VR ratio + 2 * points ratio`` of the ``rl`` row."""
+    """``10 * goal rate + min(VR ratio, 1.15) + 2 * points ratio`` of the ``rl`` row."""
     t = table["rl"]
-    return 10 * t["goal_rate"] + t["vr_ratio_mean"] + 2 * t["points_ratio_mean"]
+    return 10 * t["goal_rate"] + min(t["vr_ratio_mean"], 1.15) + 2 * t["points_ratio_mean"]
 
 
 def train_generalist(*, seed: int = 0, steps: int = 60_000, imitation_episodes: int = 12,
                      per_scene: int = 2, hidden=(64, 64), select_every: int = 25,
                      log_path=None, progress: bool = False, cache_dir=None,
                      teachers: dict | None = None, validation_seeds=None,
-                     recon_weight: float = 2.0) -> Policy:
+                     recon_weight: float = 3.0, stride: int = 2) -> Policy:
     """Train the shipped ``rl`` policy (see the module docstring); same seed, same
     machine, same weights."""
     import torch
@@ -100,18 +101,18 @@ def train_generalist(*, seed: int = 0, steps: int = 60_000, imitation_episodes: 
     teachers = TEACHERS if teachers is None else teachers
     best_name, best_val = None, None
     for name, w in teachers.items():
-        v = score(linear_policy(w))
+        v = score(linear_policy(w, stride=stride))
         record["teachers"][name] = v
         if progress:
             print(f"teacher {name}: {v}", flush=True)
         if best_val is None or v["score"] > best_val["score"]:
             best_name, best_val = name, v
-    teacher = linear_policy(teachers[best_name])
+    teacher = linear_policy(teachers[best_name], stride=stride)
 
     def make_env():
         return ViewpointInterpEnv(scenarios=train_sc, observation="features",
                                   reward="coverage", terminate_at_goal=False,
-                                  recon_weight=recon_weight)
+                                  recon_weight=recon_weight, stride=stride)
 
     env = make_env()
 
@@ -147,4 +148,48 @@ def train_generalist(*, seed: int = 0, steps: int = 60_000, imitation_episodes: 
     training.update({"validation": record, "wall_time_s_total": time.time() - t0,
                      "train_scenarios": [s.name for s in train_sc],
                      "validation_scenarios": [s.name for s in val_sc]})
+    return Policy(pol.layers, pol.obs_shift, pol.obs_scale, {**pol.meta, "training": training})
+
+
+def train_paper_state(*, seed: int = 0, steps: int = 60_000, state: str = "paper",
+                      reward: str = "paper", hidden=(512, 128, 64), per_scene: int = 2,
+                      select_every: int = 25, log_path=None, progress: bool = False,
+                      cache_dir=None, validation_seeds=None) -> Policy:
+    """The paper's learner on the same protocol, for comparison: double DQN on the
+    state of eq. 21 (``state="paper"``, or ``"paper-time"`` with the time to go) and
+    the reward of eq. 22 to 29 (``reward="paper"``), the paper's layers, trained on
+    the ``train`` scenarios and chosen on ``validation`` like :func:`train_generalist`.
+    """
+    import torch
+
+    from coverage_opt.rl import dqn
+    from coverage_opt.rl.env import ViewpointInterpEnv
+    from coverage_opt.rl.scenarios import make_scenarios
+
+    t0 = time.time()
+    torch.set_num_threads(1)
+    train_sc = make_scenarios("train", per_scene=per_scene, cache_dir=cache_dir)
+    val_sc = make_scenarios("validation", seeds=validation_seeds, cache_dir=cache_dir)
+    baselines: dict = {}
+    record: list = []
+
+    def select(policy):
+        res = evaluate_methods(val_sc, ["st", "rl"], policy=policy, baseline_cache=baselines)
+        t = res["table"]["rl"]
+        v = {"score": validation_score(res["table"]), **{k: t[k] for k in (
+            "vr_ratio_mean", "vr_ratio_worst", "points_ratio_mean", "points_ratio_worst",
+            "goal_rate", "median_step_time_ms")}}
+        record.append(v)
+        if progress:
+            print(f"paper-state select: {v}", flush=True)
+        return v
+
+    env = ViewpointInterpEnv(scenarios=train_sc, observation=state, reward=reward)
+    cfg = dqn.DQNConfig(total_steps=steps, hidden=tuple(hidden), seed=seed, threads=1,
+                        learning_starts=min(5_000, steps // 10), eval_every=0,
+                        select_every=select_every, log_path=log_path, progress=progress,
+                        buffer_size=100_000)
+    pol = dqn.train(cfg, env, select=select, meta={"learner": "paper-state"})
+    training = dict(pol.meta.get("training", {}))
+    training.update({"validation": record, "wall_time_s_total": time.time() - t0})
     return Policy(pol.layers, pol.obs_shift, pol.obs_scale, {**pol.meta, "training": training})
