@@ -478,3 +478,26 @@ def test_reachable_rejects_goals_the_step_lattice_cannot_reach():
     assert not reachable(scene, start, goal)
     goal[1, 0] = start[1, 0] - 3 * trans  # one step less: end points 17.9 mm apart
     assert reachable(scene, start, goal)
+
+
+def test_cli_train_protocol_saves_the_generalist(tmp_path, monkeypatch):
+    """``coverage-opt train --protocol`` runs train_generalist and records the command."""
+    from coverage_opt.cli import main
+    from coverage_opt.rl import training
+
+    calls = {}
+
+    def fake(**kw):
+        calls.update(kw)
+        return Policy(_feature_policy().layers, np.zeros(N_FEATURES), np.ones(N_FEATURES),
+                      {"n_cameras": 6, "noop": True, "kind": "action-features",
+                       "training": {"validation": {"teachers": {}}}})
+
+    monkeypatch.setattr(training, "train_generalist", fake)
+    out = tmp_path / "p.npz"
+    assert main(["train", "--protocol", "--steps", "7", "--seed", "3", "-o", str(out),
+                 "--no-progress"]) == 0
+    assert calls["seed"] == 3 and calls["steps"] == 7
+    pol = load_policy(out)
+    assert pol.kind == "action-features"
+    assert pol.meta["command"] == "coverage-opt train --protocol --steps 7 --seed 3"
