@@ -3,7 +3,7 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-EXTRAS ?= dev,plot,dask,rl,cpsat
+EXTRAS ?= dev,plot,dask,rl,cpsat,sb3
 
 .PHONY: demo test test-all bench lint clean docs
 

@@ -312,3 +312,12 @@ def load_scene(path) -> Scene:
         return Scene(**{k: z[k] for k in _KEYS}, wall=wall, name=name, metadata=meta)
     except (TypeError, ValueError) as exc:
         raise InvalidFileError(path, str(exc)) from None
+
+
+def _bowel_loops_v0(**kw) -> Scene:
+    from problems.scene_loops import make_bowel_loops
+
+    return make_bowel_loops(**kw)
+
+
+SCENES["bowel-loops-v0"] = _bowel_loops_v0
