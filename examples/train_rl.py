@@ -124,6 +124,7 @@ def cmd_evaluate(args) -> int:
         from pathlib import Path
 
         card = json.loads(Path(args.card).read_text()) if Path(args.card).is_file() else {}
+        card["schema"] = "coverage-opt/rl-policy-card@1"
         card[f"{args.split}_table"] = res["table"]
         card[f"{args.split}_rows"] = [{k: v for k, v in r.items() if k != "step_times_s"}
                                       for r in res["rows"]]

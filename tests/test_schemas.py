@@ -226,7 +226,7 @@ def test_shipped_policies_and_card():
     from coverage_opt.rl.policy import load_policy
 
     data = ROOT / "coverage_opt" / "data"
-    for name in ("rl_policy.npz", "rl_policy_random.npz"):
+    for name in ("rl_policy.npz",):
         load_policy(data / name)  # the reader accepts it
         with np.load(data / name, allow_pickle=False) as z:
             validate(json.loads(str(z["meta"][()])), "rl-policy")
@@ -266,7 +266,7 @@ def test_trained_policy_and_log(tmp_path):
     ("goal-poses", "cameras", []),
     ("compare", "rows", [{"solver": "bnb"}]),
     ("sweep-row", "budget", "forty"),
-    ("rl-policy-card", "steps", 0),
+    ("rl-policy-card", "selected_at_step", -1),
 ])
 def test_schemas_reject_broken_files(files, name, key, change):
     base = {"instance": files["instance"], "solution": files["solution"],

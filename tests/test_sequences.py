@@ -162,7 +162,7 @@ def test_cli_scene_goal_interpolate_sweep_and_env(recording, tmp_path, capsys):
 
     env = ViewpointInterpEnv(load_scene(scene), initial_poses(), load_poses(goal))
     obs, _ = env.reset(seed=0)
-    assert obs.shape == (10 * 6 + 9,)
+    assert obs.shape == env.observation_space.shape == (10 * 6 + 10,)  # eq. 21 + time to go
     _, reward, *_ = env.step(0)
     assert np.isfinite(reward)
 

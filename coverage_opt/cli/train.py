@@ -72,7 +72,7 @@ def cmd_train(args) -> int:
 
         t0 = time.time()
         policy = train_generalist(seed=args.seed, steps=args.steps, log_path=args.log,
-                                  progress=not args.no_progress)
+                                  progress=want_progress(args))
         meta = {**policy.meta, "command": f"coverage-opt train --protocol --steps "
                                           f"{args.steps} --seed {args.seed}"}
         from coverage_opt.rl.policy import Policy
