@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from coverage_opt.errors import InfeasibleError, InvalidParameterError
-from coverage_opt.model import evaluate
+from coverage_opt.model import SolveStatus, evaluate
 from coverage_opt.scoring import motion_terms
 
 __all__ = ["GoalIteration", "GoalResult", "find_goal_poses"]
@@ -205,9 +205,25 @@ def find_goal_poses(scene, frame: int, start_poses=None, *, solver="hybrid",
             cand = np.array(inst.metadata["candidates"], dtype=float)
             sel = _resolve_collisions(current, cand, sel, config.camera.d_col)
             if not np.array_equal(sel, sol.selection):
+                # the reverted selection is another answer: re-evaluated, checked
+                # against the budget, and no longer the solver's (not "optimal")
                 ev = evaluate(inst, sel)
-                sol = type(sol)(sol.solver, sol.status, sel, ev.objective, sol.bound,
-                                ev.motion_cost, sol.wall_time_s, sol.stats)
+                if not ev.feasible:
+                    # stay can cost more than a move (previous-step terms): all-stay
+                    # collides with nobody, else the cheapest selection, if it does not
+                    for alt in (stay, inst.cheapest_selection()):
+                        alt = _resolve_collisions(current, cand, alt, config.camera.d_col)
+                        if evaluate(inst, alt).feasible:
+                            sel, ev = alt, evaluate(inst, alt)
+                            break
+                    else:
+                        raise InfeasibleError(
+                            f"goal iteration {it}: undoing colliding moves breaks the "
+                            f"budget ({ev.motion_cost:.6g} > {inst.budget:.6g})")
+                stats = dict(sol.stats, collision_revert=True,
+                             solver_status=sol.status.value)
+                sol = type(sol)(sol.solver, SolveStatus.FEASIBLE, sel, ev.objective,
+                                sol.bound, ev.motion_cost, sol.wall_time_s, stats)
             new = cand[np.arange(n_c), sel]
             # a candidate past the bounds is a copy of stay: it is no move (z follows the
             # wall, so only x, y, Q_X, Q_Y are compared)

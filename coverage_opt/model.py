@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
 
+from coverage_opt import tolerance
 from coverage_opt.errors import InfeasibleError, InvalidInstanceError, InvalidParameterError
 
 __all__ = [
@@ -27,9 +29,11 @@ __all__ = [
     "evaluate",
     "point_values",
     "compare",
+    "relative_gap",
 ]
 
-BINARY_TOL = 1e-9
+#: The binary-semantics threshold tolerance (see :mod:`coverage_opt.tolerance`).
+BINARY_TOL = tolerance.COVERAGE_TOL
 SEMANTICS = ("binary", "soft")
 
 
@@ -118,6 +122,16 @@ class Instance:
             raise InvalidInstanceError("weights must all be > 0")
         if np.any(m < 0):
             raise InvalidInstanceError("motion_cost must all be >= 0")
+        with np.errstate(over="ignore"):
+            w_sum, m_sum = float(np.sum(w, dtype=float)), float(m.max(axis=1).sum())
+        if not np.isfinite(w_sum):
+            raise InvalidInstanceError(
+                f"the weights sum to more than the largest float (largest weight "
+                f"{float(w.max()):g}); scale them down")
+        if not np.isfinite(m_sum):
+            raise InvalidInstanceError(
+                "the motion costs of a selection can sum to more than the largest float; "
+                "scale them down")
         budget = self.budget
         if budget is not None:
             if isinstance(budget, bool) or not isinstance(budget, (int, float, np.number)):
@@ -166,10 +180,16 @@ class Instance:
         """The smallest reachable total motion cost (every camera's cheapest candidate)."""
         return float(self.motion_cost.min(axis=1).sum())
 
+    @cached_property
+    def budget_limit(self) -> float:
+        """The largest motion cost that keeps the budget, tolerance included
+        (:func:`coverage_opt.tolerance.budget_limit`; ``inf`` without a budget)."""
+        return tolerance.budget_limit(self)
+
     @property
     def is_feasible(self) -> bool:
         """Whether some selection keeps the budget."""
-        return self.budget is None or self.min_motion_cost <= self.budget + 1e-9
+        return self.fits_budget(self.min_motion_cost)
 
     def check_feasible(self) -> None:
         """Raise :class:`InfeasibleError` when no selection keeps the budget."""
@@ -180,7 +200,8 @@ class Instance:
             )
 
     def fits_budget(self, cost: float) -> bool:
-        return self.budget is None or cost <= self.budget + 1e-9
+        """Whether a motion cost keeps the budget (within the budget tolerance)."""
+        return self.budget is None or cost <= self.budget_limit
 
     def cheapest_selection(self) -> np.ndarray:
         """Each camera's cheapest candidate (ties: the lowest index, so stay first)."""
@@ -222,7 +243,7 @@ def point_values(instance: Instance, sums) -> np.ndarray:
     """Per-point value ``v_j`` from coverage sums ``sum_i a[i, k_i, j]`` (any leading shape)."""
     sums = np.asarray(sums, dtype=float)
     if instance.semantics == "binary":
-        return (sums >= 2.0 - BINARY_TOL).astype(float)
+        return tolerance.covered(sums).astype(float)
     return np.minimum(1.0, 0.5 * sums)
 
 
@@ -280,10 +301,15 @@ class Solution:
 
     @property
     def gap(self) -> float | None:
-        """Relative gap ``(bound - objective) / max(|bound|, 1e-12)``, or None."""
+        """Relative gap ``(bound - objective) / |bound|``, or None.
+
+        Never clamped: a negative gap shows a bound below the objective (a solver
+        defect). A zero bound with a zero objective has gap 0; a zero bound below a
+        positive objective has gap ``-inf``.
+        """
         if self.bound is None or self.objective is None:
             return None
-        return max(0.0, (self.bound - self.objective)) / max(abs(self.bound), 1e-12)
+        return relative_gap(self.bound, self.objective)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -296,6 +322,20 @@ class Solution:
             "wall_time_s": self.wall_time_s,
             "stats": self.stats,
         }
+
+
+def relative_gap(bound: float, objective: float) -> float:
+    """``(bound - objective) / |bound|``, unclamped (0 when both are 0).
+
+    Examples
+    --------
+    >>> relative_gap(2.0, 1.0), relative_gap(1.0, 1.0), relative_gap(1.0, 1.5)
+    (0.5, 0.0, -0.5)
+    """
+    diff = float(bound) - float(objective)
+    if bound == 0.0:
+        return 0.0 if diff == 0.0 else float(np.copysign(np.inf, diff))
+    return diff / abs(float(bound))
 
 
 def compare(instance: Instance, first, second):
@@ -316,8 +356,9 @@ def compare(instance: Instance, first, second):
     k1, k2 = key(first), key(second)
     if k2[0] != k1[0]:
         return second if k2[0] else first
-    if k2[1] > k1[1] + 1e-12:
+    tie = tolerance.tie_tol(instance)
+    if k2[1] > k1[1] + tie:
         return second
-    if abs(k2[1] - k1[1]) <= 1e-12 and k2[2] > k1[2] + 1e-12:
+    if abs(k2[1] - k1[1]) <= tie and k2[2] > k1[2]:
         return second
     return first

@@ -30,6 +30,7 @@ __all__ = [
     "tool_weights",
     "candidate_lattice",
     "candidate_poses",
+    "on_footprint",
     "motion_cost",
     "motion_terms",
     "frame_metrics",
@@ -283,12 +284,27 @@ def candidate_lattice(step: float = 10.0, rot_step: float = np.pi / 100, scales=
     return np.array(moves)
 
 
+def on_footprint(poses, wall: Wall = Wall()) -> np.ndarray:
+    """Whether each pose's (x, y) lies on the wall sphere's footprint, where the wall
+    has a height (the same test as :meth:`~coverage_opt.geometry.Wall.height`).
+
+    Examples
+    --------
+    >>> on_footprint(np.array([[0.0, 0.0, 0, 0, 0], [200.0, 199.9, 0, 0, 0]])).tolist()
+    [True, False]
+    """
+    p = np.asarray(poses, dtype=float)
+    x, y = p[..., 0], p[..., 1]
+    return wall.radius**2 - x * x - y * y >= 0
+
+
 def candidate_poses(poses, wall_offset: float = 0.0, *, wall: Wall = Wall(), moves=None,
                     bound: float = XY_BOUND) -> np.ndarray:
     """Candidate next poses ``(N_C, N_K, 5)`` around current poses ``(N_C, 5)``.
 
     z follows the wall at ``wall_offset``; a candidate outside ``|x|, |y| <= bound``
-    is replaced by a copy of stay (index 0), so index k always means the same move.
+    or off the wall sphere's footprint (:func:`on_footprint`) is replaced by a copy
+    of stay (index 0), so index k always means the same move.
     """
     poses = np.asarray(poses, dtype=float)
     if poses.ndim != 2 or poses.shape[1] != 5:
@@ -300,6 +316,7 @@ def candidate_poses(poses, wall_offset: float = 0.0, *, wall: Wall = Wall(), mov
     cand[:, :, 3] += mv[None, :, 2]
     cand[:, :, 4] += mv[None, :, 3]
     outside = (np.abs(cand[:, :, 0]) > bound) | (np.abs(cand[:, :, 1]) > bound)
+    outside |= ~on_footprint(cand, wall)   # off the wall sphere: no wall height there
     cand[outside] = np.repeat(poses[:, None, :], mv.shape[0], axis=1)[outside]
     return wall.place(cand, wall_offset)
 

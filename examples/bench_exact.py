@@ -19,6 +19,12 @@ Run::
     python examples/bench_exact.py                 # full: cap 60 s, 3 repeats
     python examples/bench_exact.py --quick         # cap 10 s, 1 repeat
     python examples/bench_exact.py --instances a --frames 0,250 --plain
+    python examples/bench_exact.py --time-limit 2   # the time-limit table on ``c``
+
+``--time-limit S`` measures instead how long ``solve(instance, time_limit=S)`` takes
+from the caller's side (presolve, warm start, model build, back-end and mapping
+back all count) for every registered solver on instance ``c``
+(12 x 9 x 20,000), and says whether it returned within ``S + 0.5`` s.
 """
 
 from __future__ import annotations
@@ -78,6 +84,42 @@ def solvers(plain: bool):
     return out
 
 
+def time_limit_table(limit: float, which: str = "c", frame: int = 0) -> bool:
+    """Print the time-limit table; True when every solver returned within the margin."""
+    import os
+
+    from coverage_opt.errors import CoverageOptError
+    from solvers.registry import make_solver, solver_info
+
+    inst = build(which, frame)
+    margin = 0.5
+    print(f"\n== time limit {limit:g} s on instance {which}, frame {frame}: "
+          f"{inst.n_cameras} x {inst.n_candidates} x {inst.n_points}; load average "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"{'solver':<11} {'status':<10} {'objective':>12} {'bound':>12} {'solve_s':>8} "
+          f"{'within':>7}")
+    ok = True
+    for row in solver_info():
+        if not row["available"]:
+            continue
+        solver = make_solver(row["name"])
+        t0 = time.perf_counter()
+        try:
+            sol = solver.solve(inst, time_limit=limit, seed=0)
+            status, obj, bnd = sol.status.value, sol.objective, sol.bound
+        except CoverageOptError as exc:        # exhaustive refuses 9^12 selections
+            status, obj, bnd = f"refused ({type(exc).__name__})", None, None
+        took = time.perf_counter() - t0
+        within = took <= limit + margin
+        ok &= within
+        print(f"{row['name']:<11} {status:<10} "
+              f"{'-' if obj is None else f'{obj:.6f}':>12} "
+              f"{'-' if bnd is None else f'{bnd:.6f}':>12} {took:>8.3f} "
+              f"{'yes' if within else 'NO':>7}")
+    print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    return ok
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--instances", default="a,b,c", help="comma-separated subset of a,b,c")
@@ -88,7 +130,11 @@ def main(argv=None) -> None:
     p.add_argument("--solvers", help="comma-separated subset of the solvers")
     p.add_argument("--plain", action="store_true",
                    help="also the plain MILP of SPEC section 5 in HiGHS (slow)")
+    p.add_argument("--time-limit", type=float, default=None,
+                   help="print the time-limit table on instance c for this limit instead")
     args = p.parse_args(argv)
+    if args.time_limit is not None:
+        raise SystemExit(0 if time_limit_table(args.time_limit) else 1)
     if args.quick:
         args.cap, args.repeats = 10.0, 1
     table = solvers(args.plain)

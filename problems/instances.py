@@ -7,7 +7,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
-from coverage_opt.geometry import CameraModel, in_bounds
+from coverage_opt.geometry import CameraModel, Wall, in_bounds
 from coverage_opt.model import Instance
 from coverage_opt.scoring import (
     MotionParams,
@@ -15,6 +15,7 @@ from coverage_opt.scoring import (
     candidate_poses,
     coverage_tensor,
     motion_cost,
+    on_footprint,
     tool_weights,
 )
 from problems.scene import Scene
@@ -61,8 +62,10 @@ class InstanceConfig:
         return candidate_lattice(self.step, self.rot_step, self.scales)
 
 
-def check_poses(poses, bound: float = 200.0, what: str = "poses") -> np.ndarray:
-    """Validate an (N_C, 5) pose array: finite, at least 2 cameras, within bounds."""
+def check_poses(poses, bound: float = 200.0, what: str = "poses", wall=None) -> np.ndarray:
+    """Validate an (N_C, 5) pose array: finite, at least 2 cameras, within bounds and
+    on the wall sphere's footprint (``x^2 + y^2 <= radius^2``, the default wall's
+    radius unless ``wall`` is given); an error names the first camera that is not."""
     p = np.asarray(poses, dtype=float)
     if p.ndim != 2 or p.shape[1] != 5:
         raise InvalidParameterError(f"{what} must have shape (N_C, 5), got {p.shape}")
@@ -76,13 +79,21 @@ def check_poses(poses, bound: float = 200.0, what: str = "poses") -> np.ndarray:
             f"{what}: camera {int(bad[0])} at x={p[bad[0], 0]:g}, y={p[bad[0], 1]:g} is "
             f"outside x, y in [-{bound:g}, {bound:g}]"
         )
+    wall = Wall() if wall is None else wall
+    radius = wall.radius
+    off = np.flatnonzero(~on_footprint(p, wall))
+    if off.size:
+        raise InvalidParameterError(
+            f"{what}: camera {int(off[0])} at x={p[off[0], 0]:g}, y={p[off[0], 1]:g} is off "
+            f"the wall sphere's footprint (x^2 + y^2 > {radius:g}^2)"
+        )
     return p
 
 
 def instance_candidates(scene: Scene, frame: int, poses, config: InstanceConfig = InstanceConfig()):
     """Current poses (z on the wall at ``frame``) and their candidates (N_C, N_K, 5)."""
     t = scene.check_frame(frame)
-    p = check_poses(poses, scene.wall.bound)
+    p = check_poses(poses, scene.wall.bound, wall=scene.wall)
     off = float(scene.wall_offset[t])
     current = scene.wall.place(p, off)
     cand = candidate_poses(current, off, wall=scene.wall, moves=config.moves(),

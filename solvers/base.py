@@ -14,6 +14,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from coverage_opt import tolerance
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import Instance, Solution, SolveStatus, evaluate
 
@@ -131,7 +132,14 @@ def infeasible_solution(name: str, instance: Instance, wall_time: float) -> Solu
 
 def finish(name: str, instance: Instance, selection, status, bound, wall_time: float,
            stats: dict | None = None) -> Solution:
-    """Build a Solution whose objective and cost come from :func:`evaluate`."""
+    """Build a Solution whose objective and cost come from :func:`evaluate`.
+
+    The status rules (:mod:`coverage_opt.tolerance`): a bound below the verified
+    objective by more than :func:`~coverage_opt.tolerance.opt_tol` turns the status
+    into ``error`` with the reason in ``stats["reason"]`` (the bound is kept as
+    reported, never lifted); ``optimal`` with a bound that the verified objective
+    misses by more than that tolerance becomes ``feasible``.
+    """
     stats = dict(stats or {})
     status = SolveStatus(status)
     if selection is None:
@@ -145,9 +153,20 @@ def finish(name: str, instance: Instance, selection, status, bound, wall_time: f
         )
     if bound is not None:
         bound = float(bound)
-        # Round-off of a back-end may leave a valid bound a hair under the value; a
-        # larger shortfall is a real error and is left visible for the tests to catch.
-        if ev.objective - 1e-7 * max(1.0, abs(ev.objective)) <= bound < ev.objective:
-            bound = ev.objective
+        # a bound below the verified objective is never lifted or hidden: beyond the
+        # tolerance it is a solver defect, reported as such
+        tol = tolerance.opt_tol(instance)
+        if bound == np.inf:
+            bound = None
+        elif not ev.objective - bound <= tol:   # NaN included
+            stats["reason"] = (
+                f"solver {name!r} reported bound {bound!r} below its verified objective "
+                f"{ev.objective!r} (by {ev.objective - bound:.3g}, tolerance {tol:.3g})")
+            status = SolveStatus.ERROR
+        elif status == SolveStatus.OPTIMAL and ev.objective < bound - tol:
+            # the status rule: optimal only when the verified objective meets the bound
+            stats["reason"] = (f"verified objective {ev.objective!r} is below the bound "
+                               f"{bound!r} by more than {tol:.3g}")
+            status = SolveStatus.FEASIBLE
     return Solution(name, status, np.asarray(selection, dtype=np.int64), ev.objective, bound,
                     ev.motion_cost, wall_time, stats)

@@ -31,8 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from coverage_opt import tolerance
 from coverage_opt.errors import InvalidParameterError
-from coverage_opt.model import BINARY_TOL, SolveStatus
+from coverage_opt.model import SolveStatus
 from solvers.base import Deadline, Solver
 from solvers.presolve import greedy_start, presolve
 
@@ -56,10 +57,11 @@ class _Search:
         A, cost, mask = pre.padded()
         self.A0, self.cost, self.mask = A, cost, mask
         self.n_c = A.shape[0]
-        self.budget = np.inf if pre.budget is None else pre.budget + 1e-9
+        self.budget = pre.budget_limit
+        self.tie = pre.tie_tol
         self.cmin = np.array([c.min() for c in pre.cost])
         self.cheapest = np.array([int(np.argmin(c)) for c in pre.cost])
-        self.thr = 2.0 - BINARY_TOL
+        self.thr = tolerance.THRESHOLD
         self.tabulate_elems = tabulate_elems
         self.nodes = 0
         self.pruned = 0
@@ -78,7 +80,7 @@ class _Search:
         return np.minimum(1.0, 0.5 * sums) @ w
 
     def offer(self, obj: float, local) -> None:
-        if obj > self.best_obj + 1e-12:
+        if obj > self.best_obj + self.tie:
             self.best_obj = float(obj)
             self.best_sel = np.array(local, dtype=np.int64)
 
@@ -97,7 +99,7 @@ class _Search:
             feas = self.mask[i] & (self.cost[i] <= b_rem)
             vals = np.where(feas, self.value(s[None, :] + A[0], w), -np.inf)
             k = int(vals.argmax())
-            if feas[k] and const + vals[k] > self.best_obj + 1e-12:
+            if feas[k] and const + vals[k] > self.best_obj + self.tie:
                 local[i] = k
                 self.offer(const + float(vals[k]), local)
             return
@@ -117,7 +119,7 @@ class _Search:
             return
         vals = np.where(feas, self.value(sums, w), -np.inf)
         ks = np.unravel_index(int(vals.argmax()), vals.shape)
-        if const + vals[ks] > self.best_obj + 1e-12:
+        if const + vals[ks] > self.best_obj + self.tie:
             local[rem] = ks
             self.offer(const + float(vals[ks]), local)
 
@@ -139,7 +141,7 @@ class _Search:
             vals = self.value(sums, w)
         vals = np.where(feas, vals, -np.inf)
         t, k1, k2 = np.unravel_index(int(vals.argmax()), vals.shape)
-        if const + vals[t, k1, k2] > self.best_obj + 1e-12:
+        if const + vals[t, k1, k2] > self.best_obj + self.tie:
             local[i], local[i1], local[i2] = ks[t], k1, k2
             self.offer(const + float(vals[t, k1, k2]), local)
 
@@ -225,7 +227,10 @@ class _Search:
             if not all_ok:
                 crel = np.where(ok, crel, 0.0)
             b_rel = b_rem - cmin_sum
-            lams = _LAMBDA_STEPS * (max(float(G.max()), 1e-12) / max(b_rel, 1e-9))
+            g_max = float(G.max())
+            # any lam >= 0 gives a bound; the steps are relative to the instance's own
+            # scale so that scaling the weights scales every bound alike
+            lams = _LAMBDA_STEPS * (g_max / b_rel if g_max > 0.0 and b_rel > 0.0 else 0.0)
             red = Gm[None] - lams[:, None, None] * crel[None]
             best_red = red.max(axis=2)                        # (L, R)
             tot = best_red.sum(axis=1)
@@ -239,14 +244,14 @@ class _Search:
         ub = const + (0.0 if self.binary else const_soft) + tot_t
         if self.root_bound is None:
             self.root_bound = ub
-        if ub <= self.best_obj + 1e-12:
+        if ub <= self.best_obj + self.tie:
             self.pruned += 1
             return
         strong = ub - best_red[:, None] + red
         child_ub = np.minimum(strong, cheap)
         if not all_ok:
             child_ub[~ok] = -np.inf
-        alive = child_ub > self.best_obj + 1e-12
+        alive = child_ub > self.best_obj + self.tie
         n_alive = alive.sum(axis=1)
         # branch where the fewest children survive (then the most decisive camera)
         spread = child_ub.max(axis=1) - (child_ub if all_ok else
@@ -264,7 +269,7 @@ class _Search:
             return
         cub = child_ub[r]
         for k in (-cub).argsort(kind="stable"):
-            if cub[k] <= self.best_obj + 1e-12:
+            if cub[k] <= self.best_obj + self.tie:
                 break
             local[i] = k
             self._node(rem_child, A_child, s + A[r, k], w, const, b_rem - self.cost[i, k],
@@ -303,8 +308,8 @@ class BranchAndBoundSolver(Solver):
         self.tabulate_elems = tabulate_elems
 
     def _solve(self, instance, deadline: Deadline, seed):
-        pre = presolve(instance)
-        start = greedy_start(pre)
+        pre = presolve(instance, deadline=deadline)
+        start = greedy_start(pre, deadline=deadline)
         stats = dict(pre.stats)
         if pre.n_points == 0:
             return pre.to_original(start), SolveStatus.OPTIMAL, pre.constant, stats
@@ -316,6 +321,6 @@ class BranchAndBoundSolver(Solver):
         sel = pre.to_original(search.best_sel)
         obj = search.best_obj + pre.constant
         if search.timed_out:
-            bound = None if root is None else max(root + pre.constant, obj)
+            bound = None if root is None else root + pre.constant
             return sel, SolveStatus.TIME_LIMIT, bound, stats
         return sel, SolveStatus.OPTIMAL, obj, stats

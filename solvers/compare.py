@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from coverage_opt.errors import CoverageOptError, InvalidParameterError
-from coverage_opt.model import Instance
+from coverage_opt.model import Instance, relative_gap
 
 __all__ = ["compare_solvers", "format_table", "COMPARE_SCHEMA"]
 
@@ -37,7 +37,9 @@ def compare_solvers(instance: Instance, names=None, time_limit: float | None = N
     -------
     list of dict
         One row per solver: ``solver``, ``status``, ``objective``, ``bound``,
-        ``gap`` (relative, to the best bound over all rows), ``motion_cost``,
+        ``gap`` (relative, to the best bound over all rows, never clamped: a
+        negative gap means that bound is below this row's verified objective),
+        ``motion_cost``,
         ``time_s``, ``selection`` and ``error`` (None or the reason).
 
     Examples
@@ -77,7 +79,8 @@ def compare_solvers(instance: Instance, names=None, time_limit: float | None = N
     best = min(bounds) if bounds else None
     for r in rows:
         if best is not None and r["objective"] is not None:
-            r["gap"] = max(0.0, best - r["objective"]) / max(abs(best), 1e-12)
+            # unclamped: a negative gap shows a bound below some solver's objective
+            r["gap"] = relative_gap(best, r["objective"])
     return rows
 
 

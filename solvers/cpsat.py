@@ -1,10 +1,27 @@
 """``cpsat``: the coverage model on OR-tools CP-SAT (optional, for comparison).
 
-CP-SAT works on integers, so coverage values, costs and weights are scaled and
-rounded: costs upwards and the budget downwards (a selection CP-SAT accepts always
-keeps the real budget), coverage to the nearest ``1 / scale``. The answer is
-re-evaluated on the real instance like every solver's. OR-tools is imported only
-inside :meth:`CpSatSolver.solve`; without it the solver reports itself unavailable.
+CP-SAT works on integers, so the data are scaled and rounded, always so that the
+integer model is a *relaxation* of the real one: every selection that keeps the
+real budget keeps the integer budget (costs rounded down, the budget and its
+tolerance up), every point that a selection really covers is covered in the
+integer model too (coverage values rounded up, the threshold ``2 - COVERAGE_TOL``
+down; soft values may round up by half a unit), and the integer objective is never
+below the real one (weights rounded up). The integer optimum is therefore a valid
+upper bound. Its selection (and the greedy start) is then verified with
+:func:`~coverage_opt.model.evaluate` on the real data; when the best verified
+objective falls short of the bound by more than the optimality tolerance (rounding
+let a point count, or the budget, that the real data do not, or made near-ties look
+apart), CP-SAT enumerates every selection whose integer objective is at least the
+best verified one's (a superset of those that really beat it) and each is verified:
+when the enumeration completes, the best verified selection is optimal. The status
+is ``optimal`` only when the best verified objective meets a proven bound within the
+tolerance of :mod:`coverage_opt.tolerance`; past ``max_solutions`` or on the
+deadline the best verified selection comes back as ``feasible`` or ``time_limit``
+with the valid bound. CP-SAT never sees an infeasible model on a feasible instance (the cheapest
+selection keeps the integer budget), so ``infeasible`` is never reported for one.
+
+OR-tools is imported only inside :meth:`CpSatSolver.solve`; without it the solver
+reports itself unavailable.
 """
 
 from __future__ import annotations
@@ -13,6 +30,7 @@ import math
 
 import numpy as np
 
+from coverage_opt import tolerance
 from coverage_opt.errors import InvalidParameterError, SolverUnavailableError
 from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
@@ -20,8 +38,23 @@ from solvers.presolve import greedy_start, presolve
 
 __all__ = ["CpSatSolver"]
 
-_SCALE = 10**6
-_W_SCALE = 10**6
+#: Coverage values are multiplied by this (a power of two, so exactly) and rounded
+#: up (larger scales made CP-SAT 9.15 return wrong optima on enforced rows).
+_COV_SCALE = {"binary": 2**20, "soft": 2**20}
+#: Costs: the dearest selection becomes about this many units.
+_COST_UNITS = 2**30
+#: The weights (normalised to sum 1) become about this many units (soft: times the
+#: values v_j <= the coverage scale, so the objective stays within int64).
+_W_UNITS = {"binary": 2**44, "soft": 2**28}
+
+
+def _int_weights(w: np.ndarray, units: float) -> list[int]:
+    """Weights as integers, rounded up (``floor + 1`` is never below the real value
+    whatever the round-off of the division)."""
+    total = float(w.sum())
+    if total <= 0.0:
+        return [0] * w.shape[0]
+    return [int(math.floor(x / total * units)) + 1 for x in w]
 
 
 class CpSatSolver(Solver):
@@ -36,18 +69,33 @@ class CpSatSolver(Solver):
         baseline of the benchmarks).
     hint : bool
         Hint CP-SAT with a greedy selection.
+    max_solutions : int
+        Most selections verified one by one when the integer optimum fails its
+        verification (see the module docstring); past it the status is ``feasible``.
+
+    Examples
+    --------
+    >>> from solvers.testing import random_instance
+    >>> CpSatSolver().solve(random_instance(3, 4, 20, seed=1)).status.value
+    'optimal'
     """
 
     name = "cpsat"
     exact = True
     provides_bound = True
 
-    def __init__(self, workers: int = 1, presolve: bool = True, hint: bool = True):
+    def __init__(self, workers: int = 1, presolve: bool = True, hint: bool = True,
+                 max_solutions: int = 5000):
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise InvalidParameterError(f"workers must be an integer >= 1, got {workers!r}")
+        if isinstance(max_solutions, bool) or not isinstance(max_solutions, int) \
+                or max_solutions < 1:
+            raise InvalidParameterError(
+                f"max_solutions must be an integer >= 1, got {max_solutions!r}")
         self.workers = workers
         self.presolve = bool(presolve)
         self.hint = bool(hint)
+        self.max_solutions = max_solutions
 
     @classmethod
     def available(cls):
@@ -59,76 +107,170 @@ class CpSatSolver(Solver):
         except ImportError as exc:  # pragma: no cover - depends on the environment
             raise SolverUnavailableError(f"solver 'cpsat' needs ortools: {exc}") from exc
 
-        pre = presolve(instance) if self.presolve else presolve(instance, dominance=False,
-                                                                 points=False)
+        pre = presolve(instance, deadline=deadline) if self.presolve else presolve(
+            instance, dominance=False, points=False)
         stats = dict(pre.stats)
+        start = greedy_start(pre, deadline=deadline)
+        best_sel = pre.to_original(start)
+        best_obj = evaluate(instance, best_sel).objective
+        if pre.n_points == 0:
+            return best_sel, SolveStatus.OPTIMAL, best_obj, stats
         n_c, n_p = pre.n_cameras, pre.n_points
         binary = pre.semantics == "binary"
+        tie, tol = tolerance.tie_tol(instance), tolerance.opt_tol(instance)
+
         model = cp_model.CpModel()
         C = [[model.NewBoolVar(f"C_{i}_{k}") for k in range(len(pre.candidates[i]))]
              for i in range(n_c)]
         for i in range(n_c):
             model.AddExactlyOne(C[i])
         if pre.budget is not None:
-            icost = [[int(math.ceil(c * _SCALE - 1e-6)) for c in pre.cost[i]] for i in range(n_c)]
+            scale = tolerance.cost_scale(instance)
+            unit = scale / _COST_UNITS if scale > 0.0 else 1.0
+            # costs down (never below 0), the budget with its tolerance up
+            icost = [[max(0, int(math.floor(c / unit)) - 1) for c in pre.cost[i]]
+                     for i in range(n_c)]
+            ibudget = int(math.ceil(pre.budget_limit / unit)) + 1
             model.Add(sum(icost[i][k] * C[i][k] for i in range(n_c)
-                          for k in range(len(C[i]))) <= int(math.floor((pre.budget + 1e-9)
-                                                                        * _SCALE)))
-        terms = []
+                          for k in range(len(C[i]))) <= ibudget)
+        # soft: v_j in [0, S] stands for min(1, sum / 2) * S
+        cov_scale, units = _COV_SCALE[pre.semantics], _W_UNITS[pre.semantics]
+        # points too light to matter (together at most a quarter of the optimality
+        # tolerance) stay out of the model, counted as covered in the bound: weights
+        # over many decades make CP-SAT's search crawl
+        order = np.argsort(pre.weights, kind="stable")
+        light = np.zeros(n_p, dtype=bool)
+        light[order[np.cumsum(pre.weights[order]) <= 0.25 * tol]] = True
+        dropped = float(pre.weights[light].sum())
+        w_total = float(pre.weights[~light].sum())
+        wint = _int_weights(np.where(light, 0.0, pre.weights), units)
+        denom = units * (1 if binary else cov_scale)
+        thr = int(math.floor(tolerance.THRESHOLD * cov_scale))
+        terms, exprs = [], []
+        cov = [np.ceil(pre.a[i] * cov_scale).astype(np.int64) for i in range(n_c)]
+        built = True
         for j in range(n_p):
-            expr = []
-            for i in range(n_c):
-                for k, val in enumerate(pre.a[i][:, j]):
-                    iv = int(round(val * _SCALE))
-                    if iv:
-                        expr.append(iv * C[i][k])
+            if j % 64 == 0 and deadline.expired():
+                built = False
+                break
+            if light[j]:
+                continue
+            expr = [int(cov[i][k, j]) * C[i][k] for i in range(n_c)
+                    for k in np.flatnonzero(cov[i][:, j])]
             if not expr:
                 continue
-            wj = int(round(pre.weights[j] * _W_SCALE))
             if binary:
                 v = model.NewBoolVar(f"v_{j}")
-                model.Add(sum(expr) >= 2 * _SCALE).OnlyEnforceIf(v)
-                terms.append((wj, v))
+                model.Add(sum(expr) >= thr).OnlyEnforceIf(v)
             else:
-                v = model.NewIntVar(0, _SCALE, f"v_{j}")
-                model.Add(2 * v <= sum(expr))
-                terms.append((wj, v))
-        denom = _W_SCALE * (1 if binary else _SCALE)
-        model.Maximize(sum(wj * v for wj, v in terms))
-        if self.hint:
-            start = greedy_start(pre)
-            for i in range(n_c):
-                for k in range(len(C[i])):
-                    model.AddHint(C[i][k], int(k == start[i]))
+                v = model.NewIntVar(0, cov_scale, f"v_{j}")
+                model.Add(2 * v <= sum(expr) + 1)
+            terms.append((wint[j], v))
+            exprs.append((v, expr))
+        if not built or deadline.expired():
+            stats["cpsat_status"] = "deadline before the back-end"
+            return best_sel, SolveStatus.TIME_LIMIT, None, stats
+        if not terms:   # nothing a selection can change is left in the model
+            return best_sel, SolveStatus.OPTIMAL, w_total + dropped + pre.constant, stats
+        objective = sum(wj * v for wj, v in terms)
+        model.Maximize(objective)
+
+        def real(units_value: float) -> float:
+            """A bound in integer units as a bound on the real objective."""
+            return units_value / denom * w_total * (1.0 + 1e-12) + pre.constant + dropped
+
         solver = cp_model.CpSolver()
         solver.parameters.num_search_workers = self.workers
         solver.parameters.random_seed = 0 if seed is None else int(
             np.random.default_rng(seed).integers(0, 2**31 - 1))
+        if self.hint:
+            for i in range(n_c):
+                for k in range(len(C[i])):
+                    model.AddHint(C[i][k], int(k == start[i]))
         remaining = deadline.remaining()
         if remaining is not None:
             solver.parameters.max_time_in_seconds = max(1e-3, remaining)
         code = solver.Solve(model)
-        status_map = {
-            cp_model.OPTIMAL: SolveStatus.OPTIMAL,
-            cp_model.FEASIBLE: SolveStatus.TIME_LIMIT if remaining is not None
-            else SolveStatus.FEASIBLE,
-            cp_model.INFEASIBLE: SolveStatus.INFEASIBLE,
-            cp_model.UNKNOWN: SolveStatus.TIME_LIMIT,
-            cp_model.MODEL_INVALID: SolveStatus.ERROR,
-        }
-        status = status_map.get(code, SolveStatus.ERROR)
-        stats.update(cpsat_status=solver.StatusName(code), branches=int(solver.NumBranches()))
+        stats["cpsat_status"] = solver.StatusName(code)
+        rounds = 1
         if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-            return None, status, None, stats
-        local = [int(np.argmax([solver.Value(c) for c in C[i]])) for i in range(n_c)]
-        # rounding of the weights: widen the bound by the largest possible error
-        slack = len(terms) * (0.5 / _W_SCALE + n_c / _SCALE) + 1e-9
-        bound = float(solver.BestObjectiveBound()) / denom + pre.constant + slack
-        sel = pre.to_original(local)
-        ev = evaluate(instance, sel)
-        if not ev.feasible:  # cannot happen with costs rounded up; kept as a guard
-            return None, SolveStatus.ERROR, None, stats
-        if status == SolveStatus.OPTIMAL and ev.objective < bound - 2 * slack - 1e-9:
-            # the integer model's optimum is not the real one (rounding)
-            status = SolveStatus.FEASIBLE
-        return sel, status, bound, stats
+            # the relaxation holds the real (non-empty) feasible set: no INFEASIBLE
+            status = SolveStatus.TIME_LIMIT if code == cp_model.UNKNOWN else \
+                SolveStatus.ERROR
+            if status == SolveStatus.ERROR:
+                stats["reason"] = f"CP-SAT status {solver.StatusName(code)}"
+            stats.update(rounds=rounds, branches=int(solver.NumBranches()))
+            return best_sel, status, None, stats
+        # no selection scores more than every point at its full weight
+        bound = max(min(real(float(solver.BestObjectiveBound())),
+                        w_total + dropped + pre.constant),
+                    best_obj)
+
+        def offer(local) -> None:
+            nonlocal best_sel, best_obj
+            sel = pre.to_original(local)
+            ev = evaluate(instance, sel)
+            if ev.feasible and ev.objective > best_obj + tie:
+                best_sel, best_obj = sel, ev.objective
+
+        offer([int(np.argmax([solver.Value(c) for c in C[i]])) for i in range(n_c)])
+        status = SolveStatus.OPTIMAL if best_obj >= bound - tol else (
+            SolveStatus.TIME_LIMIT if code != cp_model.OPTIMAL else SolveStatus.FEASIBLE)
+        if status == SolveStatus.FEASIBLE and not deadline.expired():
+            # rounding let the integer optimum look better than it is: enumerate every
+            # selection whose integer objective could beat the best verified one (the
+            # point values now fixed by the candidates) and verify each
+            rounds = 2
+            for v, expr in exprs:
+                if binary:
+                    model.Add(sum(expr) <= thr - 1).OnlyEnforceIf(v.Not())
+                else:
+                    t = model.NewIntVar(0, n_c * cov_scale + 1, "")
+                    h = model.NewIntVar(0, (n_c * cov_scale + 1) // 2, "")
+                    model.Add(t == sum(expr) + 1)
+                    model.AddDivisionEquality(h, t, 2)
+                    model.AddMinEquality(v, [h, cov_scale])
+            model.ClearObjective()
+            model.ClearHints()
+            target = (best_obj - pre.constant - dropped) / w_total * denom
+            floor_units = int(math.floor(target - abs(target) * 1e-12)) - 1
+            model.Add(objective >= floor_units)
+            seen: set = set()
+            cap = self.max_solutions
+
+            class _Verify(cp_model.CpSolverSolutionCallback):
+                def __init__(self):
+                    super().__init__()
+                    self.full = self.met = False
+
+                def on_solution_callback(self):
+                    local = tuple(int(np.argmax([self.Value(c) for c in C[i]]))
+                                  for i in range(n_c))
+                    if local not in seen:
+                        seen.add(local)
+                        offer(local)
+                    if best_obj >= bound - tol:      # the bound is met: done
+                        self.met = True
+                        self.StopSearch()
+                    elif len(seen) >= cap or deadline.expired():
+                        self.full = True
+                        self.StopSearch()
+
+            solver = cp_model.CpSolver()
+            solver.parameters.num_search_workers = 1
+            solver.parameters.enumerate_all_solutions = True
+            remaining = deadline.remaining()
+            if remaining is not None:
+                solver.parameters.max_time_in_seconds = max(1e-3, remaining)
+            cb = _Verify()
+            code2 = solver.Solve(model, cb)
+            stats.update(enumerated=len(seen), cpsat_enum_status=solver.StatusName(code2))
+            if cb.met:
+                status = SolveStatus.OPTIMAL
+            elif code2 in (cp_model.OPTIMAL, cp_model.INFEASIBLE) and not cb.full:
+                # every selection left out scores below the best verified one
+                bound, status = best_obj, SolveStatus.OPTIMAL
+            elif deadline.expired():
+                status = SolveStatus.TIME_LIMIT
+        stats.update(rounds=rounds, branches=int(solver.NumBranches()))
+        return best_sel, status, bound, stats

@@ -15,8 +15,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from coverage_opt import tolerance
 from coverage_opt.errors import InvalidParameterError, ProblemTooLargeError
-from coverage_opt.model import BINARY_TOL, Instance, SolveStatus
+from coverage_opt.model import Instance, SolveStatus
 from solvers.base import Deadline, Solver
 
 __all__ = ["ExhaustiveSolver", "reduce_points", "constant_points"]
@@ -35,7 +36,7 @@ def constant_points(instance: Instance):
     hi = a.max(axis=1).sum(axis=0)
     lo = a.min(axis=1).sum(axis=0)
     if instance.semantics == "binary":
-        return hi < 2.0 - BINARY_TOL, lo >= 2.0 - BINARY_TOL
+        return ~tolerance.covered(hi), tolerance.covered(lo)
     return hi <= 0.0, lo >= 2.0
 
 
@@ -120,14 +121,17 @@ class ExhaustiveSolver(Solver):
             a, w = np.zeros(a.shape[:2] + (1,)), np.zeros(1)
         m = np.asarray(instance.motion_cost)
         n_c, n_k = instance.n_cameras, instance.n_candidates
-        budget = np.inf if instance.budget is None else instance.budget + 1e-9
+        budget = instance.budget_limit
+        tie = tolerance.tie_tol(instance)
         n_head = n_c // 2
         head_sums, head_cost = _table(a[:n_head], m[:n_head])
         tail_sums, tail_cost = _table(a[n_head:], m[n_head:])
         n_tail = tail_cost.shape[0]
         binary = instance.semantics == "binary"
-        thr = 2.0 - BINARY_TOL
-        rows = max(1, _BLOCK_ELEMS // max(1, n_tail * max(1, a.shape[2])))
+        thr = tolerance.THRESHOLD
+        # under a time limit smaller blocks, so that the deadline is checked often
+        elems = _BLOCK_ELEMS if deadline.limit is None else _BLOCK_ELEMS // 6
+        rows = max(1, elems // max(1, n_tail * max(1, a.shape[2])))
 
         def block(start: int):
             stop = min(start + rows, head_cost.shape[0])
@@ -143,7 +147,7 @@ class ExhaustiveSolver(Solver):
             best_obj = obj.max()
             if not np.isfinite(best_obj):
                 return None
-            ties = obj >= best_obj - 1e-12
+            ties = obj >= best_obj - tie
             c = np.where(ties, cost, np.inf)
             flat = int(np.argmin(c.ravel()))
             h, t = divmod(flat, n_tail)
@@ -166,8 +170,8 @@ class ExhaustiveSolver(Solver):
                     done += 1
                     if res is None:
                         continue
-                    if (best is None or res[0] > best[0] + 1e-12
-                            or (abs(res[0] - best[0]) <= 1e-12 and res[1] < best[1] - 1e-12)):
+                    if (best is None or res[0] > best[0] + tie
+                            or (abs(res[0] - best[0]) <= tie and res[1] < best[1])):
                         best = res
         finally:
             if pool is not None:

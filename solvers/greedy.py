@@ -64,7 +64,7 @@ def greedy_search(state: CoverageState, *, fixed=None, deadline: Deadline | None
         free_cams[np.asarray(list(fixed), dtype=np.int64)] = False
     cams = np.flatnonzero(free_cams)
     cap = 4 * state.n_c * state.n_k if max_steps is None else int(max_steps)
-    tol = TOL * max(1.0, state.scale)
+    tol = TOL * state.scale
     steps = 0
     while steps < cap and cams.size:
         if deadline is not None and deadline.expired():
@@ -74,7 +74,7 @@ def greedy_search(state: CoverageState, *, fixed=None, deadline: Deadline | None
         ok = (gain > tol) & (state.cost + dcost <= state.budget)
         if not ok.any():
             break
-        free = ok & (dcost <= 1e-12)
+        free = ok & (dcost <= 0.0)
         if free.any():
             score = np.where(free, gain, -np.inf)
         else:
@@ -98,7 +98,7 @@ def best_single_change(state: CoverageState):
     top = obj.max()
     if not np.isfinite(top):
         return None
-    ties = obj >= top - TOL * max(1.0, state.scale)
+    ties = obj >= top - TOL * state.scale
     c = np.where(ties, cost, np.inf)
     i, k = np.unravel_index(int(np.argmin(c)), c.shape)
     return float(obj[i, k]), float(cost[i, k]), int(i), int(k)

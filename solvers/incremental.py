@@ -20,15 +20,17 @@ from itertools import combinations
 
 import numpy as np
 
+from coverage_opt import tolerance
 from coverage_opt.errors import InvalidParameterError
-from coverage_opt.model import BINARY_TOL, Instance
+from coverage_opt.model import Instance
 from solvers.exhaustive import constant_points, reduce_points
 
 __all__ = ["CoverageState", "best_assignment", "better", "subsets", "REDUCTIONS"]
 
 REDUCTIONS = ("none", "light", "full")
-#: Objective differences below this (relative) count as ties.
-TOL = 1e-12
+#: Objective differences below this, relative to the objective scale, count as ties
+#: (:data:`coverage_opt.tolerance.TIE_RTOL`).
+TOL = tolerance.TIE_RTOL
 _BLOCK_ELEMS = 1000000
 
 
@@ -51,10 +53,10 @@ def better(obj1: float, cost1: float, obj2: float, cost2: float, scale: float = 
     >>> better(2.0, 5.0, 1.0, 0.0), better(1.0, 0.0, 1.0, 3.0), better(1.0, 3.0, 1.0, 3.0)
     (True, True, False)
     """
-    tol = TOL * max(1.0, abs(scale))
+    tol = TOL * abs(scale)
     if obj1 > obj2 + tol:
         return True
-    return abs(obj1 - obj2) <= tol and cost1 < cost2 - 1e-9
+    return abs(obj1 - obj2) <= tol and cost1 < cost2
 
 
 class CoverageState:
@@ -110,10 +112,10 @@ class CoverageState:
         self.w = np.ascontiguousarray(w, dtype=float)
         self.constant = float(constant)
         self.m = np.asarray(instance.motion_cost, dtype=float)
-        self.budget = np.inf if instance.budget is None else float(instance.budget) + 1e-9
+        self.budget = instance.budget_limit
         self.binary = instance.semantics == "binary"
         self.n_c, self.n_k, self.n_p = self.a.shape
-        self.scale = float(self.w.sum() + abs(self.constant))
+        self.scale = tolerance.objective_scale(instance)
         self._rows = np.arange(self.n_c)
         self.reset(np.zeros(self.n_c, dtype=np.int64) if selection is None else selection)
 
@@ -121,7 +123,7 @@ class CoverageState:
     def point_values(self, sums: np.ndarray) -> np.ndarray:
         """``v_j`` of coverage sums (any leading shape)."""
         if self.binary:
-            return sums >= 2.0 - BINARY_TOL
+            return tolerance.covered(sums)
         return np.minimum(1.0, 0.5 * sums)
 
     def value(self, sums: np.ndarray) -> np.ndarray:
@@ -135,7 +137,7 @@ class CoverageState:
         if self.n_p == 0:
             return np.full(sums.shape[:-1], self.constant)
         if self.binary:
-            np.greater_equal(sums, 2.0 - BINARY_TOL, out=sums)
+            np.greater_equal(sums, tolerance.THRESHOLD, out=sums)
         else:
             np.multiply(sums, 0.5, out=sums)
             np.minimum(sums, 1.0, out=sums)
@@ -272,7 +274,7 @@ def best_assignment(state: CoverageState, cameras, choices=None, *, deadline=Non
         top = obj.max()
         if not np.isfinite(top):
             continue
-        ties = obj >= top - TOL * max(1.0, state.scale)
+        ties = obj >= top - TOL * state.scale
         c = np.where(ties, cost, np.inf)
         flat = int(np.argmin(c.ravel()))
         h, t = divmod(flat, n_tail)

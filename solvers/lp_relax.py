@@ -1,6 +1,7 @@
 """``lp-relax``: the LP relaxation of the strengthened MILP, a bound and a rounding.
 
-The relaxation (through cvxpy, Clarabel by default, HiGHS as an option) gives an
+The relaxation (HiGHS's simplex by default, Clarabel's interior point as an option,
+both called directly; Clarabel's set-up is not covered by its time limit) gives an
 upper bound on the optimum. Its candidate values are rounded to a selection (the
 largest value of each camera, and a few seeded draws with the values as
 probabilities), each repaired to keep the budget and improved by single-camera
@@ -10,15 +11,14 @@ bound, ``feasible`` otherwise.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 
+from coverage_opt import tolerance
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import SolveStatus
 from solvers.base import Deadline, Solver, module_available
-from solvers.milp_highs import build_milp
-from solvers.presolve import Presolved, greedy_start, improve
+from solvers.milp_highs import BuildExpired, build_milp, scaled_model
+from solvers.presolve import Presolved, greedy_start, improve, presolve
 
 __all__ = ["LpRelaxSolver", "repair"]
 
@@ -44,13 +44,13 @@ def repair(pre: Presolved, local) -> np.ndarray:
             return 0.0
         return float(pre.values(sum(pre.a[i][s[i]] for i in range(n_c))) @ pre.weights)
 
-    while total(sel) > pre.budget + 1e-9:
+    while total(sel) > pre.budget_limit:
         base_obj = obj(sel)
         best = None
         for i in range(n_c):
             for k in range(len(pre.cost[i])):
                 save = pre.cost[i][sel[i]] - pre.cost[i][k]
-                if save <= 1e-12:
+                if save <= 0.0:
                     continue
                 trial = sel.copy()
                 trial[i] = k
@@ -64,13 +64,71 @@ def repair(pre: Presolved, local) -> np.ndarray:
     return sel
 
 
+def _clarabel_lp(model, time_limit):
+    """The LP relaxation of ``model`` by Clarabel: ``(status, value or None, x)``.
+
+    Called directly (not through a modelling layer) so that building it costs next
+    to nothing and the time limit covers the work.
+    """
+    import clarabel
+    import scipy.sparse as sp
+
+    A = sp.csc_matrix(model.A)
+    n = A.shape[1]
+    eye = sp.identity(n, format="csc")
+    eq = np.isfinite(model.row_lo) & np.isfinite(model.row_hi) & (model.row_lo == model.row_hi)
+    up = np.isfinite(model.row_hi) & ~eq
+    lo = np.isfinite(model.row_lo) & ~eq
+    col_up, col_lo = np.isfinite(model.col_hi), np.isfinite(model.col_lo)
+    blocks = [A[eq], A[up], -A[lo], eye[col_up], -eye[col_lo]]
+    rhs = [model.row_hi[eq], model.row_hi[up], -model.row_lo[lo], model.col_hi[col_up],
+           -model.col_lo[col_lo]]
+    G = sp.vstack(blocks, format="csc")
+    b = np.concatenate(rhs)
+    cones = [clarabel.ZeroConeT(int(eq.sum())),
+             clarabel.NonnegativeConeT(int(G.shape[0] - eq.sum()))]
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
+    settings.tol_ktratio = 1e-8
+    if time_limit is not None:
+        settings.time_limit = max(1e-3, float(time_limit))
+    solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), -model.c, G, b, cones, settings)
+    sol = solver.solve()
+    status = str(sol.status)
+    if "Solved" not in status or "Almost" in status:
+        return status, None, None
+    x = np.asarray(sol.x)
+    return status, float(model.c @ x) + model.offset, x
+
+
+def _highs_lp(model, time_limit):
+    """The LP relaxation of ``model`` by HiGHS: ``(status, value or None, x)``."""
+    import highspy
+
+    from solvers.milp_highs import highs_model
+
+    h = highs_model(model, relax=True)
+    if time_limit is not None:
+        h.setOptionValue("time_limit", max(1e-3, float(time_limit)))
+    h.run()
+    status = h.getModelStatus()
+    if status != highspy.HighsModelStatus.kOptimal:
+        return h.modelStatusToString(status), None, None
+    x = np.asarray(h.getSolution().col_value)
+    # the dual objective bounds the LP optimum whatever the primal's round-off
+    value = max(-float(h.getInfo().objective_function_value), float(model.c @ x) + model.offset)
+    return "optimal", value, x
+
+
 class LpRelaxSolver(Solver):
     """LP relaxation bound with rounding and repair.
 
     Parameters
     ----------
-    backend : {"clarabel", "highs"}
-        LP solver used through cvxpy.
+    backend : {"highs", "clarabel"}
+        LP solver (called directly; the default, HiGHS, honours the time limit from
+        the start, Clarabel only after its set-up).
     samples : int
         Seeded randomized roundings tried besides the deterministic one.
 
@@ -87,7 +145,7 @@ class LpRelaxSolver(Solver):
     exact = False
     provides_bound = True
 
-    def __init__(self, backend: str = "clarabel", samples: int = 8):
+    def __init__(self, backend: str = "highs", samples: int = 8):
         if backend not in _BACKENDS:
             raise InvalidParameterError(
                 f"backend must be one of {', '.join(_BACKENDS)}, got {backend!r}")
@@ -98,45 +156,42 @@ class LpRelaxSolver(Solver):
 
     @classmethod
     def available(cls):
-        return module_available("cvxpy", "clarabel")
+        return module_available("clarabel", "highspy")
 
     def _solve(self, instance, deadline: Deadline, seed):
-        import cvxpy as cp
-
-        from solvers.milp_cvxpy import cvxpy_problem
-
-        model = build_milp(instance)
-        pre = model.pre
+        pre = presolve(instance, deadline=deadline)
         stats = dict(pre.stats)
-        prob, x, inv = cvxpy_problem(model, relax=True)
-        remaining = deadline.remaining()
-        opts = {}
-        if self.backend == "clarabel":
-            solver = cp.CLARABEL
-            if remaining is not None:
-                opts["time_limit"] = max(1e-3, remaining)
-        else:
-            from solvers.milp_highs import new_highs
-
-            new_highs()  # HiGHS's start-up banner goes nowhere
-            solver = cp.HIGHS
-            if remaining is not None:
-                opts["time_limit"] = max(1e-3, remaining)
-        bound, xval, lp_val = None, None, None
-        try:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                prob.solve(solver=solver, **opts)
-            stats["lp_status"] = prob.status
-            if prob.status == "optimal" and x.value is not None:
-                # interior-point round-off: widen the bound a little so that it stays valid
-                lp_val = float(prob.value) + model.offset
-                bound = lp_val + 1e-6 * max(1.0, abs(lp_val))
-                xval = np.asarray(x.value)[inv]
-        except cp.error.SolverError as exc:
-            stats["lp_status"] = f"solver error: {exc}"
         rng = np.random.default_rng(seed if seed is not None else 0)
-        candidates = [greedy_start(pre)]
+        start = greedy_start(pre, deadline=deadline)
+        if deadline.expired():
+            stats["lp_status"] = "deadline before the back-end"
+            return pre.to_original(start), SolveStatus.TIME_LIMIT, None, stats
+        try:
+            model = build_milp(pre, names=False, deadline=deadline)
+        except BuildExpired:
+            stats["lp_status"] = "deadline while building the model"
+            return pre.to_original(start), SolveStatus.TIME_LIMIT, None, stats
+        # the LP sees the objective divided by the objective scale (and the budget row
+        # by the cost scale), so that its tolerances mean the same in any units
+        obj_scale = tolerance.objective_scale(instance)
+        obj_scale = obj_scale if obj_scale > 0.0 else 1.0
+        scaled = scaled_model(model, obj_scale, tolerance.cost_scale(instance))
+        bound, xval, lp_val = None, None, None
+        remaining = deadline.remaining()
+        if remaining is None or remaining > 0.0:
+            solve_lp = _clarabel_lp if self.backend == "clarabel" else _highs_lp
+            lp_status, value, xval = solve_lp(scaled, remaining)
+            if value is None and solve_lp is _clarabel_lp and not deadline.expired():
+                # Clarabel stalls on some badly scaled rows (weights over 24 decades):
+                # the simplex method of HiGHS is the fallback
+                lp_status, value, xval = _highs_lp(scaled, deadline.remaining())
+                lp_status = f"clarabel failed; highs {lp_status}"
+            stats["lp_status"] = lp_status
+            if value is not None:
+                # back-end round-off: widen the bound (coverage_opt.tolerance)
+                lp_val = value * obj_scale
+                bound = lp_val + tolerance.backend_slack(instance)
+        candidates = [start]
         if xval is not None:
             cx = np.clip(xval[:model.n_choice], 0.0, None)
             probs = []
@@ -151,14 +206,14 @@ class LpRelaxSolver(Solver):
         for cand in candidates:
             if deadline.expired() and best is not None:
                 break
-            sel = improve(pre, repair(pre, cand))
+            sel = improve(pre, repair(pre, cand), deadline=deadline)
             val = float(pre.values(sum(pre.a[i][sel[i]] for i in range(pre.n_cameras)))
                         @ pre.weights) if pre.n_points else 0.0
-            if val > best_obj + 1e-12:
+            if val > best_obj + pre.tie_tol:
                 best_obj, best = val, sel
         status = SolveStatus.FEASIBLE
         if bound is None:
             status = SolveStatus.TIME_LIMIT if deadline.expired() else SolveStatus.FEASIBLE
-        elif best_obj + pre.constant >= lp_val - 1e-9 * max(1.0, abs(lp_val)):
+        elif best_obj + pre.constant >= lp_val - tolerance.backend_slack(instance):
             status = SolveStatus.OPTIMAL
         return pre.to_original(best), status, bound, stats

@@ -13,10 +13,11 @@ import warnings
 
 import numpy as np
 
+from coverage_opt import tolerance
 from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
-from solvers.milp_highs import MilpModel, build_milp
-from solvers.presolve import canonical_levels, presolve
+from solvers.milp_highs import BuildExpired, MilpModel, build_milp
+from solvers.presolve import canonical_levels, greedy_start, presolve
 
 __all__ = ["CvxpyMilpSolver", "cvxpy_problem", "one_hot_selection"]
 
@@ -123,21 +124,39 @@ class CvxpyMilpSolver(Solver):
     def _solve(self, instance, deadline: Deadline, seed):
         import cvxpy as cp
 
-        from solvers.milp_highs import TUNED_OPTIONS, _ensure_threads, new_highs
+        from solvers.milp_highs import (
+            TUNED_OPTIONS,
+            _ensure_threads,
+            _share,
+            mip_abs_gap,
+            new_highs,
+            scaled_model,
+        )
 
         new_highs()  # HiGHS's start-up banner goes nowhere
 
-        # the model and options of milp-highs (see HighsMilpSolver)
-        model = build_milp(canonical_levels(presolve(instance), deadline=deadline),
-                           max_subset=1)
-        prob, x, inv = cvxpy_problem(model)
-        opts = {"mip_rel_gap": self.mip_gap, "mip_abs_gap": 1e-10 if self.mip_gap == 0 else 1e-6,
+        # the model and options of milp-highs (see HighsMilpSolver), on the objective
+        # and budget row scaled as there (solvers.milp_highs.scaled_model)
+        pre = presolve(instance, deadline=deadline)
+        start = greedy_start(pre, deadline=deadline)
+        stats = dict(pre.stats)
+        try:
+            model = build_milp(canonical_levels(pre, deadline=_share(deadline, 0.25)),
+                               max_subset=1, names=False, deadline=deadline)
+        except BuildExpired:
+            model = None
+        if model is None or deadline.expired():
+            stats["cvxpy_status"] = "deadline before the back-end"
+            return pre.to_original(start), SolveStatus.TIME_LIMIT, None, stats
+        obj_scale = tolerance.objective_scale(instance)
+        scaled = scaled_model(model, obj_scale, tolerance.cost_scale(instance))
+        prob, x, inv = cvxpy_problem(scaled)
+        opts = {"mip_rel_gap": self.mip_gap, "mip_abs_gap": mip_abs_gap(self.mip_gap),
                 "threads": self.threads, "random_seed": 0, **TUNED_OPTIONS}
         remaining = deadline.remaining()
         if remaining is not None:
             opts["time_limit"] = max(1e-3, remaining)
         _ensure_threads(self.threads)
-        stats = dict(model.pre.stats)
         try:
             with warnings.catch_warnings():
                 # cvxpy warns on every user-limit status; the status is mapped below
@@ -148,6 +167,10 @@ class CvxpyMilpSolver(Solver):
             return None, SolveStatus.ERROR, None, stats
         status = _CVXPY_STATUS.get(prob.status, SolveStatus.ERROR)
         stats["cvxpy_status"] = prob.status
+        if status == SolveStatus.INFEASIBLE:
+            # the instance is feasible (Solver.solve checked): a back-end defect
+            stats["reason"] = "HiGHS (through cvxpy) reported a feasible instance infeasible"
+            status = SolveStatus.ERROR
         info = prob.solver_stats.extra_stats if prob.solver_stats else None
         has_sol = info is not None and int(info.primal_solution_status) == 2
         sel = None
@@ -157,10 +180,11 @@ class CvxpyMilpSolver(Solver):
         if info is not None and status != SolveStatus.ERROR:
             dual = float(info.mip_dual_bound)
             if np.isfinite(dual) and abs(dual) < 1e300:
-                bound = -dual + model.offset
-        if sel is None and status in (SolveStatus.OPTIMAL, SolveStatus.FEASIBLE):
-            status = SolveStatus.ERROR
-        if status == SolveStatus.OPTIMAL and bound is not None and \
-                evaluate(instance, sel).objective < bound - 1e-6 * max(1.0, abs(bound)):
-            status = SolveStatus.FEASIBLE
+                bound = (-dual + scaled.offset) * (obj_scale if obj_scale > 0.0 else 1.0) \
+                    + tolerance.backend_slack(instance)
+        greedy = pre.to_original(start)
+        if sel is None or evaluate(instance, greedy).objective > \
+                evaluate(instance, sel).objective + tolerance.tie_tol(instance):
+            sel = greedy
+        # whether the verified objective meets the bound: solvers.base.finish
         return sel, status, bound, stats

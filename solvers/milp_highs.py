@@ -20,17 +20,22 @@ relaxation further. What is left of the gap comes from interactions between poin
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.sparse as sp
 
+from coverage_opt import tolerance
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
 from solvers.presolve import Presolved, canonical_levels, greedy_start, presolve
 
-__all__ = ["HighsMilpSolver", "MilpModel", "build_milp"]
+__all__ = ["HighsMilpSolver", "MilpModel", "build_milp", "BuildExpired"]
+
+
+class BuildExpired(Exception):
+    """The deadline passed while a model was being built."""
 
 
 @dataclass
@@ -57,6 +62,8 @@ class MilpModel:
     row_names: list
     #: ``y = Y @ C``: the contribution columns after the point columns (may be empty)
     Y: sp.csr_matrix | None = None
+    #: index of the budget row (None without a budget)
+    budget_row: int | None = None
 
     @property
     def n_choice(self) -> int:
@@ -86,7 +93,7 @@ class MilpModel:
 
 
 def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
-               presolved: bool = True) -> MilpModel:
+               presolved: bool = True, names: bool = True, deadline=None) -> MilpModel:
     """Build the coverage MILP (SPEC section 5) as sparse arrays.
 
     Parameters
@@ -101,6 +108,11 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
         matter only where coverage values are fractional).
     presolved : bool
         When given an Instance, presolve it first (otherwise only the identity map).
+    names : bool
+        Name rows and columns (for model files); without, ``row_names`` and
+        ``col_names`` are empty lists, which saves time on large models.
+    deadline : solvers.base.Deadline, optional
+        Checked between the blocks of rows: past it, :class:`BuildExpired` is raised.
 
     Examples
     --------
@@ -118,11 +130,16 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
             instance_or_pre, dominance=False, points=False)
     n_c, n_p = pre.n_cameras, pre.n_points
     binary = pre.semantics == "binary"
+    # the binary threshold with its tolerance (coverage_opt.tolerance): the model
+    # counts a point exactly when evaluate does
+    thr = tolerance.THRESHOLD
     col_cam = np.concatenate([np.full(len(c), i) for i, c in enumerate(pre.candidates)])
     col_pos = np.concatenate([np.arange(len(c)) for c in pre.candidates])
     n_x = col_cam.shape[0]
     a_cols = np.concatenate(pre.a, axis=0) if n_p else np.zeros((n_x, 0))  # (n_x, P)
+    with_names = bool(names)
     rows, cols, vals, lo, hi, names = [], [], [], [], [], []
+    budget_row = None
     n_rows = [0]
 
     def add_rows(count, low, high, label):
@@ -131,7 +148,10 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
         n_rows[0] += count
         lo.append(np.full(count, low, dtype=float))
         hi.append(np.full(count, high, dtype=float))
-        names.extend(label(t) for t in range(count))
+        if with_names:
+            names.extend(label(t) for t in range(count))
+        if deadline is not None and deadline.expired():
+            raise BuildExpired("deadline reached while building the MILP")
         return first
 
     def add_entries(r, c, v):
@@ -142,7 +162,8 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
     r0 = add_rows(n_c, 1.0, 1.0, lambda t: f"one_{t}")
     add_entries(r0 + col_cam, np.arange(n_x), 1.0)
     if pre.budget is not None:
-        r0 = add_rows(1, -np.inf, pre.budget, lambda t: "budget")
+        r0 = add_rows(1, -np.inf, pre.budget_limit, lambda t: "budget")
+        budget_row = r0
         add_entries(np.full(n_x, r0), np.arange(n_x), np.concatenate(pre.cost))
     v_col = n_x + np.arange(n_p)
     n_col = n_x + n_p
@@ -155,7 +176,7 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
         # coefficient tightening: a value that cannot reach the threshold even with
         # every other camera at its best never matters
         others = u.sum(axis=0)[None, :] - u
-        a_cols = np.where(a_cols + others[col_cam] < 2.0 - 1e-9, 0.0, a_cols)
+        a_cols = np.where(tolerance.covered(a_cols + others[col_cam]), a_cols, 0.0)
         u = np.array([a_cols[col_cam == i].max(axis=0) for i in range(n_c)])
         sees = u > 0
         # y_ij: camera i's contribution to point j, a column of its own so that the
@@ -165,7 +186,8 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
         y_of = np.full((n_c, n_p), -1, dtype=np.int64)
         y_of[pair_i, pair_j] = n_col + np.arange(n_y)
         extra_lo, extra_hi = np.zeros(n_y), u[pair_i, pair_j]
-        extra_names = [f"y_{i}_{j}" for i, j in zip(pair_i, pair_j, strict=True)]
+        extra_names = [f"y_{i}_{j}" for i, j in zip(pair_i, pair_j, strict=True)] \
+            if with_names else []
         r0 = add_rows(n_y, 0.0, 0.0, lambda t: f"y_{pair_i[t]}_{pair_j[t]}")
         row_of = np.full((n_c, n_p), -1, dtype=np.int64)
         row_of[pair_i, pair_j] = r0 + np.arange(n_y)
@@ -174,22 +196,22 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
         add_entries(r0 + np.arange(n_y), n_col + np.arange(n_y), 1.0)
         Y = sp.csr_matrix((a_cols[x_idx, j_idx],
                            (row_of[col_cam[x_idx], j_idx] - r0, x_idx)), shape=(n_y, n_x))
-        # the threshold itself: 2 v_j <= sum_i y_ij
+        # the threshold itself: 2 v_j <= sum_i y_ij (2 less the coverage tolerance)
         r0 = add_rows(n_p, -np.inf, 0.0, lambda t: f"p{t}")
-        add_entries(r0 + np.arange(n_p), v_col, 2.0)
+        add_entries(r0 + np.arange(n_p), v_col, thr)
         add_entries(r0 + pair_j, y_of[pair_i, pair_j], -1.0)
         # T = {i}: (2 - u_ij) v_j <= sum_{i' != i} y_i'j
         ci, cj = np.nonzero(sees)
         r0 = add_rows(ci.size, -np.inf, 0.0, lambda t: f"p{cj[t]}_{ci[t]}")
         rid = r0 + np.arange(ci.size)
-        add_entries(rid, v_col[cj], 2.0 - u[ci, cj])
+        add_entries(rid, v_col[cj], thr - u[ci, cj])
         for other in range(n_c):
             m = (ci != other) & sees[other, cj]
             add_entries(rid[m], y_of[other, cj[m]], -1.0)
         if max_subset >= 2:
             for i1 in range(n_c):
                 for i2 in range(i1 + 1, n_c):
-                    rhs = 2.0 - u[i1] - u[i2]
+                    rhs = thr - u[i1] - u[i2]
                     m = sees[i1] & sees[i2] & (rhs > 1e-9) & (sees.sum(axis=0) > 2)
                     js = np.flatnonzero(m)
                     if not js.size:
@@ -206,20 +228,21 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
     elif n_p:
         # plain rows: 2 v_j <= sum a C (binary), v_j <= 0.5 sum a C (soft)
         r0 = add_rows(n_p, -np.inf, 0.0, lambda t: f"p{t}")
-        add_entries(r0 + np.arange(n_p), v_col, 2.0 if binary else 1.0)
+        add_entries(r0 + np.arange(n_p), v_col, thr if binary else 1.0)
         x_idx, j_idx = np.nonzero(a_cols)
         add_entries(r0 + j_idx, x_idx, -(1.0 if binary else 0.5) * a_cols[x_idx, j_idx])
     n_extra = extra_lo.shape[0]
     A = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(n_rows[0], n_col + n_extra))
     c = np.concatenate([np.zeros(n_x), pre.weights, np.zeros(n_extra)])
-    col_names = [f"C_{col_cam[t]}_{pre.candidates[col_cam[t]][col_pos[t]]}"
-                 for t in range(n_x)] + [f"v_{j}" for j in range(n_p)] + extra_names
+    col_names = ([f"C_{col_cam[t]}_{pre.candidates[col_cam[t]][col_pos[t]]}"
+                  for t in range(n_x)] + [f"v_{j}" for j in range(n_p)] + extra_names
+                 if with_names else [])
     return MilpModel(pre, c, pre.constant, A, np.concatenate(lo), np.concatenate(hi),
                      np.concatenate([np.zeros(n_col), extra_lo]),
                      np.concatenate([np.ones(n_col), extra_hi]),
                      np.array([True] * n_x + [binary] * n_p + [False] * n_extra, dtype=bool),
-                     col_cam, col_pos, col_names, names, Y)
+                     col_cam, col_pos, col_names, names, Y, budget_row)
 
 
 _BANNER_SHOWN = [False]
@@ -282,8 +305,10 @@ def highs_model(model: MilpModel, *, relax: bool = False, maximize: bool = False
     if not relax:
         lp.integrality_ = [highspy.HighsVarType.kInteger if b else highspy.HighsVarType.kContinuous
                            for b in model.integer]
-    lp.col_names_ = model.col_names
-    lp.row_names_ = model.row_names
+    if model.col_names:
+        lp.col_names_ = model.col_names
+    if model.row_names:
+        lp.row_names_ = model.row_names
     h.passModel(lp)
     return h
 
@@ -372,16 +397,29 @@ class HighsMilpSolver(Solver):
 
     def _solve(self, instance, deadline: Deadline, seed):
         if self.presolve:
-            pre = presolve(instance)
-            if self.levels and self.strengthen:
-                pre = canonical_levels(pre, deadline=deadline)
-            model = build_milp(pre, strengthen=self.strengthen, max_subset=self.max_subset)
+            pre = presolve(instance, deadline=deadline)
         else:
-            model = build_milp(instance, strengthen=self.strengthen, presolved=False,
-                               max_subset=self.max_subset)
+            pre = presolve(instance, dominance=False, points=False)
+        # the warm start first: it is the answer if the deadline comes early
+        start = greedy_start(pre, deadline=deadline)
+        if self.presolve and self.levels and self.strengthen:
+            pre = canonical_levels(pre, deadline=_share(deadline, 0.25))
+        try:
+            model = build_milp(pre, strengthen=self.strengthen, max_subset=self.max_subset,
+                               names=False, deadline=deadline)
+        except BuildExpired:
+            return (pre.to_original(start), SolveStatus.TIME_LIMIT, None,
+                    dict(pre.stats, model_status="deadline while building the model"))
         return solve_highs(model, deadline, mip_gap=self.mip_gap, threads=self.threads,
                            seed=seed, warm_start=self.warm_start,
-                           options=TUNED_OPTIONS if self.tuned else None)
+                           options=TUNED_OPTIONS if self.tuned else None, start=start)
+
+
+def _share(deadline: Deadline, fraction: float) -> Deadline:
+    """A deadline ``fraction`` of the way to ``deadline`` (itself without a limit):
+    an optional step (canonical levels) must leave the back-end most of the time."""
+    remaining = deadline.remaining()
+    return deadline if remaining is None else Deadline(max(1e-6, fraction * remaining))
 
 
 def _seed_int(seed) -> int:
@@ -420,64 +458,103 @@ TUNED_OPTIONS = {
 }
 
 
+def scaled_model(model: MilpModel, obj_scale: float, cost_scale: float) -> MilpModel:
+    """``model`` with the objective divided by ``obj_scale`` and the budget row by
+    ``cost_scale`` (the same model: back-ends with absolute tolerances then see
+    numbers near 1 whatever the units of the instance)."""
+    c, offset, A, hi = model.c, model.offset, model.A, model.row_hi
+    if obj_scale > 0.0:
+        c, offset = c / obj_scale, offset / obj_scale
+    if cost_scale > 0.0 and model.budget_row is not None:
+        r = model.budget_row
+        d = np.ones(A.shape[0])
+        d[r] = 1.0 / cost_scale
+        A = sp.csc_matrix(sp.diags(d) @ A)
+        hi = hi.copy()
+        hi[r] = hi[r] / cost_scale
+    return replace(model, c=c, offset=offset, A=A, row_hi=hi)
+
+
+def mip_abs_gap(mip_gap: float) -> float:
+    """HiGHS's absolute gap on the scaled objective (``1e-10`` of the sum of the
+    weights when the gap is to be closed)."""
+    return 1e-10 if mip_gap == 0.0 else 1e-6
+
+
 def solve_highs(model: MilpModel, deadline: Deadline, *, mip_gap: float = 0.0,
-                threads: int = 1, seed=None, warm_start: bool = True, options=None):
+                threads: int = 1, seed=None, warm_start: bool = True, options=None,
+                start=None):
     """Solve a :class:`MilpModel` with HiGHS; returns the ``_solve`` tuple.
 
-    ``options`` are extra HiGHS options (name to value); a name this HiGHS does not
-    know is skipped.
+    The objective goes to HiGHS divided by the instance's objective scale (the sum of
+    the weights) and the budget row by its cost scale, so HiGHS's absolute
+    tolerances mean the same for any units. ``options`` are extra HiGHS options
+    (name to value); a name this HiGHS does not know is skipped. ``start`` is a
+    selection (positions in ``model.pre.candidates``) to warm-start from (default: the
+    greedy start). When the deadline
+    has passed before HiGHS could start, the warm start comes back with status
+    ``time_limit``.
     """
     import highspy
 
     pre = model.pre
-    h = highs_model(model)
+    inst = pre.instance
+    obj_scale = tolerance.objective_scale(inst)
+    stats = {"rows": int(model.A.shape[0]), "cols": int(model.A.shape[1]), **pre.stats}
+    if start is None and (warm_start or deadline.expired()):
+        start = greedy_start(pre, deadline=deadline)
+    if deadline.expired():
+        stats["model_status"] = "deadline before the back-end"
+        return pre.to_original(start), SolveStatus.TIME_LIMIT, None, stats
+    h = highs_model(scaled_model(model, obj_scale, tolerance.cost_scale(inst)))
     _ensure_threads(int(threads))
     h.setOptionValue("threads", int(threads))
     h.setOptionValue("mip_rel_gap", float(mip_gap))
-    # the default absolute gap (1e-6) is not small against point weights of ~1e-2
-    h.setOptionValue("mip_abs_gap", 1e-10 if mip_gap == 0.0 else 1e-6)
+    h.setOptionValue("mip_abs_gap", mip_abs_gap(mip_gap))
     h.setOptionValue("random_seed", _seed_int(seed))
+    # HiGHS's own feasibility tolerances stay at their defaults (tighter ones, 1e-9,
+    # made HiGHS 1.16 report wrong optima); its rows already carry the coverage and
+    # budget tolerances, and every answer is verified on the real data
     for key, value in (options or {}).items():
         # an option this HiGHS lacks returns an error status (no exception): it only tunes
         h.setOptionValue(key, value)
     remaining = deadline.remaining()
     if remaining is not None:
         h.setOptionValue("time_limit", max(1e-3, remaining))
-    start = None
     if warm_start:
-        start = greedy_start(pre)
         x0 = model.start_vector(start)
         h.setSolution(x0.shape[0], np.arange(x0.shape[0], dtype=np.int32), x0)
     h.run()
     status = h.getModelStatus()
     info = h.getInfo()
-    stats = {"model_status": h.modelStatusToString(status), "nodes": int(info.mip_node_count),
-             "rows": int(model.A.shape[0]), "cols": int(model.A.shape[1]), **pre.stats}
+    stats.update(model_status=h.modelStatusToString(status), nodes=int(info.mip_node_count))
     mapped = _status_map().get(status, SolveStatus.ERROR)
     has_sol = info.primal_solution_status == highspy.kSolutionStatusFeasible
     sel = None
     if has_sol:
         sel = model.selection(np.asarray(h.getSolution().col_value))
         # HiGHS accepts rows within its feasibility tolerance; the budget here is exact
-        if not evaluate(pre.instance, sel).feasible:
+        if not evaluate(inst, sel).feasible:
             sel = None
-    if start is not None and mapped != SolveStatus.INFEASIBLE:
+    if mapped == SolveStatus.INFEASIBLE:
+        # the instance is feasible (Solver.solve checked): a back-end defect, said so
+        stats["reason"] = "HiGHS reported a feasible instance infeasible"
+        mapped = SolveStatus.ERROR
+    if start is not None:
         # HiGHS may drop a start it cannot verify; the greedy selection is still valid
         greedy = pre.to_original(start)
-        if sel is None or evaluate(pre.instance, greedy).objective > \
-                evaluate(pre.instance, sel).objective + 1e-12:
+        if sel is None or evaluate(inst, greedy).objective > \
+                evaluate(inst, sel).objective + tolerance.tie_tol(inst):
             sel = greedy
     bound = None
     dual = info.mip_dual_bound
     if np.isfinite(dual) and abs(dual) < 1e300 and mapped != SolveStatus.ERROR:
-        bound = -float(dual)
+        bound = -float(dual) * obj_scale if obj_scale > 0.0 else -float(dual)
+        bound += tolerance.backend_slack(inst)     # HiGHS's own tolerances
     if mapped == SolveStatus.OPTIMAL and mip_gap > 0.0 and info.mip_gap > 1e-9:
         mapped = SolveStatus.FEASIBLE
     if sel is None and mapped in (SolveStatus.OPTIMAL, SolveStatus.FEASIBLE):
         mapped = SolveStatus.ERROR
-    if mapped == SolveStatus.OPTIMAL and bound is not None:
-        # tolerances can let HiGHS count a point the exact threshold does not
-        obj = evaluate(pre.instance, sel).objective
-        if obj < bound - 1e-6 * max(1.0, abs(bound)):
-            mapped = SolveStatus.FEASIBLE
+    # whether the verified objective meets the bound is the shared status rule
+    # (solvers.base.finish)
     return sel, mapped, bound, stats

@@ -11,6 +11,10 @@ Every reduction keeps the optimum and maps back to the original indices:
   coverage on every remaining point at no more cost (the objective is monotone in
   the coverage in both semantics, so the other one is never worse). Of exact twins
   the lower index stays, so stay (index 0) survives any tie with a copy of itself.
+  The comparisons are exact (no tolerance), so "dominates" is a strict order
+  (transitive, with the index breaking exact ties): no chain of near-ties can
+  remove every candidate of a camera, and every camera keeps at least one (its
+  cheapest survives the budget rule; a dominated one is beaten by a kept one).
 
 The reductions feed each other (a dropped candidate can make a point constant, and
 fewer points make more candidates dominated), so they repeat until nothing changes.
@@ -22,11 +26,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from coverage_opt.model import BINARY_TOL, Instance
+from coverage_opt import tolerance
+from coverage_opt.model import Instance
 
 __all__ = ["Presolved", "presolve", "greedy_start", "improve", "canonical_levels"]
-
-_FEAS_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -99,8 +102,18 @@ class Presolved:
     def values(self, sums: np.ndarray) -> np.ndarray:
         """Point values ``v_j`` of coverage sums over the kept points."""
         if self.semantics == "binary":
-            return (sums >= 2.0 - BINARY_TOL).astype(float)
+            return tolerance.covered(sums).astype(float)
         return np.minimum(1.0, 0.5 * sums)
+
+    @property
+    def budget_limit(self) -> float:
+        """The largest total motion cost that keeps the budget (tolerance included)."""
+        return self.instance.budget_limit
+
+    @property
+    def tie_tol(self) -> float:
+        """Objective ties (:func:`coverage_opt.tolerance.tie_tol` of the instance)."""
+        return tolerance.tie_tol(self.instance)
 
 
 def _merge_identical(a: np.ndarray, w: np.ndarray):
@@ -124,7 +137,7 @@ def _point_reduce(a: np.ndarray, w: np.ndarray, mask: np.ndarray, semantics: str
     small = np.where(mask[:, :, None], a, np.inf).min(axis=1)
     hi, lo = big.sum(axis=0), small.sum(axis=0)
     if semantics == "binary":
-        never, always = hi < 2.0 - BINARY_TOL, lo >= 2.0 - BINARY_TOL
+        never, always = ~tolerance.covered(hi), tolerance.covered(lo)
     else:
         never, always = hi <= 0.0, lo >= 2.0
     constant = float(w[always].sum())
@@ -136,7 +149,12 @@ def _point_reduce(a: np.ndarray, w: np.ndarray, mask: np.ndarray, semantics: str
 
 
 def _dominated(a_i: np.ndarray, m_i: np.ndarray, alive: np.ndarray) -> np.ndarray:
-    """Mask of camera i's live candidates dominated by another live one."""
+    """Mask of camera i's live candidates dominated by another live one.
+
+    ``q`` beats ``p`` when it covers at least as much on every point at no more cost,
+    compared exactly, and either is strictly better somewhere or they are exact twins
+    and ``q`` has the lower index: a strict order, so a maximal candidate survives.
+    """
     idx = np.flatnonzero(alive)
     out = np.zeros_like(alive)
     if idx.size < 2:
@@ -145,7 +163,7 @@ def _dominated(a_i: np.ndarray, m_i: np.ndarray, alive: np.ndarray) -> np.ndarra
     # geq[p, q]: candidate q covers at least what p covers on every point
     geq = np.all(sub[None, :, :] >= sub[:, None, :], axis=2) if sub.shape[1] else \
         np.ones((idx.size, idx.size), dtype=bool)
-    cheaper = m_i[idx][None, :] <= m_i[idx][:, None] + 1e-12
+    cheaper = m_i[idx][None, :] <= m_i[idx][:, None]
     dom = geq & cheaper
     np.fill_diagonal(dom, False)
     # q dominates p strictly, or they are twins and q has the lower index
@@ -157,7 +175,7 @@ def _dominated(a_i: np.ndarray, m_i: np.ndarray, alive: np.ndarray) -> np.ndarra
 
 
 def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
-             max_rounds: int = 10) -> Presolved:
+             max_rounds: int = 10, deadline=None) -> Presolved:
     """Reduce ``instance`` while keeping its optimum.
 
     Parameters
@@ -170,6 +188,8 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
         break the budget on their own go; the identity map otherwise).
     max_rounds : int
         Upper limit on the rounds of reductions.
+    deadline : solvers.base.Deadline, optional
+        No new round starts after it (each round is exact on its own).
 
     Returns
     -------
@@ -189,12 +209,18 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
     alive = np.ones((n_c, n_k), dtype=bool)
     if instance.budget is not None:
         cheapest = m.min(axis=1)
-        slack = instance.budget + _FEAS_TOL - (cheapest.sum() - cheapest)
+        limit = instance.budget_limit
+        # a hair of slack against the order of the additions: keeping a candidate too
+        # many is safe (every solver checks the budget), dropping one is not
+        slack = limit - (cheapest.sum() - cheapest) + 4 * np.finfo(float).eps * limit
         alive &= m <= slack[:, None]
+        alive[np.arange(n_c), np.argmin(m, axis=1)] = True
     a, w, constant = a0, w0, const0
     if points:
         a, w, constant = _point_reduce(a, w, alive, instance.semantics)
     for _ in range(max_rounds if dominance else 0):
+        if deadline is not None and deadline.expired():
+            break
         changed = False
         for i in range(n_c):
             dom = _dominated(a[i], m[i], alive[i])
@@ -210,6 +236,7 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
         if a.shape[2] == n_before:
             break
     candidates = [np.flatnonzero(alive[i]) for i in range(n_c)]
+    assert all(c.size for c in candidates), "presolve left a camera without candidates"
     stats = {"points": int(instance.n_points), "points_kept": int(w.shape[0]),
              "candidates": int(n_c * n_k), "candidates_kept": int(alive.sum())}
     return Presolved(instance, candidates, [np.ascontiguousarray(a[i, c]) for i, c in
@@ -217,14 +244,19 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
                      [m[i, c].copy() for i, c in enumerate(candidates)], w, constant, stats)
 
 
-def greedy_start(pre: Presolved) -> np.ndarray:
+def greedy_start(pre: Presolved, deadline=None) -> np.ndarray:
     """A fast feasible selection (positions in ``pre.candidates``) for incumbents.
 
     Cost-effectiveness greedy from every camera's cheapest candidate, kept against
     the best single change, then improved by single-camera swaps until none gains.
+    Every step raises the objective by more than the tie tolerance and at most
+    ``4 N_C K`` steps are taken, so it ends; with a ``deadline``
+    (:class:`~solvers.base.Deadline`) it stops there with the best selection so far
+    (the cheapest one at the latest).
     """
     n_c = pre.n_cameras
-    budget = np.inf if pre.budget is None else pre.budget + _FEAS_TOL
+    budget = pre.budget_limit
+    tie = pre.tie_tol
     sel = np.array([int(np.argmin(c)) for c in pre.cost], dtype=np.int64)
     if pre.n_points == 0:
         return sel
@@ -252,18 +284,21 @@ def greedy_start(pre: Presolved) -> np.ndarray:
     cur_obj, cur_cost = obj(sel), cost(sel)
     best_single = (cur_obj, cur_cost, sel.copy())
     first = True
-    while True:
+    cap = 4 * n_c * max(len(c) for c in pre.cost)
+    for _ in range(cap):
+        if deadline is not None and deadline.expired():
+            break
         best = None
         for i, (vals, costs) in enumerate(moves(sel)):
             for k in range(len(vals)):
-                if k == sel[i] or costs[k] > budget or vals[k] <= cur_obj + 1e-12:
+                if k == sel[i] or costs[k] > budget or vals[k] <= cur_obj + tie:
                     continue
                 gain, extra = vals[k] - cur_obj, costs[k] - cur_cost
-                score = gain / extra if extra > 1e-12 else np.inf
+                score = gain / extra if extra > 0.0 else np.inf
                 key = (score, gain)
                 if best is None or key > best[0]:
                     best = (key, i, k, vals[k], costs[k])
-                if first and (vals[k] > best_single[0] + 1e-12):
+                if first and (vals[k] > best_single[0] + tie):
                     s1 = start.copy()
                     s1[i] = k
                     best_single = (vals[k], costs[k], s1)
@@ -272,18 +307,20 @@ def greedy_start(pre: Presolved) -> np.ndarray:
             break
         _, i, k, cur_obj, cur_cost = best
         sel[i] = k
-    if best_single[0] > cur_obj + 1e-12:
+    if best_single[0] > cur_obj + tie:
         sel = best_single[2].copy()
-    return improve(pre, sel)
+    return improve(pre, sel, deadline=deadline)
 
 
-def improve(pre: Presolved, local) -> np.ndarray:
-    """Single-camera swaps (the best one each time, within the budget) until none gains."""
+def improve(pre: Presolved, local, deadline=None) -> np.ndarray:
+    """Single-camera swaps (the best one each time, within the budget) until none
+    gains more than the tie tolerance, at most ``4 N_C K`` of them, or ``deadline``."""
     n_c = pre.n_cameras
     sel = np.array(local, dtype=np.int64)
     if pre.n_points == 0:
         return sel
-    budget = np.inf if pre.budget is None else pre.budget + _FEAS_TOL
+    budget = pre.budget_limit
+    tie = pre.tie_tol
 
     def moves(s):
         sums = sum(pre.a[i][s[i]] for i in range(n_c))
@@ -294,10 +331,12 @@ def improve(pre: Presolved, local) -> np.ndarray:
             yield vals, base_cost - pre.cost[i][s[i]] + pre.cost[i]
 
     cur_obj = float(pre.values(sum(pre.a[i][sel[i]] for i in range(n_c))) @ pre.weights)
-    while True:
+    for _ in range(4 * n_c * max(len(c) for c in pre.cost)):
+        if deadline is not None and deadline.expired():
+            break
         best = None
         for i, (vals, costs) in enumerate(moves(sel)):
-            ok = (costs <= budget) & (vals > cur_obj + 1e-12)
+            ok = (costs <= budget) & (vals > cur_obj + tie)
             if ok.any():
                 k = int(np.argmax(np.where(ok, vals, -np.inf)))
                 if best is None or vals[k] > best[2]:
@@ -349,7 +388,7 @@ def canonical_levels(pre: Presolved, *, cap: int = 2000, deadline=None) -> Preso
     """
     if pre.semantics != "binary" or pre.n_points == 0:
         return pre
-    limit = 2.0 - BINARY_TOL
+    limit = tolerance.THRESHOLD
     a = [x.copy() for x in pre.a]
     n_c = pre.n_cameras
     for j in range(pre.n_points):
@@ -371,6 +410,11 @@ def canonical_levels(pre: Presolved, *, cap: int = 2000, deadline=None) -> Preso
             lifted = others[np.minimum(at, others.size - 1)]
             new = np.where(at < others.size, np.maximum(0.0, 2.0 - lifted), 0.0)
             new = np.where((vals <= 0.0) | (vals >= 1.0), vals, np.minimum(new, vals))
+            # exact check in floating point: a lowered value must cover exactly the
+            # same sums as the value it replaces, else it stays
+            same = np.all((others[None, :] + vals[:, None] >= limit)
+                          == (others[None, :] + new[:, None] >= limit), axis=1)
+            new = np.where(same, new, vals)
             a[i][:, j] = new[np.searchsorted(vals, col)]
             uniq[i] = _unique(a[i][:, j])
     stack = np.zeros((n_c, max(len(c) for c in pre.candidates), pre.n_points))

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from coverage_opt import tolerance
 from coverage_opt.model import Instance, SolveStatus, evaluate
 
 __all__ = ["random_instance", "check_solver", "small_instances"]
@@ -84,8 +85,10 @@ def check_solver(solver, *, instances=None, exhaustive=None, time_limit_check: b
     -----
     The checks: built with no arguments; the reported objective and motion cost equal
     :func:`~coverage_opt.model.evaluate`; the budget holds; the same seed gives the
-    same answer; the instance is not modified; an exact solver's objective equals the
-    exhaustive optimum; a bound, where given, is at least the optimum; an approximate
+    same answer; the instance is not modified; no status ``error``; an exact solver's
+    objective equals the exhaustive optimum; a bound, where given, is at least the
+    optimum and at least the solver's own objective (within the tolerance of
+    :mod:`coverage_opt.tolerance`: a bound below it fails loudly); an approximate
     objective never exceeds the optimum; an infeasible budget gets status
     ``infeasible``; a time limit returns within a margin with a valid status.
     """
@@ -104,6 +107,8 @@ def check_solver(solver, *, instances=None, exhaustive=None, time_limit_check: b
         sol = solver.solve(inst, seed=7)
         where = f"{name} on instance {idx} {inst!r}"
         _assert(sol.solver == name, f"{where}: solution names solver {sol.solver!r}")
+        _assert(sol.status != SolveStatus.ERROR,
+                f"{where}: status error ({sol.stats.get('reason', 'no reason given')})")
         _assert(sol.selection is not None, f"{where}: no selection (status {sol.status})")
         ev = evaluate(inst, sol.selection)
         _assert(abs(ev.objective - sol.objective) <= 1e-9 * max(1.0, abs(ev.objective)),
@@ -119,7 +124,7 @@ def check_solver(solver, *, instances=None, exhaustive=None, time_limit_check: b
         _assert(all(np.array_equal(x, y) for x, y in zip(before[:3], after[:3]))
                 and before[3:] == after[3:], f"{where}: the instance was modified")
         opt = ref.solve(inst)
-        tol = 1e-7 * max(1.0, abs(opt.objective))
+        tol = tolerance.opt_tol(inst)
         _assert(sol.objective <= opt.objective + tol,
                 f"{where}: objective {sol.objective} exceeds the optimum {opt.objective}")
         if solver.exact:
@@ -127,6 +132,8 @@ def check_solver(solver, *, instances=None, exhaustive=None, time_limit_check: b
             _assert(abs(sol.objective - opt.objective) <= tol,
                     f"{where}: exact solver found {sol.objective}, optimum is {opt.objective}")
         if sol.bound is not None:
+            _assert(sol.bound >= sol.objective - tol,
+                    f"{where}: bound {sol.bound} is below its own objective {sol.objective}")
             _assert(sol.bound >= opt.objective - tol,
                     f"{where}: bound {sol.bound} is below the optimum {opt.objective}")
     # an infeasible budget
@@ -152,6 +159,9 @@ def check_solver(solver, *, instances=None, exhaustive=None, time_limit_check: b
                 f"{name}: time limit {limit}s, returned after {elapsed:.2f}s")
         _assert(sol.status in (SolveStatus.OPTIMAL, SolveStatus.FEASIBLE, SolveStatus.TIME_LIMIT),
                 f"{name}: time-limited run has status {sol.status}")
+        _assert(sol.bound is None or sol.objective is None
+                or sol.bound >= sol.objective - tolerance.opt_tol(big),
+                f"{name}: time-limited bound {sol.bound} is below its objective {sol.objective}")
         if sol.selection is not None:
             ev = evaluate(big, sol.selection)
             _assert(ev.feasible, f"{name}: time-limited selection breaks the budget")

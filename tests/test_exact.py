@@ -236,7 +236,7 @@ def test_lp_relax_highs_backend():
 
     inst = random_instance(3, 4, 25, seed=8)
     a = LpRelaxSolver(backend="highs").solve(inst, seed=0)
-    b = LpRelaxSolver().solve(inst, seed=0)
+    b = LpRelaxSolver(backend="clarabel").solve(inst, seed=0)
     assert a.bound == pytest.approx(b.bound, rel=1e-4)
     assert a.bound >= REF.solve(inst).objective - 1e-9
 

@@ -1,0 +1,111 @@
+"""The one tolerance policy of coverage-opt.
+
+Every floating-point comparison that decides a coverage threshold, whether a budget
+holds, whether two objectives tie, a solve's status or whether a bound is valid goes
+through the constants and functions here; `evaluate`, the presolve, every solver and
+the shared solver contract use them, so they all decide alike.
+
+- **Coverage threshold** (binary semantics): a point counts when the selected
+  cameras' values sum to at least ``2 - COVERAGE_TOL``. Coverage values lie in
+  [0, 1] whatever the units of the instance, so this tolerance is absolute.
+- **Budget**: a selection keeps the budget when its motion cost is at most
+  ``budget + cost_tol(instance)``, ``COST_RTOL`` times the instance's cost scale
+  (the larger of the budget and the dearest selection's cost). Multiplying every
+  cost and the budget by a factor multiplies the tolerance by it.
+- **Objective ties**: two objectives closer than ``tie_tol(instance)``,
+  ``TIE_RTOL`` times the objective scale (the sum of the weights, the most any
+  selection can score), are equal; solvers then prefer the lower motion cost. This
+  is just above the round-off of summing the weights in different orders.
+- **Status and bounds**: a solve is ``optimal`` only when its verified objective is
+  within ``opt_tol(instance)`` (``OPT_RTOL`` times the objective scale) of a proven
+  bound; a bound below the verified objective by more than that is a solver defect
+  (status ``error``). Back-ends with floating-point tolerances of their own (HiGHS,
+  Clarabel) work on objectives divided by the objective scale, their answers are
+  verified against the true data, and their bounds are widened by
+  ``BACKEND_RTOL`` times the objective scale (on weights spread over 24 decades
+  HiGHS's dual bound was seen up to 6e-7 of the scale below the true optimum: its
+  integrality and feasibility tolerances are 1e-6 and 1e-7, and tighter ones made
+  it report wrong optima). The exact combinatorial solvers (``bnb``,
+  ``exhaustive``) prune only on ties, so they are exact to ``TIE_RTOL``.
+
+Because the objective tolerances are relative to the sum of the weights, multiplying
+every weight by any positive factor gives the same decisions (up to the round-off of
+the multiplication). Weights whose sum overflows are refused when the instance is
+built.
+
+Examples
+--------
+>>> import numpy as np
+>>> from coverage_opt.model import Instance
+>>> inst = Instance(np.ones((2, 1, 3)), [1e-6, 2e-6, 1e-6], np.zeros((2, 1)))
+>>> objective_scale(inst)
+4e-06
+>>> tie_tol(inst) == TIE_RTOL * 4e-06
+True
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["COVERAGE_TOL", "COST_RTOL", "TIE_RTOL", "OPT_RTOL", "BACKEND_RTOL", "THRESHOLD",
+           "objective_scale", "cost_scale", "cost_tol", "tie_tol", "opt_tol",
+           "budget_limit", "covered", "backend_slack"]
+
+#: Binary semantics: a point counts when its coverage sum is >= ``2 - COVERAGE_TOL``.
+COVERAGE_TOL = 1e-9
+#: The coverage sum at which a point counts (binary semantics).
+THRESHOLD = 2.0 - COVERAGE_TOL
+#: Budget tolerance, relative to the instance's cost scale.
+COST_RTOL = 1e-9
+#: Objective ties, relative to the objective scale (the sum of the weights).
+TIE_RTOL = 1e-12
+#: Optimality and bound checks, relative to the objective scale.
+OPT_RTOL = 1e-6
+#: Widening of the bounds of back-ends with tolerances of their own (HiGHS,
+#: Clarabel), relative to the objective scale.
+BACKEND_RTOL = 0.5 * OPT_RTOL
+
+
+def objective_scale(instance) -> float:
+    """The sum of the weights: no selection scores more."""
+    return float(np.sum(instance.weights))
+
+
+def cost_scale(instance) -> float:
+    """The larger of the budget and the dearest selection's motion cost."""
+    m = np.asarray(instance.motion_cost, dtype=float)
+    dearest = float(m.max(axis=1).sum()) if m.size else 0.0
+    return max(dearest, 0.0 if instance.budget is None else float(instance.budget))
+
+
+def cost_tol(instance) -> float:
+    """Budget tolerance of ``instance`` (0 for an instance whose costs are all 0)."""
+    return COST_RTOL * cost_scale(instance)
+
+
+def budget_limit(instance) -> float:
+    """The largest motion cost that keeps the budget (``inf`` without a budget)."""
+    if instance.budget is None:
+        return float("inf")
+    return float(instance.budget) + cost_tol(instance)
+
+
+def tie_tol(instance) -> float:
+    """Objectives closer than this are equal."""
+    return TIE_RTOL * objective_scale(instance)
+
+
+def opt_tol(instance) -> float:
+    """Largest shortfall of a verified objective below a bound for ``optimal``."""
+    return OPT_RTOL * objective_scale(instance)
+
+
+def backend_slack(instance) -> float:
+    """How far the bound of a back-end with tolerances of its own is widened."""
+    return BACKEND_RTOL * objective_scale(instance)
+
+
+def covered(sums) -> np.ndarray:
+    """Binary semantics: whether coverage sums reach the threshold."""
+    return np.asarray(sums) >= THRESHOLD
