@@ -6,6 +6,9 @@ threshold ``2 - 1e-9``, budget ``+ 1e-9`` times the cost scale, optimality withi
 ``1e-6`` times the sum of the weights; ``bnb`` and ``exhaustive`` are held to
 ``1e-11``, ten times their tie tolerance) written out again from its definition.
 
+Three paper-scale frames (built-in scene, Table 1 initial poses, frames 0, 280, 561)
+check bnb, milp-highs and cpsat against exhaustive (about 12 s).
+
 Counts (the differential test, one run): 12 families x 170 instances = 2,040
 instances, half of each family binary, half soft. ``exhaustive`` and ``bnb`` solve
 every one (2,040 checks each); ``milp-highs`` every 3rd (57 per family, 684),
@@ -117,7 +120,16 @@ def fam_near_tie_costs(rng, sem):
     m = base + 1e-12 * rng.integers(-3, 4, (n_c, n_k)).astype(float)
     a = _coverage(rng, n_c, n_k, n_p)
     a[:, :, : n_p // 2] = a[:, :1, : n_p // 2]       # half the points alike across candidates
+    if rng.random() < 0.5 and n_k >= 3:
+        # a chain: camera 0's candidates alike, costs 1e-12 apart from 0 upwards in
+        # reverse index order (each "dominates" the next within 1e-12, not transitively)
+        i = int(rng.integers(n_c))
+        a[i] = a[i, :1]
+        m[i] = 1e-12 * np.arange(n_k)[::-1]
+        base = 0.0
     budget = float(n_c * base + 1e-12 * rng.integers(-2, 3)) if rng.random() < 0.7 else None
+    if budget is not None:
+        budget = max(budget, float(m.min(axis=1).sum()))
     return Instance(a, rng.uniform(0.1, 1.0, n_p), m, budget=budget, semantics=sem)
 
 
@@ -301,16 +313,16 @@ def test_differential_against_brute_force(family):
 # -- regressions of the defects ----------------------------------------------------------
 
 def _chain_instance():
-    """Costs differing by 1e-12 along a chain of candidates that each dominate the
-    next within a tolerance: the relation is not transitive, every candidate fell."""
-    a = np.zeros((2, 4, 3))
-    a[0, :, 0] = [0.5, 0.6, 0.7, 0.8]
-    a[1, :, 0] = [1.0, 1.0, 1.0, 1.0]
+    """Camera 0's candidates alike, costs 2e-12, 1e-12, 0: each pair 1e-12 apart
+    "dominated" the other within a 1e-12 tolerance while the ends did not, so every
+    candidate of camera 0 fell ("argmin of an empty sequence")."""
+    a = np.zeros((2, 3, 3))
+    a[0, :, 0] = 0.8
+    a[1, :, 0] = [0.5, 1.0, 1.2 - 0.2]
     a[:, :, 1] = 0.5
-    m = np.array([[1.0 + 3e-12, 1.0 + 2e-12, 1.0 + 1e-12, 1.0],
-                  [1.0, 1.0 + 1e-12, 1.0 + 2e-12, 1.0 + 3e-12]])
-    m[0] = m[0][::-1]          # the better candidate is a hair dearer each step
-    return Instance(a, [1.0, 0.5, 0.25], m, budget=2.0 + 4e-12)
+    a[1, 2, 2] = 1.0
+    m = np.array([[2e-12, 1e-12, 0.0], [0.0, 1.0, 2.0]])
+    return Instance(a, [1.0, 0.5, 0.25], m, budget=2.0)
 
 
 @pytest.mark.parametrize("name", ["bnb", "milp-highs", "lp-relax", "milp-cvxpy", "cpsat"])
@@ -457,7 +469,6 @@ def test_overflowing_weights_are_refused():
 
 def test_overflowing_weights_in_a_file_one_line_error(tmp_path, capsys):
     from coverage_opt.cli import main
-
     from coverage_opt.io import save_instance
 
     path = tmp_path / "inst.json"
@@ -470,6 +481,11 @@ def test_overflowing_weights_in_a_file_one_line_error(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 1 and str(path) in err and "largest float" in err
     assert len(err.strip().splitlines()) == 1
+    # nor does export-model write a model with infinite coefficients
+    out = tmp_path / "model.lp"
+    rc = main(["export-model", str(path), "-o", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 1 and "largest float" in err and not out.exists()
 
 
 def test_gap_is_not_clamped():
@@ -634,20 +650,23 @@ def test_goal_collision_revert_keeps_budget_and_says_so():
 
 @pytest.fixture(scope="module")
 def paper_frames():
+    """Built-in scene, Table 1 initial poses, frames 0, 280 and 561 (6 x 9 x 3200),
+    each with its exhaustive optimum."""
     from problems import build_instance, initial_poses, make_scene
 
     scene = make_scene()
-    return [build_instance(scene, f, initial_poses(scene.wall)) for f in (0, 280, 561)]
+    ref = make_solver("exhaustive")
+    out = []
+    for f in (0, 280, 561):
+        inst = build_instance(scene, f, initial_poses(scene.wall))
+        out.append((inst, ref.solve(inst)))
+    return out
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("name", ["bnb", "milp-highs", "cpsat"])
 def test_paper_frames_equal_exhaustive(name, paper_frames):
-    """Built-in scene, Table 1 initial poses, frames 0, 280 and 561 (6 x 9 x 3200)."""
-    ref = make_solver("exhaustive")
     solver = _solver(name)
-    for inst in paper_frames:
-        opt = ref.solve(inst)
+    for inst, opt in paper_frames:
         sol = solver.solve(inst, seed=0)
         assert opt.status == sol.status == SolveStatus.OPTIMAL, (sol.status, sol.stats)
         assert abs(sol.objective - opt.objective) <= _opt_tol(inst)
