@@ -24,7 +24,7 @@ class CoverageOptError(Exception):
 
 
 class InvalidInstanceError(CoverageOptError, ValueError):
-    """An instance (arrays, budget, semantics) breaks the model of SPEC section 5."""
+    """An instance (arrays, budget, semantics) breaks the model of the project's conventions (docs/conventions.rst, The coverage problem)."""
 
 
 class InvalidParameterError(CoverageOptError, ValueError):

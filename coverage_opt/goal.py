@@ -1,4 +1,4 @@
-"""Goal poses by iterated solve-and-move (SPEC section 5; the paper's Sec. 3.1).
+"""Goal poses by iterated solve-and-move (the project's conventions (docs/conventions.rst, The coverage problem); the paper's Sec. 3.1).
 
 From start poses on one frame: build the instance at the current poses, solve it,
 move every camera to its chosen candidate, rebuild the candidates around the new

@@ -1,4 +1,4 @@
-"""The JSON files of SPEC section 8, read and written with schema checks.
+"""The JSON files of the project's conventions (docs/formats.rst), read and written with schema checks.
 
 Writers go through :func:`atomic_write` (a temporary file in the same folder,
 renamed on success), so a failure never leaves a damaged output file. Readers raise

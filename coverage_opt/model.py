@@ -1,6 +1,6 @@
 """The coverage problem: :class:`Instance`, :class:`Solution` and :func:`evaluate`.
 
-An instance (SPEC section 5) is the coverage tensor ``a (N_C, N_K, N_P)`` in [0, 1],
+An instance (the project's conventions (docs/conventions.rst, The coverage problem)) is the coverage tensor ``a (N_C, N_K, N_P)`` in [0, 1],
 point weights ``w (N_P,) > 0``, motion costs ``M (N_C, N_K) >= 0``, a budget ``T_M``
 (or None) and a semantics, ``"binary"`` (a point counts when the selected cameras'
 values sum to at least 2) or ``"soft"`` (``min(1, 0.5 * sum)``). Exactly one
@@ -38,7 +38,7 @@ SEMANTICS = ("binary", "soft")
 
 
 class SolveStatus(str, enum.Enum):
-    """Outcome of a solve (SPEC section 8)."""
+    """Outcome of a solve (the project's conventions (docs/formats.rst))."""
 
     OPTIMAL = "optimal"
     FEASIBLE = "feasible"
@@ -361,7 +361,7 @@ def evaluate(instance: Instance, selection) -> Evaluation:
 
 @dataclass
 class Solution:
-    """A solver's answer (SPEC section 8, ``coverage-opt/solution@1``).
+    """A solver's answer (the project's conventions (docs/formats.rst), ``coverage-opt/solution@1``).
 
     ``selection`` is None when the solver has none (infeasible, error, or a time
     limit before any feasible point); ``bound`` is a proven upper bound or None.

@@ -40,7 +40,7 @@ def ring_poses(wall, n: int = 12, radius: float = 70.0, tilt: float = 0.2) -> np
     """``n`` poses on a ring of the wall, each tilted toward the ring's centre."""
     ang = 2 * np.pi * np.arange(n) / n
     x, y = radius * np.cos(ang), radius * np.sin(ang)
-    # positive Q_X tilts the view toward -x, positive Q_Y toward -y (SPEC section 2)
+    # positive Q_X tilts the view toward -x, positive Q_Y toward -y (the project's conventions (docs/conventions.rst, The wall and camera poses))
     poses = np.column_stack([x, y, np.zeros(n), tilt * np.cos(ang), tilt * np.sin(ang)])
     return wall.place(poses, 0.0)
 
@@ -129,7 +129,7 @@ def main(argv=None) -> None:
     p.add_argument("--quick", action="store_true", help="cap 10 s, 1 repeat")
     p.add_argument("--solvers", help="comma-separated subset of the solvers")
     p.add_argument("--plain", action="store_true",
-                   help="also the plain MILP of SPEC section 5 in HiGHS (slow)")
+                   help="also the plain MILP of the project's conventions (docs/conventions.rst, The coverage problem) in HiGHS (slow)")
     p.add_argument("--time-limit", type=float, default=None,
                    help="print the time-limit table on instance c for this limit instead")
     args = p.parse_args(argv)

@@ -25,7 +25,7 @@ __all__ = ["InstanceConfig", "build_instance", "check_poses", "instance_candidat
 
 @dataclass(frozen=True)
 class InstanceConfig:
-    """How an instance is built from a frame (SPEC sections 3 to 5).
+    """How an instance is built from a frame (the project's conventions (docs/conventions.rst, Visibility, reconstructability and weights; docs/conventions.rst, The coverage problem)).
 
     Parameters
     ----------
@@ -44,7 +44,7 @@ class InstanceConfig:
     avoid_collisions : bool
         Replace a candidate closer than ``camera.d_col`` to another camera's current
         position by a copy of stay, as for a candidate past the bounds (off by default,
-        as SPEC builds instances; the goal-pose iteration turns it on so that goal
+        as the conventions build instances; the goal-pose iteration turns it on so that goal
         poses stay reachable).
     """
 

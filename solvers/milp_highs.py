@@ -1,4 +1,4 @@
-"""``milp-highs``: the MILP of SPEC section 5, strengthened, built directly in highspy.
+"""``milp-highs``: the MILP of the project's conventions (docs/conventions.rst, The coverage problem), strengthened, built directly in highspy.
 
 The plain model (``v_j <= 0.5 sum_ik a_ikj C_ik``) has a weak LP relaxation: one
 camera seeing a point fully already lets ``v_j = 1/2``. Here, after the shared
@@ -95,7 +95,7 @@ class MilpModel:
 
 def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
                presolved: bool = True, names: bool = True, deadline=None) -> MilpModel:
-    """Build the coverage MILP (SPEC section 5) as sparse arrays.
+    """Build the coverage MILP (the project's conventions (docs/conventions.rst, The coverage problem)) as sparse arrays.
 
     Parameters
     ----------
@@ -103,7 +103,7 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
     strengthen : bool
         Binary semantics: state the threshold through contribution columns ``y_ij``
         with the hull inequalities of the module docstring (False: the plain rows
-        ``2 v_j <= sum a C`` of SPEC section 5).
+        ``2 v_j <= sum a C`` of the project's conventions (docs/conventions.rst, The coverage problem)).
     max_subset : {1, 2}
         Largest camera set ``T`` enumerated for the hull inequalities (sets of two
         matter only where coverage values are fractional).
@@ -353,7 +353,7 @@ class HighsMilpSolver(Solver):
     threads : int
         HiGHS threads.
     strengthen : bool
-        Add the hull inequalities (False: the plain model of SPEC section 5).
+        Add the hull inequalities (False: the plain model of the project's conventions (docs/conventions.rst, The coverage problem)).
     presolve : bool
         Use the shared presolve (False: the plain model on all points).
     warm_start : bool

@@ -1,4 +1,4 @@
-"""The command line of SPEC section 9: solvers, solve, scene, instance; bad input."""
+"""The command line of the project's conventions (docs/cli.rst): solvers, solve, scene, instance; bad input."""
 
 import json
 import subprocess

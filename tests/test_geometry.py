@@ -1,4 +1,4 @@
-"""Geometry against SPEC section 2, written from the SPEC text independently."""
+"""Geometry against the project's conventions (docs/conventions.rst, The wall and camera poses), written from the text of the conventions independently."""
 
 import numpy as np
 import pytest
@@ -56,7 +56,7 @@ def test_positive_angles_tilt_toward_negative_axes():
 
 
 def test_wall_fits_table1_initial_heights():
-    # SPEC: the sphere is fitted to the 12 poses of Table 1 to within 0.1 mm.
+    # The conventions: the sphere is fitted to the 12 poses of Table 1 to within 0.1 mm.
     for table, poses in ((TABLE1_INITIAL, initial_poses()), (TABLE1_GOAL, goal_poses())):
         assert np.max(np.abs(poses[:, 2] - table[:, 2])) <= 0.1
 

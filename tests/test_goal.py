@@ -1,4 +1,4 @@
-"""Goal poses (SPEC section 5) and the ``goal`` command."""
+"""Goal poses (the project's conventions (docs/conventions.rst, The coverage problem)) and the ``goal`` command."""
 
 import json
 

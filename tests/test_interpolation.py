@@ -1,4 +1,4 @@
-"""Interpolators (SPEC section 6), run files (section 8) and metrics (section 7)."""
+"""Interpolators (the project's conventions (docs/conventions.rst, Interpolation)), run files (docs/formats.rst) and metrics (docs/conventions.rst, Metrics)."""
 
 from __future__ import annotations
 

@@ -115,7 +115,7 @@ def test_reward_terms_follow_spec(tiny_scene):
     met = frame_metrics(new, tiny_scene.points[0], tiny_scene.normals[0],
                         tiny_scene.tool_tip[0], tiny_scene.d_m)
     assert info["vr"] == pytest.approx(met["vr"], rel=1e-9)
-    # Gamma_a = -M / d_M of the moving camera, M as SPEC section 4 (first move: m* = 0, 1)
+    # Gamma_a = -M / d_M of the moving camera, M as the project's conventions (docs/conventions.rst, The motion penalty and the budget) (first move: m* = 0, 1)
     cam = action // 8
     m = motion_cost(cur[cam:cam + 1], new[cam:cam + 1][:, None, :], params=MotionParams())
     assert g_a == pytest.approx(-m[0, 0] / tiny_scene.d_m, rel=1e-9)

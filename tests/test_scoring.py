@@ -1,4 +1,4 @@
-"""Scoring against a literal per-pair implementation of SPEC sections 3 and 4."""
+"""Scoring against a literal per-pair implementation of the project's conventions (docs/conventions.rst, Visibility, reconstructability and weights; docs/conventions.rst, The motion penalty and the budget)."""
 
 import numpy as np
 from hypothesis import given, settings
@@ -20,7 +20,7 @@ from problems.table1 import initial_poses
 
 
 def reference_a(c, d, p, n, fov=np.deg2rad(35), near=10.0, far=600.0):
-    """SPEC section 3, one pair at a time, with arccos as written."""
+    """the project's conventions (docs/conventions.rst, Visibility, reconstructability and weights), one pair at a time, with arccos as written."""
     v = p - c
     dist = np.linalg.norm(v)
     u = v / dist
@@ -169,7 +169,7 @@ def test_frame_metrics(small_scene):
 @settings(max_examples=12, deadline=None)
 @given(st.integers(0, 11), st.integers(0, 2**31 - 1))
 def test_instance_for_any_poses_and_frame_matches_spec(small_scene, frame, seed):
-    """Random in-bounds poses and frames: every a, w and M entry equals the SPEC text."""
+    """Random in-bounds poses and frames: every a, w and M entry equals the text of the conventions."""
     rng = np.random.default_rng(seed)
     poses = np.column_stack([rng.uniform(-195, 195, (3, 2)), np.zeros(3),
                              rng.uniform(-0.8, 0.8, (3, 2))])

@@ -1,4 +1,4 @@
-"""The ``coverage-opt`` command line (SPEC section 9).
+"""The ``coverage-opt`` command line (the project's conventions (docs/cli.rst)).
 
 Each command lives in a module of this package that defines ``register(subparsers)``;
 :data:`COMMAND_MODULES` lists them in the order ``--help`` shows. Every error the

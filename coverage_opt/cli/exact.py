@@ -23,7 +23,7 @@ def register(sub) -> None:
     p.add_argument("instance", metavar="INSTANCE.json")
     p.add_argument("-o", "--output", required=True, metavar="MODEL.mps|MODEL.lp")
     p.add_argument("--plain", action="store_true",
-                   help="the plain model of SPEC section 5, without the hull inequalities")
+                   help="the plain model of the project's conventions (docs/conventions.rst, The coverage problem), without the hull inequalities")
     p.set_defaults(func=cmd_export)
 
 

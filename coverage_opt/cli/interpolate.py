@@ -1,4 +1,4 @@
-"""Commands ``interpolate`` (SPEC section 9) and ``plot``."""
+"""Commands ``interpolate`` (the project's conventions (docs/cli.rst)) and ``plot``."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The Gymnasium environment of RL viewpoint interpolation (SPEC section 6).
+"""The Gymnasium environment of RL viewpoint interpolation (the project's conventions (docs/conventions.rst, Interpolation)).
 
 ``coverage_opt/ViewpointInterp-v0``: from start poses to goal poses over the frames of
 a scene, one action per frame. The id is registered as soon as both coverage_opt and
@@ -18,7 +18,7 @@ gymnasium are imported (:mod:`coverage_opt.rl.registration`; torch is not needed
 - **Reward** (eq. 22 to 29) ``Gamma = Gamma_a + Gamma_r + Gamma_g``:
   ``Gamma_a`` is -2 for an illegal action (the poses stay), +10 when every camera is
   at its goal after the action, else ``-M / d_M`` of the moving camera (0 for the
-  no-op); ``M`` is the motion penalty of SPEC section 4 where ``m1*, m2*`` are that
+  no-op); ``M`` is the motion penalty of the project's conventions (docs/conventions.rst, The motion penalty and the budget) where ``m1*, m2*`` are that
   camera's values at the previous frame (0 and 1 when it did not move then).
   ``Gamma_r = (O_VR . w) / sum(w)`` at the new poses on the frame's cloud;
   ``Gamma_g = (1 - alpha[tau]) / N_C * sum_k (O_G(k, tau) - O_G(k, tau + 1))`` with

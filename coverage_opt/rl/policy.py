@@ -3,7 +3,7 @@
 Everything here runs without torch or gymnasium, so a trained policy can be used
 (``interpolate --method rl``) with numpy alone.
 
-State (SPEC section 6, eq. 21), a vector of length ``10 N_C + 9``::
+State (the project's conventions (docs/conventions.rst, Interpolation), eq. 21), a vector of length ``10 N_C + 9``::
 
     [poses (N_C x 5: x, y, z, Q_X, Q_Y), goal poses (N_C x 5),
      tool tip (3), tool tip velocity (3), tool rotation (2), breathing phase t_b]
