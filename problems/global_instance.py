@@ -34,7 +34,7 @@ import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.geometry import CameraModel, optical_axis
-from coverage_opt.model import Instance
+from coverage_opt.model import Instance, dominated_candidates
 from coverage_opt.scoring import coverage_matrix, tool_weights
 from problems.instances import check_poses
 from problems.scene import Scene
@@ -179,17 +179,8 @@ def _dominated_same_position(a: np.ndarray, steps: np.ndarray, pos_id: np.ndarra
     out = np.zeros(a.shape[0], dtype=bool)
     for p in np.unique(pos_id):
         idx = np.flatnonzero(pos_id == p)
-        if idx.size < 2:
-            continue
-        sub = a[idx]
-        geq = np.all(sub[None, :, :] >= sub[:, None, :], axis=2)   # q covers what p covers
-        cheaper = steps[idx][None, :] <= steps[idx][:, None]
-        dom = geq & cheaper
-        np.fill_diagonal(dom, False)
-        twin = dom & dom.T
-        lower = np.arange(idx.size)[None, :] < np.arange(idx.size)[:, None]
-        beaten = (dom & ~twin) | (twin & lower)
-        out[idx[beaten.any(axis=1)]] = True
+        if idx.size >= 2:
+            out[idx[dominated_candidates(a[idx], steps[idx])]] = True
     return out
 
 

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coverage_opt import tolerance
-from coverage_opt.model import Instance
+from coverage_opt.model import Instance, dominated_candidates
 
 __all__ = ["Presolved", "presolve", "greedy_start", "improve", "canonical_levels"]
 
@@ -149,29 +149,9 @@ def _point_reduce(a: np.ndarray, w: np.ndarray, mask: np.ndarray, semantics: str
 
 
 def _dominated(a_i: np.ndarray, m_i: np.ndarray, alive: np.ndarray) -> np.ndarray:
-    """Mask of camera i's live candidates dominated by another live one.
-
-    ``q`` beats ``p`` when it covers at least as much on every point at no more cost,
-    compared exactly, and either is strictly better somewhere or they are exact twins
-    and ``q`` has the lower index: a strict order, so a maximal candidate survives.
-    """
-    idx = np.flatnonzero(alive)
-    out = np.zeros_like(alive)
-    if idx.size < 2:
-        return out
-    sub = a_i[idx]
-    # geq[p, q]: candidate q covers at least what p covers on every point
-    geq = np.all(sub[None, :, :] >= sub[:, None, :], axis=2) if sub.shape[1] else \
-        np.ones((idx.size, idx.size), dtype=bool)
-    cheaper = m_i[idx][None, :] <= m_i[idx][:, None]
-    dom = geq & cheaper
-    np.fill_diagonal(dom, False)
-    # q dominates p strictly, or they are twins and q has the lower index
-    twin = dom & dom.T
-    lower = np.arange(idx.size)[None, :] < np.arange(idx.size)[:, None]
-    beaten = (dom & ~twin) | (twin & lower)
-    out[idx[beaten.any(axis=1)]] = True
-    return out
+    """Mask of camera i's live candidates dominated by another live one (the strict
+    order of :func:`coverage_opt.model.dominated_candidates`)."""
+    return dominated_candidates(a_i, m_i, alive)
 
 
 def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
