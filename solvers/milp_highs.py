@@ -531,6 +531,11 @@ def solve_highs(model: MilpModel, deadline: Deadline, *, mip_gap: float = 0.0,
     for key, value in (options or {}).items():
         # an option this HiGHS lacks returns an error status (no exception): it only tunes
         h.setOptionValue(key, value)
+    if inst.has_conflicts and deadline.limit is not None:
+        # HiGHS 1.16's MIP presolve does not look at the clock: on the global goal
+        # instance (6 x 435 x 3,200, 45,063 conflicts) it ran 212 s past a 10 s limit;
+        # without it the limit holds (11.4 s)
+        h.setOptionValue("presolve", "off")
     remaining = deadline.remaining()
     if remaining is not None:
         h.setOptionValue("time_limit", max(1e-3, remaining))
