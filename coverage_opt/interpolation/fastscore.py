@@ -21,13 +21,51 @@ import numpy as np
 from coverage_opt.geometry import CameraModel, optical_axis
 from coverage_opt.scoring import tool_weights
 
-__all__ = ["FrameScorer", "COVER_TOL"]
+__all__ = ["FrameScorer", "COVER_TOL", "coverage_rows"]
 
 _COS_01 = float(np.cos(0.1))
 _COS_1 = float(np.cos(1.0))
 #: A point counts as reconstructed when its summed coverage reaches 2 - COVER_TOL.
 COVER_TOL = 1e-9
 _DEFAULT_CAMERA = CameraModel()  # frozen, so sharing it is safe
+
+
+def coverage_rows(c, d, pt, nt, pp, pn, near2, far2, cos_fov) -> np.ndarray:
+    """Coverage values ``A = R * V`` of cameras at ``c (M, 3)`` with axes ``d (M, 3)`` on
+    points given as ``pt = P^T``, ``nt = N^T``, ``pp = |p|^2``, ``pn = p . n``; shape
+    (M, N_P), computed in the dtype of the arrays (float64 here, float32 for the RL
+    features), with the thresholds of :func:`coverage_opt.scoring.coverage_matrix`.
+
+    Examples
+    --------
+    >>> p = np.array([[0.0, 0.0, 0.0]]); n = np.array([[0.0, 0.0, 1.0]])
+    >>> c = np.array([[0.0, 0.0, 100.0]]); d = np.array([[0.0, 0.0, -1.0]])
+    >>> coverage_rows(c, d, p.T, n.T, (p * p).sum(1), (p * n).sum(1), 100.0, 360000.0,
+    ...               np.cos(0.6)).tolist()  # straight down on a point facing up: glare
+    [[0.0]]
+    """
+    f = pt.dtype.type
+    cos_01, cos_1 = f(_COS_01), f(_COS_1)
+    dist2 = c @ pt
+    dist2 *= -2.0
+    dist2 += pp
+    dist2 += np.einsum("mk,mk->m", c, c)[:, None]
+    np.maximum(dist2, 0.0, out=dist2)
+    inv = np.sqrt(dist2)
+    vis = (dist2 >= near2) & (dist2 <= far2)
+    np.divide(1.0, inv, out=inv, where=inv > 0)
+    cos_g = d @ pt
+    cos_g -= np.einsum("mk,mk->m", c, d)[:, None]
+    cos_g *= inv
+    cos_b = c @ nt
+    cos_b -= pn
+    cos_b *= inv
+    vis &= cos_g >= cos_fov
+    vis &= cos_b > 0.0
+    # R = 0 if beta < 0.1; min(cos b, cos g) if beta > 1 or gamma > 1; else 1
+    out = np.where((cos_b < cos_1) | (cos_g < cos_1), np.minimum(cos_b, cos_g), f(1.0))
+    out[(cos_b > cos_01) | ~vis] = 0.0
+    return out
 
 
 class FrameScorer:
@@ -94,26 +132,7 @@ class FrameScorer:
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         c = poses[:, :3]
         d = optical_axis(poses[:, 3], poses[:, 4])
-        dist2 = c @ pt
-        dist2 *= -2.0
-        dist2 += pp
-        dist2 += np.einsum("mk,mk->m", c, c)[:, None]
-        np.maximum(dist2, 0.0, out=dist2)
-        inv = np.sqrt(dist2)
-        vis = (dist2 >= self._near2) & (dist2 <= self._far2)
-        np.divide(1.0, inv, out=inv, where=inv > 0)
-        cos_g = d @ pt
-        cos_g -= np.einsum("mk,mk->m", c, d)[:, None]
-        cos_g *= inv
-        cos_b = c @ nt
-        cos_b -= pn
-        cos_b *= inv
-        vis &= cos_g >= self._cos_fov
-        vis &= cos_b > 0.0
-        # R = 0 if beta < 0.1; min(cos b, cos g) if beta > 1 or gamma > 1; else 1
-        out = np.where((cos_b < _COS_1) | (cos_g < _COS_1), np.minimum(cos_b, cos_g), 1.0)
-        out[(cos_b > _COS_01) | ~vis] = 0.0
-        return out
+        return coverage_rows(c, d, pt, nt, pp, pn, self._near2, self._far2, self._cos_fov)
 
     def objective(self, frame: int, A) -> float:
         """Eq. 3 with binary semantics for the coverage rows ``A`` (N_C, N_P)."""

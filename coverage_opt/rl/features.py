@@ -46,7 +46,7 @@ from coverage_opt.interpolation.base import (
     N_MOVES,
     action_poses,
 )
-from coverage_opt.interpolation.fastscore import COVER_TOL
+from coverage_opt.interpolation.fastscore import COVER_TOL, coverage_rows
 from coverage_opt.scoring import tool_weights
 
 __all__ = ["N_FEATURES", "FEATURE_NAMES", "ActionFeaturizer", "DEFAULT_STRIDE"]
@@ -56,8 +56,6 @@ FEATURE_NAMES = ("d_vr", "d_recon", "d_eq3", "toward", "away", "noop", "cam_left
 N_FEATURES = len(FEATURE_NAMES)
 DEFAULT_STRIDE = 4
 _DOF = np.searchsorted(np.array([0, 1, 3, 4]), _MOVE_COL)
-_COS_01 = np.float32(np.cos(0.1))
-_COS_1 = np.float32(np.cos(1.0))
 
 
 class _Scorer32:
@@ -93,27 +91,7 @@ class _Scorer32:
         poses = np.asarray(poses, dtype=float)
         c = poses[:, :3].astype(np.float32)
         d = optical_axis(poses[:, 3], poses[:, 4]).astype(np.float32)
-        dist2 = c @ pt
-        dist2 *= -2.0
-        dist2 += pp
-        dist2 += np.einsum("mk,mk->m", c, c)[:, None]
-        np.maximum(dist2, 0.0, out=dist2)
-        vis = (dist2 >= self._near2) & (dist2 <= self._far2)
-        inv = np.sqrt(dist2)
-        np.divide(1.0, inv, out=inv, where=inv > 0)
-        cos_g = d @ pt
-        cos_g -= np.einsum("mk,mk->m", c, d)[:, None]
-        cos_g *= inv
-        cos_b = c @ nt
-        cos_b -= pn
-        cos_b *= inv
-        vis &= cos_g >= self._cos_fov
-        vis &= cos_b > 0.0
-        vis &= cos_b <= _COS_01
-        out = np.minimum(cos_b, cos_g)
-        out[(cos_b >= _COS_1) & (cos_g >= _COS_1)] = 1.0
-        out[~vis] = 0.0
-        return out
+        return coverage_rows(c, d, pt, nt, pp, pn, self._near2, self._far2, self._cos_fov)
 
 
 class ActionFeaturizer:
