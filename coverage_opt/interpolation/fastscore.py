@@ -31,10 +31,13 @@ _DEFAULT_CAMERA = CameraModel()  # frozen, so sharing it is safe
 
 
 def coverage_rows(c, d, pt, nt, pp, pn, near2, far2, cos_fov) -> np.ndarray:
-    """Coverage values ``A = R * V`` of cameras at ``c (M, 3)`` with axes ``d (M, 3)`` on
-    points given as ``pt = P^T``, ``nt = N^T``, ``pp = |p|^2``, ``pn = p . n``; shape
-    (M, N_P), computed in the dtype of the arrays (float64 here, float32 for the RL
-    features), with the thresholds of :func:`coverage_opt.scoring.coverage_matrix`.
+    """Coverage values ``A = R * V`` of M cameras on a frame's points, shape (M, N_P).
+
+    Cameras at ``c (M, 3)`` with axes ``d (M, 3)``; the points given as ``pt`` (P
+    transposed), ``nt`` (N transposed), ``pp`` (squared norms) and ``pn`` (dot products
+    of points and normals). Computed in the dtype of the arrays (float64 for the step
+    scorer, float32 for the RL features), with the thresholds of
+    :func:`coverage_opt.scoring.coverage_matrix`.
 
     Examples
     --------
