@@ -1,5 +1,6 @@
 # The two commands of the README: `make demo` (the main job, end to end) and
-# `make test` (the test suite). Both create or reuse the virtual environment .venv.
+# `make test` (`make lint`, then the test suite). Both create or reuse the virtual
+# environment .venv.
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
@@ -16,7 +17,7 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	$(PY) examples/demo.py
 
-test: $(STAMP)
+test: lint
 	$(PY) -m pytest -q -m "not slow" --doctest-modules coverage_opt solvers problems tests
 
 test-all: $(STAMP)
@@ -35,8 +36,10 @@ docs: $(DOCS_STAMP)
 	$(PY) -m sphinx -W --keep-going -q -b html docs docs/_build/html
 	@echo "docs: docs/_build/html/index.html"
 
+# ruff, then the layer contracts of pyproject.toml ([tool.importlinter]).
 lint: $(STAMP)
 	$(PY) -m ruff check coverage_opt solvers problems tests examples
+	$(VENV)/bin/lint-imports
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache docs/_build docs/generated docs/auto_examples

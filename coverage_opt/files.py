@@ -32,7 +32,7 @@ from pathlib import Path
 from coverage_opt.errors import InvalidFileError
 
 __all__ = ["atomic_path", "atomic_write", "read_bytes", "check_output", "read_limit",
-           "MAX_READ_BYTES", "output_target", "load_npz"]
+           "MAX_READ_BYTES", "output_target", "load_npz", "require_folder"]
 
 #: Default size limit of a file read by coverage-opt (bytes): 2 GiB.
 MAX_READ_BYTES = 2 << 30
@@ -184,6 +184,15 @@ def output_target(path) -> Path:
     if not folder.is_dir():
         raise InvalidFileError(path, f"folder {str(folder)!r} does not exist")
     return real
+
+
+def require_folder(path) -> None:
+    """Fail early (before long work) when the folder of the file ``path`` does not exist."""
+    if path is None:
+        return
+    folder = Path(path).parent
+    if str(folder) and not folder.is_dir():
+        raise InvalidFileError(path, f"folder {str(folder)!r} does not exist")
 
 
 def _same_file(a, b) -> bool:

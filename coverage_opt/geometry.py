@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
+from coverage_opt.tolerance import GEOMETRY_ATOL
 
 __all__ = [
     "WALL_RADIUS",
@@ -28,6 +29,8 @@ __all__ = [
     "camera_to_world",
     "positions",
     "in_bounds",
+    "on_footprint",
+    "check_poses",
 ]
 
 WALL_RADIUS = 281.6
@@ -238,4 +241,56 @@ def in_bounds(poses, bound: float = XY_BOUND) -> np.ndarray:
     [True, False]
     """
     p = np.asarray(poses, dtype=float)
-    return (np.abs(p[..., 0]) <= bound + 1e-9) & (np.abs(p[..., 1]) <= bound + 1e-9)
+    return (np.abs(p[..., 0]) <= bound + GEOMETRY_ATOL) & (np.abs(p[..., 1]) <= bound + GEOMETRY_ATOL)
+
+
+def on_footprint(poses, wall: Wall = Wall()) -> np.ndarray:
+    """Whether each pose's (x, y) lies on the wall sphere's footprint, where the wall
+    has a height (the same test as :meth:`~coverage_opt.geometry.Wall.height`).
+
+    Examples
+    --------
+    >>> on_footprint(np.array([[0.0, 0.0, 0, 0, 0], [200.0, 199.9, 0, 0, 0]])).tolist()
+    [True, False]
+    """
+    p = np.asarray(poses, dtype=float)
+    x, y = p[..., 0], p[..., 1]
+    return wall.radius**2 - x * x - y * y >= 0
+
+
+def check_poses(poses, bound: float = XY_BOUND, what: str = "poses", wall=None) -> np.ndarray:
+    """Validate an (N_C, 5) pose array: finite, at least 2 cameras, within bounds and
+    on the wall sphere's footprint (``x^2 + y^2 <= radius^2``, the default wall's
+    radius unless ``wall`` is given); an error names the first camera that is not.
+
+    Examples
+    --------
+    >>> check_poses([[0.0, 40.0, 281.8, 0, 0], [10.0, 0.0, 281.8, 0, 0]]).shape
+    (2, 5)
+    >>> check_poses([[0.0, 40.0, 281.8, 0, 0], [250.0, 0.0, 281.8, 0, 0]])
+    Traceback (most recent call last):
+    ...
+    coverage_opt.errors.InvalidParameterError: poses: camera 1 at x=250, y=0 is outside x, y in [-200, 200]
+    """
+    p = np.asarray(poses, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 5:
+        raise InvalidParameterError(f"{what} must have shape (N_C, 5), got {p.shape}")
+    if p.shape[0] < 2:
+        raise InvalidParameterError(f"{what}: need at least 2 cameras, got {p.shape[0]}")
+    if not np.all(np.isfinite(p)):
+        raise InvalidParameterError(f"{what} contain NaN or infinite values")
+    bad = np.flatnonzero(~in_bounds(p, bound))
+    if bad.size:
+        raise InvalidParameterError(
+            f"{what}: camera {int(bad[0])} at x={p[bad[0], 0]:g}, y={p[bad[0], 1]:g} is "
+            f"outside x, y in [-{bound:g}, {bound:g}]"
+        )
+    wall = Wall() if wall is None else wall
+    radius = wall.radius
+    off = np.flatnonzero(~on_footprint(p, wall))
+    if off.size:
+        raise InvalidParameterError(
+            f"{what}: camera {int(off[0])} at x={p[off[0], 0]:g}, y={p[off[0], 1]:g} is off "
+            f"the wall sphere's footprint (x^2 + y^2 > {radius:g}^2)"
+        )
+    return p

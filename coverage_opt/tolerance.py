@@ -16,6 +16,11 @@ the shared solver contract use them, so they all decide alike.
   ``TIE_RTOL`` times the objective scale (the sum of the weights, the most any
   selection can score), are equal; solvers then prefer the lower motion cost. This
   is just above the round-off of summing the weights in different orders.
+- **Geometry**: positions (mm) and angles (rad) are compared with the absolute
+  ``GEOMETRY_ATOL``: a camera within it of the x, y bound is inside, a coordinate
+  within it of 0 is 0, a normal whose z component is within it of 0 is horizontal.
+  A stored normal counts as a unit vector when its length is within
+  ``UNIT_NORM_TOL`` of 1; a vector shorter than ``ZERO_LENGTH`` has no direction.
 - **Status and bounds**: a solve is ``optimal`` only when its verified objective is
   within ``opt_tol(instance)`` (``OPT_RTOL`` times the objective scale) of a proven
   bound; a bound below the verified objective by more than that is a solver defect
@@ -49,6 +54,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["COVERAGE_TOL", "COST_RTOL", "TIE_RTOL", "OPT_RTOL", "BACKEND_RTOL", "THRESHOLD",
+           "GEOMETRY_ATOL", "UNIT_NORM_TOL", "ZERO_LENGTH", "POSE_FILE_ATOL",
            "objective_scale", "cost_scale", "cost_tol", "tie_tol", "opt_tol",
            "budget_limit", "covered", "backend_slack"]
 
@@ -65,6 +71,15 @@ OPT_RTOL = 1e-6
 #: Widening of the bounds of back-ends with tolerances of their own (HiGHS,
 #: Clarabel), relative to the objective scale.
 BACKEND_RTOL = 0.5 * OPT_RTOL
+#: Absolute tolerance of positions (mm) and angles (rad).
+GEOMETRY_ATOL = 1e-9
+#: How far the length of a unit vector (a normal) may be from 1.
+UNIT_NORM_TOL = 1e-6
+#: Vectors shorter than this have no direction.
+ZERO_LENGTH = 1e-12
+#: How far the position and rotation written beside a pose in a pose file may be
+#: from the ones the pose gives (they are rounded when written).
+POSE_FILE_ATOL = 1e-6
 
 
 def objective_scale(instance) -> float:

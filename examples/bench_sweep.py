@@ -23,9 +23,9 @@ import time
 
 
 def _warm(spec):
-    from coverage_opt.sweep import _scene_for
+    from coverage_opt.sweep import cached_scene
 
-    _scene_for(spec)
+    cached_scene(spec)
     return os.getpid()
 
 
@@ -58,17 +58,18 @@ def main(argv=None) -> int:
 
     from distributed import Client
 
+    from coverage_opt.cli.frames import parse_frames
     from coverage_opt.sweep import (
         SceneSpec,
-        _auto_chunk,
+        auto_chunk_size,
         build_tasks,
         local_cluster,
-        parse_frames,
         solve_many,
     )
+    from problems.scene import DEFAULT_FRAMES
 
     spec = SceneSpec()
-    tasks = build_tasks(parse_frames(args.frames, 562), args.solver)
+    tasks = build_tasks(parse_frames(args.frames, DEFAULT_FRAMES), args.solver)
     n = len(tasks)
     print(f"{n} tasks: solver {args.solver}, frames {args.frames}, default scene, "
           f"Table 1 poses; load average before: {os.getloadavg()[0]:.2f} "
@@ -89,7 +90,7 @@ def main(argv=None) -> int:
             plan.append(("one task per call", 1))
         for label, size in plan:
             for w, client in clients.items():
-                size_w = size or args.chunk_size or _auto_chunk(n, w)
+                size_w = size or args.chunk_size or auto_chunk_size(n, w)
                 cpu0 = sum(client.run(time.process_time).values())
                 main0 = time.process_time()
                 dt, rows = _timed(lambda cl=client, s=size_w: solve_many(
@@ -158,7 +159,7 @@ def main(argv=None) -> int:
         print(f"estimate, 100,000 such tasks on {workers} single-thread workers: "
               f"{est:,.0f} s ({est / 3600:.2f} h) at {c_quiet * 1e3:.1f} ms compute + "
               f"{o_chunk * 1e3:.1f} ms overhead a task, plus cluster start and one scene "
-              f"build per worker; {1e5 / _auto_chunk(100_000, workers):,.0f} scheduler tasks")
+              f"build per worker; {1e5 / auto_chunk_size(100_000, workers):,.0f} scheduler tasks")
     print(f"load average after: {os.getloadavg()[0]:.2f}")
     return 0
 

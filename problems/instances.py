@@ -6,8 +6,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from coverage_opt.errors import InvalidParameterError
-from coverage_opt.geometry import CameraModel, Wall, in_bounds
+from coverage_opt.geometry import CameraModel, check_poses
 from coverage_opt.model import Instance
 from coverage_opt.scoring import (
     MotionParams,
@@ -15,7 +14,6 @@ from coverage_opt.scoring import (
     candidate_poses,
     coverage_tensor,
     motion_cost,
-    on_footprint,
     tool_weights,
 )
 from problems.scene import Scene
@@ -60,34 +58,6 @@ class InstanceConfig:
 
     def moves(self) -> np.ndarray:
         return candidate_lattice(self.step, self.rot_step, self.scales)
-
-
-def check_poses(poses, bound: float = 200.0, what: str = "poses", wall=None) -> np.ndarray:
-    """Validate an (N_C, 5) pose array: finite, at least 2 cameras, within bounds and
-    on the wall sphere's footprint (``x^2 + y^2 <= radius^2``, the default wall's
-    radius unless ``wall`` is given); an error names the first camera that is not."""
-    p = np.asarray(poses, dtype=float)
-    if p.ndim != 2 or p.shape[1] != 5:
-        raise InvalidParameterError(f"{what} must have shape (N_C, 5), got {p.shape}")
-    if p.shape[0] < 2:
-        raise InvalidParameterError(f"{what}: need at least 2 cameras, got {p.shape[0]}")
-    if not np.all(np.isfinite(p)):
-        raise InvalidParameterError(f"{what} contain NaN or infinite values")
-    bad = np.flatnonzero(~in_bounds(p, bound))
-    if bad.size:
-        raise InvalidParameterError(
-            f"{what}: camera {int(bad[0])} at x={p[bad[0], 0]:g}, y={p[bad[0], 1]:g} is "
-            f"outside x, y in [-{bound:g}, {bound:g}]"
-        )
-    wall = Wall() if wall is None else wall
-    radius = wall.radius
-    off = np.flatnonzero(~on_footprint(p, wall))
-    if off.size:
-        raise InvalidParameterError(
-            f"{what}: camera {int(off[0])} at x={p[off[0], 0]:g}, y={p[off[0], 1]:g} is off "
-            f"the wall sphere's footprint (x^2 + y^2 > {radius:g}^2)"
-        )
-    return p
 
 
 def instance_candidates(scene: Scene, frame: int, poses, config: InstanceConfig = InstanceConfig()):

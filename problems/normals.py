@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
+from coverage_opt.tolerance import GEOMETRY_ATOL
 
 __all__ = ["estimate_normals", "MIN_POINTS"]
 
@@ -26,9 +27,9 @@ def estimate_normals(points, k: int = 16) -> np.ndarray:
     included; ``min(k, M)`` when the cloud has only M distinct points) is decomposed and
     the eigenvector of the smallest eigenvalue is the normal. Identical points are
     merged before the search and share one normal. It is flipped so that ``n_z >= 0``:
-    the cameras sit above the scene. Where the normal is horizontal (``|n_z| <= 1e-9``,
+    the cameras sit above the scene. Where the normal is horizontal (``|n_z| <= GEOMETRY_ATOL``,
     a vertical surface, from which +Z cannot choose a side) the tie is broken
-    deterministically: ``n_x > 0``, or ``n_y > 0`` when ``|n_x| <= 1e-9`` too, and ``n_z``
+    deterministically: ``n_x > 0``, or ``n_y > 0`` when ``|n_x| <= GEOMETRY_ATOL`` too, and ``n_z``
     is then set to exactly 0. A neighbourhood of one distinct point (all its neighbours
     coincide) gets ``(0, 0, 1)``; points on a line get a unit vector perpendicular to
     it, with no better guarantee.
@@ -82,8 +83,8 @@ def estimate_normals(points, k: int = 16) -> np.ndarray:
     _, vecs = np.linalg.eigh(cov)                    # eigenvalues ascending
     n = vecs[:, :, 0].copy()
     n /= np.linalg.norm(n, axis=1, keepdims=True)
-    tie = np.abs(n[:, 2]) <= 1e-9
-    sign = np.where(tie, np.where(np.abs(n[:, 0]) > 1e-9, np.sign(n[:, 0]), np.sign(n[:, 1])),
+    tie = np.abs(n[:, 2]) <= GEOMETRY_ATOL
+    sign = np.where(tie, np.where(np.abs(n[:, 0]) > GEOMETRY_ATOL, np.sign(n[:, 0]), np.sign(n[:, 1])),
                     np.sign(n[:, 2]))
     n *= np.where(sign == 0, 1.0, sign)[:, None]
     if tie.any():

@@ -20,10 +20,18 @@ import numpy as np
 from coverage_opt.errors import InvalidFileError, InvalidParameterError, UnknownNameError
 from coverage_opt.files import atomic_write
 from coverage_opt.geometry import Wall
+from coverage_opt.tolerance import UNIT_NORM_TOL, ZERO_LENGTH
 
-__all__ = ["Scene", "make_scene", "SCENES", "load_scene", "save_scene", "DEFAULT_SCENE"]
+__all__ = ["Scene", "make_scene", "SCENES", "load_scene", "save_scene", "DEFAULT_SCENE",
+           "DEFAULT_FRAMES", "DEFAULT_POINTS"]
 
 DEFAULT_SCENE = "deforming-abdomen-v0"
+#: Frames of a built-in scene unless asked otherwise.
+DEFAULT_FRAMES = 562
+#: Points per frame of a built-in scene unless asked otherwise.
+DEFAULT_POINTS = 3200
+#: Frames of one period of the tool's path in ``deforming-abdomen-v0``.
+_TOOL_PERIOD = 562.0
 SCENE_SCHEMA = "coverage-opt/scene@1"
 _KEYS = ("points", "normals", "tool_tip", "tool_velocity", "tool_rotation", "wall_offset")
 
@@ -87,7 +95,7 @@ class Scene:
             arr.setflags(write=False)
             object.__setattr__(self, k, arr)
         norms = np.linalg.norm(arrays["normals"], axis=2)
-        if np.any(np.abs(norms - 1.0) > 1e-6):
+        if np.any(np.abs(norms - 1.0) > UNIT_NORM_TOL):
             raise InvalidParameterError("normals must be unit vectors")
 
     @property
@@ -173,8 +181,8 @@ def make_scene(name: str = DEFAULT_SCENE, *, seed: int = 0, frames: int | None =
 
 
 def _deforming_abdomen_v0(*, seed=0, frames=None, points=None) -> Scene:
-    n_f = 562 if frames is None else int(frames)
-    n_p = 3200 if points is None else int(points)
+    n_f = DEFAULT_FRAMES if frames is None else int(frames)
+    n_p = DEFAULT_POINTS if points is None else int(points)
     if n_f < 1 or n_p < 1:
         raise InvalidParameterError(f"frames and points must be >= 1, got {n_f}, {n_p}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -193,7 +201,7 @@ def _deforming_abdomen_v0(*, seed=0, frames=None, points=None) -> Scene:
         xy[:4] = [[-150, -150], [150, 150], [-150, 150], [150, -150]]
     t = np.arange(n_f, dtype=float)
     ph = rng.uniform(0, 2 * np.pi, 4)
-    u = 2 * np.pi * t / 562.0
+    u = 2 * np.pi * t / _TOOL_PERIOD
     tool_xy = np.column_stack([70 * np.sin(1.3 * u + ph[0]) + 15 * np.sin(3.1 * u + ph[1]),
                                60 * np.sin(2.0 * u + ph[2]) + 12 * np.sin(4.3 * u + ph[3])])
     pts = np.empty((n_f, n_p, 3))
@@ -213,7 +221,7 @@ def _deforming_abdomen_v0(*, seed=0, frames=None, points=None) -> Scene:
         pts[:, 0, 2] = 0.0
         pts[:, 1, 2] = np.maximum(pts[:, 1, 2], 140.0)
     vel = np.diff(tip, axis=0, append=tip[-1:] + (tip[-1:] - tip[-2:-1] if n_f > 1 else 0))
-    heading = np.arctan2(vel[:, 1], vel[:, 0] + 1e-12)
+    heading = np.arctan2(vel[:, 1], vel[:, 0] + ZERO_LENGTH)
     rot = np.column_stack([0.35 + 0.1 * np.sin(heading), -0.25 + 0.1 * np.cos(heading)])
     wall = Wall()
     return Scene(pts, nrm, tip, vel, rot, np.asarray(wall.offset(t), dtype=float), wall,

@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
+from coverage_opt.tolerance import ZERO_LENGTH
 
 __all__ = ["SCENE_ID", "make_bowel_loops"]
 
@@ -70,10 +71,10 @@ def make_bowel_loops(*, seed=0, frames=None, points=None):
     True
     """
     from coverage_opt.geometry import Wall
-    from problems.scene import Scene
+    from problems.scene import DEFAULT_FRAMES, DEFAULT_POINTS, Scene
 
-    n_f = 562 if frames is None else int(frames)
-    n_p = 3200 if points is None else int(points)
+    n_f = DEFAULT_FRAMES if frames is None else int(frames)
+    n_p = DEFAULT_POINTS if points is None else int(points)
     if n_f < 1 or n_p < 8:
         raise InvalidParameterError(f"frames must be >= 1 and points >= 8, got {n_f}, {n_p}")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
@@ -168,7 +169,7 @@ def make_bowel_loops(*, seed=0, frames=None, points=None):
         z = top + 4.0 if f == 0 else max(top + 4.0, 0.7 * tip[f - 1, 2] + 0.3 * (top + 4.0))
         tip[f] = [tool_xy[f, 0], tool_xy[f, 1], z]
     vel = np.diff(tip, axis=0, append=tip[-1:] + (tip[-1:] - tip[-2:-1] if n_f > 1 else 0))
-    heading = np.arctan2(vel[:, 1], vel[:, 0] + 1e-12)
+    heading = np.arctan2(vel[:, 1], vel[:, 0] + ZERO_LENGTH)
     rot = np.column_stack([0.3 + 0.1 * np.sin(heading), -0.2 + 0.1 * np.cos(heading)])
     wall = Wall()
     return Scene(pts, nrm, tip, vel, rot, np.asarray(wall.offset(t), dtype=float), wall,

@@ -11,7 +11,7 @@ import numpy as np
 
 from coverage_opt.geometry import Wall
 
-__all__ = ["TABLE1_INITIAL", "TABLE1_GOAL", "initial_poses", "goal_poses"]
+__all__ = ["TABLE1_INITIAL", "TABLE1_GOAL", "TABLE1_CAMERAS", "initial_poses", "goal_poses"]
 
 # x, y, z (mm), Q_X, Q_Y (rad), as printed in Table 1
 TABLE1_INITIAL = np.array([
@@ -30,6 +30,8 @@ TABLE1_GOAL = np.array([
     [52.4, -103.5, 259.6, -0.18, -0.37],
     [163.1, -72.0, 221.0, 0.93, -0.06],
 ])
+#: Number of cameras in Table 1.
+TABLE1_CAMERAS = len(TABLE1_INITIAL)
 
 
 def initial_poses(wall: Wall = Wall(), offset: float = 0.0) -> np.ndarray:

@@ -13,6 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from coverage_opt.cli.frames import parse_frames
 from coverage_opt.errors import CoverageOptError, InvalidFileError, InvalidParameterError
 from coverage_opt.geometry import Wall
 from coverage_opt.sweep import (
@@ -22,7 +23,6 @@ from coverage_opt.sweep import (
     SweepTask,
     build_tasks,
     local_cluster,
-    parse_frames,
     read_rows,
     ring_poses,
     solve_many,
@@ -307,7 +307,7 @@ def test_a_task_that_keeps_killing_its_worker_is_reported_alone(monkeypatch):
     import dask
     from distributed import Client
 
-    import coverage_opt.sweep as sweep
+    import coverage_opt.sweep.backends as backends
 
     def make_killer():
         # A local function: pickled by value, so the workers run it without this module.
@@ -320,7 +320,7 @@ def test_a_task_that_keeps_killing_its_worker_is_reported_alone(monkeypatch):
 
         return chunk
 
-    monkeypatch.setattr(sweep, "_CHUNK_FN", make_killer())
+    monkeypatch.setattr(backends, "CHUNK_FN", make_killer())
     tasks = build_tasks(range(6), "exhaustive", cameras=[3])
     serial = solve_many(tasks, scene=SPEC, workers=0, progress=False)
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}), \

@@ -8,7 +8,9 @@ import sys
 
 import numpy as np
 
-from coverage_opt.errors import InvalidFileError, InvalidParameterError
+from coverage_opt.errors import InvalidParameterError
+from coverage_opt.files import require_folder
+from coverage_opt.geometry import XY_BOUND
 
 __all__ = ["add_scene_arg", "scene_from_args", "poses_from_arg", "emit_json",
            "parse_vector", "positive_float", "nonneg_int", "positive_int"]
@@ -89,7 +91,7 @@ def check_frame(scene, frame, args) -> int:
         raise InvalidParameterError(f"{where}: {exc}") from None
 
 
-def poses_from_arg(path, default, bound: float = 200.0):
+def poses_from_arg(path, default, bound: float = XY_BOUND):
     """Poses from a pose file, or ``default()`` when no path is given."""
     from coverage_opt.io import load_poses
 
@@ -109,14 +111,7 @@ def emit_json(data: dict, out, writer=None) -> None:
         sys.stdout.write("\n")
 
 
-def require_output_folder(path) -> None:
-    """Fail early (before long work) when the output folder does not exist."""
-    from pathlib import Path
-
-    if path is None:
-        return
-    folder = Path(path).parent
-    if str(folder) and not folder.is_dir():
-        raise InvalidFileError(path, f"folder {str(folder)!r} does not exist")
+#: Fail early (before long work) when the output file's folder does not exist.
+require_output_folder = require_folder
 
 

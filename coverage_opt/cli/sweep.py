@@ -65,13 +65,9 @@ def _budget(text: str):
 
 def cmd_sweep(args) -> int:
     from coverage_opt.cli.common import require_output_folder
-    from coverage_opt.sweep import (
-        SceneSpec,
-        build_tasks,
-        parse_frames,
-        resolve_scene,
-        solve_many,
-    )
+    from coverage_opt.cli.frames import parse_frames
+    from coverage_opt.sweep import SceneSpec, build_tasks, resolve_scene, solve_many
+    from coverage_opt.sweep.tasks import DEFAULT_BUDGET, DEFAULT_CAMERAS
 
     require_output_folder(args.output)
     if args.chunk_size == 0:
@@ -80,11 +76,11 @@ def cmd_sweep(args) -> int:
     bound = wall.bound
     frames = parse_frames(args.frames, n_frames)
     poses = poses_from_arg(args.poses, lambda: None, bound)
-    n_pose = 6 if poses is None else len(poses)
+    n_pose = DEFAULT_CAMERAS if poses is None else len(poses)
     tasks = build_tasks(
         frames, args.solver,
         cameras=_list(args.cameras, "--cameras", int) or [n_pose],
-        budgets=_list(args.budgets, "--budgets", _budget) or [40.0],
+        budgets=_list(args.budgets, "--budgets", _budget) or [DEFAULT_BUDGET],
         seeds=_list(args.seeds, "--seeds", int) or [0],
     )
     stats: dict = {}

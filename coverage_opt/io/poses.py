@@ -1,0 +1,165 @@
+"""Goal-poses files: ``coverage-opt/goal-poses@1``, poses with their conventions and camera.
+
+Each camera is written with its position and rotation, its quaternion and its
+camera-to-world matrix; a reader uses the position and rotation and checks that a
+quaternion or matrix in the file agrees with them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from coverage_opt.errors import CoverageOptError, InvalidFileError
+from coverage_opt.geometry import (
+    XY_BOUND,
+    CameraModel,
+    camera_to_world,
+    check_poses,
+    quaternion,
+    rotation_matrix,
+)
+from coverage_opt.io.strict_json import _array, _field, read_json, write_json
+from coverage_opt.tolerance import POSE_FILE_ATOL
+
+__all__ = ["POSES_SCHEMA", "POSE_CONVENTIONS", "camera_to_dict", "poses_to_dict",
+           "poses_from_dict", "goal_search", "save_poses", "load_poses"]
+
+POSES_SCHEMA = "coverage-opt/goal-poses@1"
+
+
+#: What every goal-poses file says about itself (written; checked when a file has it).
+POSE_CONVENTIONS = {
+    "frame": "world: z up out of the patient",
+    "units": "mm",
+    "angle_units": "rad",
+    "view_axis": "-z",
+    "angle_order": "R = R_x(-Q_Y) @ R_y(Q_X), rotation_rad = [Q_X, Q_Y]",
+    "quaternion_order": "wxyz",
+    "matrix": "camera_to_world",
+}
+
+
+def camera_to_dict(camera=None) -> dict:
+    """The ``camera`` block of a goal-poses file (default ``CameraModel()``)."""
+    cam = CameraModel() if camera is None else camera
+    return {"model": "cone", "fov_half_rad": float(cam.fov_half),
+            "fov_half_deg": float(np.rad2deg(cam.fov_half)), "near_mm": float(cam.near),
+            "far_mm": float(cam.far)}
+
+
+def poses_to_dict(poses, *, frame: int | None = None, solver: str | None = None,
+                  objective: float | None = None, ids=None, extra: dict | None = None,
+                  camera=None) -> dict:
+    """The ``coverage-opt/goal-poses@1`` object of poses (N_C, 5), with the
+    ``conventions`` block and the camera model (default ``CameraModel()``)."""
+    p = np.asarray(poses, dtype=float)
+    ids = list(range(p.shape[0])) if ids is None else list(ids)
+    cams = []
+    for i, pose in enumerate(p):
+        cams.append({
+            "id": ids[i],
+            "position_mm": pose[:3].tolist(),
+            "rotation_rad": pose[3:5].tolist(),
+            "quaternion_wxyz": quaternion(pose[3], pose[4]).tolist(),
+            "matrix": camera_to_world(pose).tolist(),
+        })
+    out = {"schema": POSES_SCHEMA, "conventions": dict(POSE_CONVENTIONS),
+           "camera": camera_to_dict(camera), "frame": frame, "solver": solver,
+           "objective": objective, "cameras": cams}
+    if extra:
+        out.update(extra)
+    return out
+
+
+#: Largest |rotation| a pose file may hold (rad); any real tilt is far inside it.
+_ROT_LIMIT = 2 * math.pi
+_MAX_CAMERAS = 1000
+
+
+def poses_from_dict(data: dict, path="<poses>") -> np.ndarray:
+    """Poses (N_C, 5) from a goal-poses object (position and rotation are used)."""
+    _check_conventions(data, path)
+    cams = _field(data, "cameras", path)
+    if not isinstance(cams, list) or len(cams) < 2:
+        raise InvalidFileError(path, "field 'cameras' must list at least 2 cameras")
+    if len(cams) > _MAX_CAMERAS:
+        raise InvalidFileError(path, f"field 'cameras' lists {len(cams)} cameras, more "
+                                     f"than {_MAX_CAMERAS}")
+    out = np.empty((len(cams), 5))
+    for i, cam in enumerate(cams):
+        if not isinstance(cam, dict):
+            raise InvalidFileError(path, f"camera {i} must be an object")
+        pos = _array(_field(cam, "position_mm", path), f"cameras[{i}].position_mm", path, (3,))
+        rot = _array(_field(cam, "rotation_rad", path), f"cameras[{i}].rotation_rad", path,
+                     (2,))
+        if np.any(np.abs(rot) > _ROT_LIMIT):
+            raise InvalidFileError(path, f"field 'cameras[{i}].rotation_rad' must lie in "
+                                         f"[-2 pi, 2 pi], got {rot.tolist()}")
+        out[i, :3] = pos
+        out[i, 3:] = rot
+        _check_pose_consistency(cam, i, pos, rot, path)
+    goal_search(data, path)
+    return out
+
+
+def goal_search(data: dict, path="<poses>") -> dict | None:
+    """The optional ``search`` block of a goal-poses object (how the goal was found),
+    checked: an object whose ``method`` is ``local`` or ``global``; None if absent."""
+    block = data.get("search")
+    if block is None:
+        return None
+    if not isinstance(block, dict) or block.get("method") not in ("local", "global"):
+        raise InvalidFileError(path, "field 'search' must be an object with 'method' "
+                                     "'local' or 'global'")
+    return block
+
+
+def _check_conventions(data: dict, path) -> None:
+    conv = data.get("conventions")
+    if conv is None:
+        return
+    if not isinstance(conv, dict):
+        raise InvalidFileError(path, "field 'conventions' must be an object")
+    for key, want in POSE_CONVENTIONS.items():
+        if key in conv and conv[key] != want:
+            raise InvalidFileError(path, f"conventions.{key} is {conv[key]!r}; coverage-opt "
+                                         f"reads pose files with {key} {want!r}")
+
+
+def _check_pose_consistency(cam: dict, i: int, pos, rot, path,
+                            tol: float = POSE_FILE_ATOL) -> None:
+    """A quaternion or matrix that a file gives must describe its angles and position."""
+    name = f"camera {i} (id {cam.get('id')!r})"
+    if "quaternion_wxyz" in cam:
+        q = _array(cam["quaternion_wxyz"], f"cameras[{i}].quaternion_wxyz", path, (4,))
+        norm = float(np.linalg.norm(q))
+        if norm == 0 or abs(abs(float(q @ quaternion(rot[0], rot[1]))) / norm - 1) > tol:
+            raise InvalidFileError(path, f"{name}: quaternion_wxyz {q.tolist()} contradicts "
+                                         f"rotation_rad {rot.tolist()} (expected "
+                                         f"{quaternion(rot[0], rot[1]).round(9).tolist()})")
+    if "matrix" in cam:
+        m = _array(cam["matrix"], f"cameras[{i}].matrix", path, (4, 4))
+        if np.max(np.abs(m[:3, :3] - rotation_matrix(rot[0], rot[1]))) > tol \
+                or np.max(np.abs(m[3] - [0, 0, 0, 1])) > tol:
+            raise InvalidFileError(path, f"{name}: the rotation of 'matrix' contradicts "
+                                         f"rotation_rad {rot.tolist()} (the matrix is "
+                                         "camera-to-world)")
+        if np.max(np.abs(m[:3, 3] - pos)) > tol * max(1.0, float(np.max(np.abs(pos)))):
+            raise InvalidFileError(path, f"{name}: the translation of 'matrix' "
+                                         f"{m[:3, 3].tolist()} contradicts position_mm "
+                                         f"{pos.tolist()}")
+
+
+def save_poses(poses, path, **kw) -> None:
+    write_json(path, poses_to_dict(poses, **kw))
+
+
+def load_poses(path, bound: float = XY_BOUND) -> np.ndarray:
+    """Read poses (N_C, 5) from a ``coverage-opt/goal-poses@1`` file, checking bounds."""
+    poses = poses_from_dict(read_json(path, POSES_SCHEMA), path)
+    try:
+        return check_poses(poses, bound)
+    except CoverageOptError as exc:
+        raise InvalidFileError(path, str(exc)) from None

@@ -1,0 +1,134 @@
+"""Where the tasks of a sweep run: serially in this process, or on a Dask cluster.
+
+Both back-ends send chunks of tasks to :func:`~coverage_opt.sweep.worker.run_chunk`
+and hand each chunk's rows to a ``record`` callback as the chunk finishes. On Dask a
+failed call is rerun up to ``retries`` times; a chunk whose worker died is split
+into lone tasks, and a lone task is submitted up to :data:`LONE_ATTEMPTS` times
+before it is reported as the one at fault.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+
+from coverage_opt.sweep.cluster import connect, local_cluster
+from coverage_opt.sweep.context import failed_row
+from coverage_opt.sweep.worker import error_text, run_chunk
+from problems.scene import Scene
+
+__all__ = ["execute", "run_serial", "run_dask", "auto_chunk_size", "chunks",
+           "LONE_ATTEMPTS", "MAX_CHUNK", "CHUNKS_PER_WORKER"]
+
+#: Submissions of a lone task whose worker died before it is reported as at fault.
+LONE_ATTEMPTS = 3
+#: Most tasks in one worker call (the chunk size of a serial sweep).
+MAX_CHUNK = 16
+#: Chunks per worker that :func:`auto_chunk_size` aims at.
+CHUNKS_PER_WORKER = 8
+
+# What the workers run; a seam for tests that need a task to misbehave on a worker.
+CHUNK_FN = run_chunk
+
+
+def chunks(tasks: list, size: int) -> list[list]:
+    """``tasks`` cut into consecutive lists of ``size`` (the last one shorter)."""
+    return [tasks[i:i + size] for i in range(0, len(tasks), size)]
+
+
+def auto_chunk_size(n_tasks: int, n_workers: int) -> int:
+    """Tasks per worker call: about :data:`CHUNKS_PER_WORKER` chunks per worker, at
+    most :data:`MAX_CHUNK` tasks.
+
+    About 8 chunks per worker keep the load balanced (the last chunk is the tail that
+    one worker runs alone) while a chunk amortises the scheduler round trip, about
+    7 ms a call here, over its tasks; the cap keeps the progress bar moving and makes
+    a lost worker cost little work.
+    """
+    return max(1, min(MAX_CHUNK, math.ceil(n_tasks / max(1, CHUNKS_PER_WORKER * n_workers))))
+
+
+def run_serial(todo, scene_ref, ctx, chunk_size, record) -> None:
+    """Run the tasks in this process, ``chunk_size`` (default :data:`MAX_CHUNK`) at a time."""
+    for chunk in chunks(todo, chunk_size or MAX_CHUNK):
+        record(run_chunk(scene_ref, ctx, chunk))
+
+
+def run_dask(client, todo, scene_ref, ctx, size, retries, record) -> None:
+    """Run the tasks on ``client``'s cluster in chunks of ``size``."""
+    from distributed import as_completed
+
+    chunk_fn = CHUNK_FN
+    ref = client.scatter(scene_ref, broadcast=True) if isinstance(scene_ref, Scene) \
+        else scene_ref
+    futures = {}
+    lone_tries: dict[int, int] = {}
+    for chunk in chunks(todo, size):
+        fut = client.submit(chunk_fn, ref, ctx, chunk, retries=retries, pure=False)
+        futures[fut] = chunk
+    queue = as_completed(list(futures), loop=client.loop)
+    for fut in queue:
+        chunk = futures.pop(fut)
+        try:
+            record(fut.result())
+        except Exception as exc:  # noqa: BLE001 - worker deaths, lost connections
+            if len(chunk) > 1:
+                # Run the tasks one by one, so that only the one at fault fails.
+                for t in chunk:
+                    f1 = client.submit(chunk_fn, ref, ctx, [t], retries=retries,
+                                       pure=False)
+                    futures[f1] = [t]
+                    queue.add(f1)
+            else:
+                # A task on the worker that a culprit killed dies with it: try a lone
+                # task again (it lands beside other work) before calling it at fault.
+                key = id(chunk[0])
+                lone_tries[key] = lone_tries.get(key, 0) + 1
+                if lone_tries[key] < LONE_ATTEMPTS:
+                    f1 = client.submit(chunk_fn, ref, ctx, chunk, retries=retries, pure=False)
+                    futures[f1] = chunk
+                    queue.add(f1)
+                else:
+                    record([failed_row(ctx, chunk[0], f"worker: {error_text(exc)}")])
+        finally:
+            fut.release()
+
+
+def execute(todo, scene_ref, ctx, workers, scheduler, chunk_size, retries, record,
+            log) -> None:
+    """Run ``todo`` serially (``workers == 0``), on a local cluster of ``workers``
+    processes, or on ``scheduler`` (a ``distributed.Client`` or an address); with
+    neither, one worker process per core, or serially for a single task. ``log``
+    prints a line (the dashboard's address)."""
+    if workers is None and scheduler is None:
+        workers = 0 if len(todo) <= 1 else (os.cpu_count() or 1)
+    if workers == 0:
+        run_serial(todo, scene_ref, ctx, chunk_size, record)
+        return
+
+    from distributed import Client
+
+    cluster = client = None
+    own = False
+    try:
+        if scheduler is None:
+            cluster = local_cluster(workers)
+            client = Client(cluster, set_as_default=False)
+            if cluster.scheduler_info.get("services", {}).get("dashboard"):
+                # a log line, not progress: shown with or without the bar
+                log(f"sweep: dask dashboard at {cluster.dashboard_link}", file=sys.stderr)
+            own = True
+        elif isinstance(scheduler, Client):
+            client = scheduler
+        else:
+            client = connect(scheduler)
+            own = True
+        n_workers = max(1, len(client.nthreads()) or (workers or 1))
+        run_dask(client, todo, scene_ref, ctx,
+                 chunk_size or auto_chunk_size(len(todo), n_workers), retries, record)
+    finally:
+        if own and client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()

@@ -1,0 +1,87 @@
+"""Dask clusters for sweeps: a local one of single-threaded workers, or one by address."""
+
+from __future__ import annotations
+
+import importlib.util
+import logging
+import os
+
+from coverage_opt.errors import CoverageOptError
+from coverage_opt.sweep.tasks import check_int
+from coverage_opt.sweep.worker import THREAD_VARS, error_text
+
+__all__ = ["WORKER_ENV", "local_cluster", "connect", "CONNECT_TIMEOUT_S"]
+
+#: Environment of the worker processes that :func:`local_cluster` starts.
+WORKER_ENV = {
+    **{v: "1" for v in THREAD_VARS},
+    # dask's nannies set MALLOC_TRIM_THRESHOLD_=65536, so glibc hands every freed
+    # numpy temporary of an instance build back to the OS and faults it in again:
+    # 1.7x slower tasks, measured here. Keep freed memory up to these sizes instead.
+    "MALLOC_TRIM_THRESHOLD_": str(128 << 20),
+    "MALLOC_MMAP_THRESHOLD_": str(32 << 20),
+}
+#: Seconds to reach a scheduler given by address (``COVERAGE_OPT_CONNECT_TIMEOUT``
+#: overrides it).
+CONNECT_TIMEOUT_S = 10.0
+
+
+def connect(address):
+    """A ``distributed.Client`` of the scheduler at ``address``, or a one-line error."""
+    try:
+        from distributed import Client
+    except ImportError as exc:  # pragma: no cover - dask is a declared extra
+        raise CoverageOptError(f"--scheduler needs dask.distributed ({exc})") from None
+    try:
+        timeout = float(os.environ.get("COVERAGE_OPT_CONNECT_TIMEOUT", str(CONNECT_TIMEOUT_S)))
+    except ValueError:
+        timeout = CONNECT_TIMEOUT_S
+    try:
+        return Client(str(address), set_as_default=False, timeout=f"{timeout}s")
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise CoverageOptError(f"cannot reach the dask scheduler at {str(address)!r}: "
+                               f"{error_text(exc)}") from None
+
+
+def local_cluster(n_workers: int, **kwargs):
+    """A ``LocalCluster`` of single-threaded worker processes set up for sweeps.
+
+    ``LocalCluster(n_workers, threads_per_worker=1, processes=True)`` with the
+    dashboard on a free port when bokeh is installed, quiet logs, and
+    :data:`WORKER_ENV` in the workers' environment from their start (glibc and BLAS
+    read it before any Python code runs).
+
+    Parameters
+    ----------
+    n_workers : int
+    **kwargs
+        Further ``LocalCluster`` arguments.
+    """
+    import dask
+    from distributed import LocalCluster
+
+    n_workers = check_int(n_workers, "workers", 1)
+    # The scheduler's HTTP server always starts; a free port spares the warning when
+    # 8787 is taken by another cluster. The dashboard needs bokeh (the [dask] extra
+    # brings it); without it, none.
+    has_bokeh = importlib.util.find_spec("bokeh") is not None
+    opts = dict(threads_per_worker=1, processes=True, dashboard_address=":0",
+                scheduler_kwargs={"dashboard": has_bokeh}, silence_logs=logging.ERROR)
+    opts.update(kwargs)
+    # Nannies copy pre-spawn-environ into os.environ before they spawn, and prefer a
+    # value already in os.environ (left there by an earlier cluster) to the config's.
+    saved = {k: os.environ.get(k) for k in WORKER_ENV}
+    os.environ.update(WORKER_ENV)
+    try:
+        env = {**dask.config.get("distributed.nanny.pre-spawn-environ", {}), **WORKER_ENV}
+        # The workers' statistical profiler samples every stack every 10 ms: time the
+        # solvers would otherwise get (it feeds a dashboard a sweep does not show).
+        with dask.config.set({"distributed.nanny.pre-spawn-environ": env,
+                              "distributed.worker.profile.enabled": False}):
+            return LocalCluster(n_workers=n_workers, **opts)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v

@@ -1,0 +1,118 @@
+"""The tasks of a sweep: one (frame, solver, cameras, budget, seed) each, and their grid."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from coverage_opt.errors import InvalidParameterError
+from coverage_opt.scoring import MotionParams
+from problems.table1 import TABLE1_CAMERAS
+
+__all__ = ["SweepTask", "task_key", "build_tasks", "check_int", "DEFAULT_CAMERAS",
+           "DEFAULT_BUDGET"]
+
+#: Camera count of a sweep that names none: Table 1's six cameras.
+DEFAULT_CAMERAS = TABLE1_CAMERAS
+#: Motion budget T_M of a sweep that names none: the paper's (``MotionParams().budget``).
+DEFAULT_BUDGET = MotionParams().budget
+
+
+def check_int(v, what: str, lo: int) -> int:
+    """``v`` as an int, or an error naming ``what`` unless it is an integer >= ``lo``."""
+    if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or int(v) < lo:
+        raise InvalidParameterError(f"{what} must be an integer >= {lo}, got {v!r}")
+    return int(v)
+
+
+@dataclass(frozen=True)
+class SweepTask:
+    """One unit of a sweep.
+
+    Parameters
+    ----------
+    frame : int
+    solver : str
+        Registered solver name.
+    cameras : int
+        Number of cameras; when it equals the pose set's, the pose set is used, else
+        :func:`~problems.poses.ring_poses` of that count.
+    budget : float or None
+        Motion budget T_M; None means no budget.
+    seed : int
+        Seed handed to the solver.
+    """
+
+    frame: int
+    solver: str
+    cameras: int
+    budget: float | None
+    seed: int = 0
+
+    def sort_key(self) -> tuple:
+        b = math.inf if self.budget is None else float(self.budget)
+        return (self.frame, self.solver, self.cameras, b, self.seed)
+
+
+def task_key(row_or_task) -> tuple:
+    """The identity of a task (or of the row it produced) within a sweep."""
+    if isinstance(row_or_task, SweepTask):
+        return row_or_task.sort_key()
+    r = row_or_task
+    b = math.inf if r["budget"] is None else float(r["budget"])
+    return (int(r["frame"]), str(r["solver"]), int(r["cameras"]), b, int(r["seed"]))
+
+
+def build_tasks(frames: Iterable[int], solvers: str | Sequence[str], *,
+                cameras: Sequence[int] = (DEFAULT_CAMERAS,),
+                budgets: Sequence[float | None] = (DEFAULT_BUDGET,),
+                seeds: Sequence[int] = (0,)) -> list[SweepTask]:
+    """Every combination of frames, solvers, camera counts, budgets and seeds, sorted.
+
+    Parameters
+    ----------
+    frames : iterable of int
+    solvers : str or sequence of str
+        A name, a comma-separated list, or a sequence of names.
+    cameras : sequence of int
+        Camera counts (each >= 2).
+    budgets : sequence of float or None
+        Motion budgets (>= 0); None means no budget.
+    seeds : sequence of int
+        Solver seeds (>= 0).
+
+    Examples
+    --------
+    >>> tasks = build_tasks(range(2), "greedy,exhaustive", cameras=[4])
+    >>> [(t.frame, t.solver) for t in tasks]
+    [(0, 'exhaustive'), (0, 'greedy'), (1, 'exhaustive'), (1, 'greedy')]
+    """
+    if isinstance(solvers, str):
+        solvers = [s.strip() for s in solvers.split(",")]
+    solvers = list(dict.fromkeys(solvers))
+    if not solvers or any(not s for s in solvers):
+        raise InvalidParameterError(f"need one or more solver names, got {solvers!r}")
+    out = set()
+    for f in frames:
+        f = check_int(f, "frame", 0)
+        for s in solvers:
+            for c in cameras:
+                c = check_int(c, "camera count", 2)
+                for b in budgets:
+                    if b is not None:
+                        try:
+                            b = float(b)
+                        except (TypeError, ValueError):
+                            raise InvalidParameterError(f"budget must be a number or None, "
+                                                        f"got {b!r}") from None
+                        if not math.isfinite(b) or b < 0:
+                            raise InvalidParameterError(f"budget must be finite and >= 0, "
+                                                        f"got {b!r}")
+                    for sd in seeds:
+                        out.add(SweepTask(f, s, c, b, check_int(sd, "seed", 0)))
+    if not out:
+        raise InvalidParameterError("the sweep has no task")
+    return sorted(out, key=SweepTask.sort_key)

@@ -1,0 +1,76 @@
+"""Checks shared by the cloud readers: the loaded cloud, array shapes, normal columns."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from coverage_opt.errors import InvalidFileError
+from coverage_opt.tolerance import ZERO_LENGTH
+from problems.normals import MIN_POINTS
+
+__all__ = ["MAX_COORDINATE", "MIN_POINTS"]
+
+#: Largest coordinate magnitude accepted in a file (in its own units): far beyond any
+#: scene, and small enough that distances and squares stay finite.
+MAX_COORDINATE = 1e9
+_NORMAL_NAMES = (("nx", "ny", "nz"), ("normal_x", "normal_y", "normal_z"))
+# What numpy and zipfile raise on a damaged .npy / .npz is an open set (zlib, tokenize,
+# struct, ... errors): every failure to read such a file is the file's problem.
+_NUMPY_READ_ERRORS = (Exception,)
+
+
+def _one_line(text) -> str:
+    return " ".join(str(text).split())
+
+
+def _check_cloud(path, points, normals):
+    """Shape, finiteness, size and unit normals of a loaded cloud."""
+    points = np.asarray(points, dtype=float)
+    n = points.shape[0]
+    if n < MIN_POINTS:
+        raise InvalidFileError(path, f"the cloud has {n} point{'s' if n != 1 else ''}; "
+                                     f"at least {MIN_POINTS} are needed")
+    bad = ~np.all(np.isfinite(points), axis=1)
+    if bad.any():
+        raise InvalidFileError(path, f"point {int(np.argmax(bad))} has a NaN or infinite "
+                                     f"coordinate ({int(bad.sum())} such points)")
+    big = np.any(np.abs(points) > MAX_COORDINATE, axis=1)
+    if big.any():
+        i = int(np.argmax(big))
+        raise InvalidFileError(path, f"point {i} has a coordinate of magnitude "
+                                     f"{float(np.max(np.abs(points[i]))):.3g}, above the "
+                                     f"limit {MAX_COORDINATE:.0e} ({int(big.sum())} such points)")
+    if normals is None:
+        return np.ascontiguousarray(points), None
+    normals = np.asarray(normals, dtype=float)
+    bad = ~np.all(np.isfinite(normals), axis=1)
+    if bad.any():
+        raise InvalidFileError(path, f"the normal of point {int(np.argmax(bad))} has a NaN or "
+                                     f"infinite component ({int(bad.sum())} such normals)")
+    length = np.linalg.norm(normals, axis=1)
+    zero = length < ZERO_LENGTH
+    if zero.any():
+        raise InvalidFileError(path, f"the normal of point {int(np.argmax(zero))} has zero "
+                                     f"length ({int(zero.sum())} such normals)")
+    return np.ascontiguousarray(points), normals / length[:, None]
+
+
+def _check_array_shape(path, arr, what, allowed):
+    if arr.dtype.kind not in "iuf":
+        raise InvalidFileError(path, f"{what} must hold real numbers, got dtype {arr.dtype}")
+    if arr.ndim != 2 or arr.shape[1] not in allowed:
+        cols = " or ".join(f"(N, {c})" for c in allowed)
+        raise InvalidFileError(path, f"{what} must have shape {cols}, got {arr.shape}")
+
+
+def _normal_columns(path, names, where):
+    """Indices of the normal columns among ``names`` (None when there are none)."""
+    for nn in _NORMAL_NAMES:
+        have = [n in names for n in nn]
+        if all(have):
+            return [names.index(n) for n in nn]
+        if any(have):
+            missing = ", ".join(n for n, h in zip(nn, have, strict=True) if not h)
+            raise InvalidFileError(path, f"{where} has only some normal components "
+                                         f"(missing {missing})")
+    return None

@@ -1,0 +1,163 @@
+"""Reading a cloud file: the reader of its extension, then the checks and the unit."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from coverage_opt.errors import InvalidFileError, InvalidParameterError
+from coverage_opt.geometry import CameraModel
+from problems.formats.arrays import _load_npy, _load_npz
+from problems.formats.checks import MIN_POINTS, _check_cloud
+from problems.formats.pcd import _load_pcd
+from problems.formats.ply import _load_ply
+from problems.formats.text import _load_csv, _load_obj, _load_pts, _load_xyz, _load_xyzn
+
+__all__ = ["load_cloud", "read_cloud", "resolve_units", "CLOUD_EXTENSIONS", "UNITS", "MIN_POINTS"]
+
+CLOUD_EXTENSIONS = (".npz", ".npy", ".ply", ".pcd", ".csv", ".txt", ".xyz", ".xyzn", ".pts",
+                    ".obj")
+#: Unit names and their factor to millimetres.
+UNITS = {"mm": 1.0, "m": 1000.0}
+
+_LOADERS = {".npz": _load_npz, ".npy": _load_npy, ".ply": _load_ply, ".pcd": _load_pcd,
+            ".csv": _load_csv, ".txt": _load_csv, ".xyz": _load_xyz, ".xyzn": _load_xyzn,
+            ".pts": _load_pts, ".obj": _load_obj}
+
+
+def _unit_factor(units) -> float:
+    if units not in UNITS:
+        raise InvalidParameterError(f"units must be one of {', '.join(UNITS)}, got {units!r}")
+    return UNITS[units]
+
+
+def read_cloud(path) -> tuple[np.ndarray, np.ndarray | None]:
+    """Read a point-cloud file in its own units (see :func:`load_cloud`)."""
+    p = Path(path)
+    ext = p.suffix.lower()
+    if ext not in _LOADERS:
+        raise InvalidFileError(path, f"unknown point-cloud extension {p.suffix or '(none)'!r}; "
+                                     f"expected one of {', '.join(CLOUD_EXTENSIONS)}")
+    if not p.exists():
+        raise InvalidFileError(path, "no such file")
+    if not p.is_file():
+        raise InvalidFileError(path, "not a regular file")
+    if p.stat().st_size == 0:
+        raise InvalidFileError(path, "empty file")
+    try:
+        points, normals = _LOADERS[ext](p)
+    except PermissionError:
+        raise InvalidFileError(path, "permission denied") from None
+    except MemoryError:
+        raise InvalidFileError(path, "too large to load into memory") from None
+    return _check_cloud(path, points, normals)
+
+
+def load_cloud(path, *, units: str = "mm") -> tuple[np.ndarray, np.ndarray | None]:
+    """Read a point-cloud file (any of :data:`CLOUD_EXTENSIONS`), in millimetres.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file; its extension (case-insensitive) picks the format (module docstring).
+    units : {"mm", "m"}
+        The file's unit; coordinates are converted to millimetres.
+
+    Returns
+    -------
+    points : ndarray (N, 3)
+        Coordinates (mm), float64, N >= :data:`MIN_POINTS`.
+    normals : ndarray (N, 3) or None
+        The file's normals scaled to unit length, or None when it has none.
+
+    Raises
+    ------
+    InvalidFileError
+        Missing or empty file, unknown extension, malformed or truncated content, counts
+        that disagree with the body, numbers that do not parse, wrong shapes or column
+        counts, NaN or infinite values, zero-length normals, fewer than 3 points.
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> d = tempfile.mkdtemp()
+    >>> f = os.path.join(d, "cloud.xyz")
+    >>> _ = open(f, "w").write("0 0 0\\n0.1 0 0\\n0 0.1 0\\n")
+    >>> points, normals = load_cloud(f, units="m")
+    >>> points[1].tolist(), normals is None
+    ([100.0, 0.0, 0.0], True)
+    """
+    factor = _unit_factor(units)
+    points, normals = read_cloud(path)
+    return (points * factor if factor != 1.0 else points), normals
+
+
+def resolve_units(path, points, units: str | None = None, camera=None) -> tuple[str, float]:
+    """The unit of a cloud and its factor to mm, checked against the camera model.
+
+    A cloud in mm should be at least as large as the camera's near plane and at most
+    ten times its far plane (bounding-box diagonal in [near, 10 far]; 10 mm to 6 m
+    for the default camera).
+
+    Parameters
+    ----------
+    path : path-like
+        Named in the error.
+    points : ndarray (N, 3)
+        The coordinates as stored in the file.
+    units : {None, "mm", "m", "auto"}
+        None (the default: the file is taken to be in mm, and a cloud whose extent
+        does not fit mm is refused with a message naming the likely unit); ``"mm"`` or
+        ``"m"`` given on purpose (no check: the user insists); ``"auto"`` (mm or m,
+        whichever fits; refused when neither does).
+    camera : CameraModel, optional
+        Default ``CameraModel()``.
+
+    Returns
+    -------
+    (unit, factor)
+
+    Examples
+    --------
+    >>> pts = np.array([[0, 0, 0], [0.3, 0.3, 0.1], [0.1, 0, 0]])
+    >>> resolve_units("c.ply", pts, "auto")
+    ('m', 1000.0)
+    >>> resolve_units("c.ply", pts)
+    Traceback (most recent call last):
+    ...
+    coverage_opt.errors.InvalidFileError: c.ply: the cloud's extent is 0.436 mm, smaller than the camera's near plane (10 mm): the file is probably in metres; give --units m (or --units mm to insist on millimetres)
+    """
+    cam = CameraModel() if camera is None else camera
+    if units in UNITS and units is not None:
+        return units, UNITS[units]
+    if units not in (None, "auto"):
+        raise InvalidParameterError(f"units must be mm, m or auto, got {units!r}")
+    pts = np.asarray(points, dtype=float)
+    diag = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
+    lo, hi = cam.near, 10.0 * cam.far
+
+    def fits(factor):
+        return lo <= diag * factor <= hi
+
+    if units == "auto":
+        for name, factor in UNITS.items():
+            if fits(factor):
+                return name, factor
+        raise InvalidFileError(path, f"--units auto: the cloud's extent ({diag:.3g} in the "
+                                     f"file's units) fits neither mm nor m for the camera "
+                                     f"model (a scene spans {lo:g} mm to {hi:g} mm)")
+    if fits(1.0):
+        return "mm", 1.0
+    if diag * 1.0 < lo:
+        likely = "metres; give --units m" if fits(1000.0) else \
+            "another unit (convert it to mm or m)"
+        raise InvalidFileError(path, f"the cloud's extent is {diag:.3g} mm, smaller than the "
+                                     f"camera's near plane ({cam.near:g} mm): the file is "
+                                     f"probably in {likely} (or --units mm to insist on "
+                                     "millimetres)")
+    likely = "micrometres" if lo <= diag / 1000.0 <= hi else "another unit"
+    raise InvalidFileError(path, f"the cloud's extent is {diag:.3g} mm, more than ten times "
+                                 f"the camera's far plane ({cam.far:g} mm): the file is "
+                                 f"probably in {likely}; convert it to mm or m (or give "
+                                 "--units mm to insist)")
