@@ -20,7 +20,8 @@ the shared solver contract use them, so they all decide alike.
   ``GEOMETRY_ATOL``: a camera within it of the x, y bound is inside, a coordinate
   within it of 0 is 0, a normal whose z component is within it of 0 is horizontal.
   A stored normal counts as a unit vector when its length is within
-  ``UNIT_NORM_TOL`` of 1; a vector shorter than ``ZERO_LENGTH`` has no direction.
+  ``UNIT_NORM_TOL`` of 1; a vector shorter than ``ZERO_LENGTH`` has no direction;
+  unit vectors whose cross product is shorter than ``PARALLEL_TOL`` are parallel.
 - **Status and bounds**: a solve is ``optimal`` only when its verified objective is
   within ``opt_tol(instance)`` (``OPT_RTOL`` times the objective scale) of a proven
   bound; a bound below the verified objective by more than that is a solver defect
@@ -54,7 +55,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["COVERAGE_TOL", "COST_RTOL", "TIE_RTOL", "OPT_RTOL", "BACKEND_RTOL", "THRESHOLD",
-           "GEOMETRY_ATOL", "UNIT_NORM_TOL", "ZERO_LENGTH", "POSE_FILE_ATOL",
+           "GEOMETRY_ATOL", "UNIT_NORM_TOL", "ZERO_LENGTH", "PARALLEL_TOL", "POSE_FILE_ATOL",
            "objective_scale", "cost_scale", "cost_tol", "tie_tol", "opt_tol",
            "budget_limit", "covered", "backend_slack"]
 
@@ -77,6 +78,8 @@ GEOMETRY_ATOL = 1e-9
 UNIT_NORM_TOL = 1e-6
 #: Vectors shorter than this have no direction.
 ZERO_LENGTH = 1e-12
+#: Two unit vectors whose cross product is shorter than this are parallel.
+PARALLEL_TOL = 1e-6
 #: How far the position and rotation written beside a pose in a pose file may be
 #: from the ones the pose gives (they are rounded when written).
 POSE_FILE_ATOL = 1e-6

@@ -19,6 +19,8 @@ EXAMPLE_MODULES = [
     "coverage_opt.geometry",
     "coverage_opt.scoring",
     "coverage_opt.plotting",
+    "coverage_opt.plotting.runs",
+    "coverage_opt.plotting.scene",
     "coverage_opt.schemas",
     "coverage_opt.interpolation",
     "coverage_opt.interpolation.base",
@@ -81,6 +83,9 @@ def test_readme_names_the_modules_with_examples():
     for modname in EXAMPLE_MODULES:
         if modname.startswith("coverage_opt.interpolation."):
             continue  # the README says "coverage_opt.interpolation (every module)"
+        if modname.startswith("coverage_opt.plotting."):
+            assert f"`{modname.rsplit('.', 1)[1]}`" in claim, modname  # "its modules"
+            continue
         assert f"`{modname}`" in claim, modname
     assert "coverage_opt.interpolation" in claim
     assert "Every public function has" not in text
