@@ -55,7 +55,6 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["COVERAGE_TOL", "COST_RTOL", "TIE_RTOL", "OPT_RTOL", "BACKEND_RTOL", "THRESHOLD",
-           "GEOMETRY_ATOL", "UNIT_NORM_TOL", "ZERO_LENGTH", "PARALLEL_TOL", "POSE_FILE_ATOL",
            "objective_scale", "cost_scale", "cost_tol", "tie_tol", "opt_tol",
            "budget_limit", "covered", "backend_slack"]
 
@@ -72,17 +71,6 @@ OPT_RTOL = 1e-6
 #: Widening of the bounds of back-ends with tolerances of their own (HiGHS,
 #: Clarabel), relative to the objective scale.
 BACKEND_RTOL = 0.5 * OPT_RTOL
-#: Absolute tolerance of positions (mm) and angles (rad).
-GEOMETRY_ATOL = 1e-9
-#: How far the length of a unit vector (a normal) may be from 1.
-UNIT_NORM_TOL = 1e-6
-#: Vectors shorter than this have no direction.
-ZERO_LENGTH = 1e-12
-#: Two unit vectors whose cross product is shorter than this are parallel.
-PARALLEL_TOL = 1e-6
-#: How far the position and rotation written beside a pose in a pose file may be
-#: from the ones the pose gives (they are rounded when written).
-POSE_FILE_ATOL = 1e-6
 
 
 def objective_scale(instance) -> float:
@@ -127,3 +115,20 @@ def backend_slack(instance) -> float:
 def covered(sums) -> np.ndarray:
     """Binary semantics: whether coverage sums reach the threshold."""
     return np.asarray(sums) >= THRESHOLD
+
+
+# -- geometry and files -------------------------------------------------------------
+
+__all__ += ["GEOMETRY_ATOL", "UNIT_NORM_TOL", "ZERO_LENGTH", "PARALLEL_TOL", "POSE_FILE_ATOL"]
+
+#: Absolute tolerance of positions (mm) and angles (rad).
+GEOMETRY_ATOL = 1e-9
+#: How far the length of a unit vector (a normal) may be from 1.
+UNIT_NORM_TOL = 1e-6
+#: Vectors shorter than this have no direction.
+ZERO_LENGTH = 1e-12
+#: Two unit vectors whose cross product is shorter than this are parallel.
+PARALLEL_TOL = 1e-6
+#: How far the position and rotation written beside a pose in a pose file may be
+#: from the ones the pose gives (they are rounded when written).
+POSE_FILE_ATOL = 1e-6
