@@ -1,15 +1,7 @@
-"""The coverage problem: :class:`Instance`, :class:`Solution` and :func:`evaluate`.
-
-An instance (the project's conventions (docs/conventions.rst, The coverage problem)) is the coverage tensor ``a (N_C, N_K, N_P)`` in [0, 1],
-point weights ``w (N_P,) > 0``, motion costs ``M (N_C, N_K) >= 0``, a budget ``T_M``
-(or None) and a semantics, ``"binary"`` (a point counts when the selected cameras'
-values sum to at least 2) or ``"soft"`` (``min(1, 0.5 * sum)``). Exactly one
-candidate per camera is selected.
-"""
+"""The coverage instance: coverage tensor, weights, motion costs, budget, conflicts, semantics."""
 
 from __future__ import annotations
 
-import enum
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -19,36 +11,11 @@ import numpy as np
 from coverage_opt import tolerance
 from coverage_opt.errors import InfeasibleError, InvalidInstanceError, InvalidParameterError
 
-__all__ = [
-    "BINARY_TOL",
-    "dominated_candidates",
-    "SEMANTICS",
-    "Instance",
-    "Solution",
-    "SolveStatus",
-    "Evaluation",
-    "evaluate",
-    "point_values",
-    "compare",
-    "relative_gap",
-]
+__all__ = ["BINARY_TOL", "SEMANTICS", "Instance", "check_selection"]
 
 #: The binary-semantics threshold tolerance (see :mod:`coverage_opt.tolerance`).
 BINARY_TOL = tolerance.COVERAGE_TOL
 SEMANTICS = ("binary", "soft")
-
-
-class SolveStatus(str, enum.Enum):
-    """Outcome of a solve (the project's conventions (docs/formats.rst))."""
-
-    OPTIMAL = "optimal"
-    FEASIBLE = "feasible"
-    TIME_LIMIT = "time_limit"
-    INFEASIBLE = "infeasible"
-    ERROR = "error"
-
-    def __str__(self) -> str:
-        return self.value
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -91,6 +58,7 @@ class Instance:
     >>> inst = Instance(a, np.ones(3), np.array([[0, 1], [0, 1]]), budget=2)
     >>> inst.shape
     (2, 2, 3)
+    >>> from coverage_opt.model import evaluate
     >>> evaluate(inst, [1, 1]).objective
     3.0
     """
@@ -237,7 +205,7 @@ class Instance:
 
     def violated_conflicts(self, selection) -> np.ndarray:
         """The conflict rows that ``selection`` breaks, shape (n, 4)."""
-        sel = _check_selection(self, selection)
+        sel = check_selection(self, selection)
         if self.conflicts is None:
             return np.zeros((0, 4), dtype=np.int64)
         c = self.conflicts
@@ -286,21 +254,8 @@ def _check_conflicts(conflicts, n_c: int, n_k: int) -> np.ndarray | None:
     return c
 
 
-@dataclass(frozen=True)
-class Evaluation:
-    """Objective and motion cost of a selection, recomputed from the instance.
-
-    ``feasible`` says that the budget holds and no conflict is broken; ``conflicts``
-    is the number of broken conflict rows (0 for an instance without conflicts).
-    """
-
-    objective: float
-    motion_cost: float
-    feasible: bool
-    conflicts: int = 0
-
-
-def _check_selection(instance: Instance, selection) -> np.ndarray:
+def check_selection(instance: Instance, selection) -> np.ndarray:
+    """``selection`` as int64 candidate indices, one per camera, or a one-line error."""
     sel = np.asarray(selection)
     if sel.shape != (instance.n_cameras,):
         raise InvalidParameterError(
@@ -315,169 +270,3 @@ def _check_selection(instance: Instance, selection) -> np.ndarray:
             f"selection entries must be in [0, {instance.n_candidates - 1}], got {sel.tolist()}"
         )
     return sel.astype(np.int64)
-
-
-def point_values(instance: Instance, sums) -> np.ndarray:
-    """Per-point value ``v_j`` from coverage sums ``sum_i a[i, k_i, j]`` (any leading shape)."""
-    sums = np.asarray(sums, dtype=float)
-    if instance.semantics == "binary":
-        return tolerance.covered(sums).astype(float)
-    return np.minimum(1.0, 0.5 * sums)
-
-
-def evaluate(instance: Instance, selection) -> Evaluation:
-    """Objective and motion cost of a selection, independent of any solver.
-
-    Parameters
-    ----------
-    instance : Instance
-    selection : array_like of int, shape (N_C,)
-        Candidate index of each camera.
-
-    Returns
-    -------
-    Evaluation
-        ``objective = sum_j w_j v_j``, ``motion_cost = sum_i M[i, k_i]``, the number
-        of broken conflicts, and whether the selection is feasible (the budget holds
-        and no conflict is broken). The objective of an infeasible selection is still
-        its coverage value.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> a = np.zeros((2, 2, 1)); a[0, 1, 0] = a[1, 1, 0] = 0.6
-    >>> inst = Instance(a, [2.0], np.zeros((2, 2)), semantics="soft")
-    >>> round(evaluate(inst, [1, 1]).objective, 6)
-    1.2
-    """
-    sel = _check_selection(instance, selection)
-    sums = instance.coverage[np.arange(instance.n_cameras), sel, :].sum(axis=0)
-    objective = float(instance.weights @ point_values(instance, sums))
-    cost = float(instance.motion_cost[np.arange(instance.n_cameras), sel].sum())
-    if instance.conflicts is not None:
-        broken = len(instance.violated_conflicts(sel))
-        return Evaluation(objective, cost, instance.fits_budget(cost) and broken == 0, broken)
-    return Evaluation(objective, cost, instance.fits_budget(cost))
-
-
-@dataclass
-class Solution:
-    """A solver's answer (the project's conventions (docs/formats.rst), ``coverage-opt/solution@1``).
-
-    ``selection`` is None when the solver has none (infeasible, error, or a time
-    limit before any feasible point); ``bound`` is a proven upper bound or None.
-    """
-
-    solver: str
-    status: SolveStatus
-    selection: np.ndarray | None
-    objective: float | None
-    bound: float | None
-    motion_cost: float | None
-    wall_time_s: float
-    stats: dict[str, Any] = field(default_factory=dict)
-
-    def __post_init__(self):
-        self.status = SolveStatus(self.status)
-        if self.selection is not None:
-            self.selection = np.asarray(self.selection, dtype=np.int64)
-
-    @property
-    def gap(self) -> float | None:
-        """Relative gap ``(bound - objective) / |bound|``, or None.
-
-        Never clamped: a negative gap shows a bound below the objective (a solver
-        defect). A zero bound with a zero objective has gap 0; a zero bound below a
-        positive objective has gap ``-inf``.
-        """
-        if self.bound is None or self.objective is None:
-            return None
-        return relative_gap(self.bound, self.objective)
-
-    def to_dict(self) -> dict[str, Any]:
-        return {
-            "solver": self.solver,
-            "status": self.status.value,
-            "selection": None if self.selection is None else [int(k) for k in self.selection],
-            "objective": self.objective,
-            "bound": self.bound,
-            "motion_cost": self.motion_cost,
-            "wall_time_s": self.wall_time_s,
-            "stats": self.stats,
-        }
-
-
-def relative_gap(bound: float, objective: float) -> float:
-    """``(bound - objective) / |bound|``, unclamped (0 when both are 0).
-
-    Examples
-    --------
-    >>> relative_gap(2.0, 1.0), relative_gap(1.0, 1.0), relative_gap(1.0, 1.5)
-    (0.5, 0.0, -0.5)
-    """
-    diff = float(bound) - float(objective)
-    if bound == 0.0:
-        return 0.0 if diff == 0.0 else float(np.copysign(np.inf, diff))
-    return diff / abs(float(bound))
-
-
-def compare(instance: Instance, first, second):
-    """The paper's B: of two selections, the one with the higher objective.
-
-    Ties go to the lower motion cost, then to ``first``. Selections that break the
-    budget lose to ones that keep it. Accepts selections or :class:`Solution` objects
-    and returns the winner as given.
-    """
-
-    def key(s):
-        sel = s.selection if isinstance(s, Solution) else s
-        if sel is None:
-            return (False, -np.inf, 0.0)
-        ev = evaluate(instance, sel)
-        return (ev.feasible, ev.objective, -ev.motion_cost)
-
-    k1, k2 = key(first), key(second)
-    if k2[0] != k1[0]:
-        return second if k2[0] else first
-    tie = tolerance.tie_tol(instance)
-    if k2[1] > k1[1] + tie:
-        return second
-    if abs(k2[1] - k1[1]) <= tie and k2[2] > k1[2]:
-        return second
-    return first
-
-
-def dominated_candidates(a_i: np.ndarray, cost_i: np.ndarray, alive=None) -> np.ndarray:
-    """Mask of the live candidates (rows of ``a_i``) dominated by another live one.
-
-    ``q`` beats ``p`` when it covers at least as much on every point at no more cost,
-    compared exactly, and either is strictly better somewhere or they are exact twins
-    and ``q`` has the lower index: a strict, transitive order, so a maximal candidate
-    always survives (no tolerance, so no chain of near-ties can remove them all).
-
-    Examples
-    --------
-    >>> a = np.array([[0.5, 1.0], [0.5, 1.0], [0.4, 1.0], [1.0, 0.0]])
-    >>> dominated_candidates(a, np.array([1.0, 1.0, 1.0, 0.0])).tolist()
-    [False, True, True, False]
-    """
-    a_i = np.asarray(a_i)
-    cost_i = np.asarray(cost_i)
-    alive = np.ones(a_i.shape[0], dtype=bool) if alive is None else np.asarray(alive)
-    idx = np.flatnonzero(alive)
-    out = np.zeros(alive.shape, dtype=bool)
-    if idx.size < 2:
-        return out
-    sub = a_i[idx]
-    # geq[p, q]: candidate q covers at least what p covers on every point
-    geq = np.all(sub[None, :, :] >= sub[:, None, :], axis=2) if sub.shape[1] else \
-        np.ones((idx.size, idx.size), dtype=bool)
-    cheaper = cost_i[idx][None, :] <= cost_i[idx][:, None]
-    dom = geq & cheaper
-    np.fill_diagonal(dom, False)
-    # q dominates p strictly, or they are twins and q has the lower index
-    twin = dom & dom.T
-    lower = np.arange(idx.size)[None, :] < np.arange(idx.size)[:, None]
-    beaten = (dom & ~twin) | (twin & lower)
-    out[idx[beaten.any(axis=1)]] = True
-    return out

@@ -1,0 +1,42 @@
+"""Dominated candidates: the one dominance rule of the presolve and the candidate grids."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["dominated_candidates"]
+
+def dominated_candidates(a_i: np.ndarray, cost_i: np.ndarray, alive=None) -> np.ndarray:
+    """Mask of the live candidates (rows of ``a_i``) dominated by another live one.
+
+    ``q`` beats ``p`` when it covers at least as much on every point at no more cost,
+    compared exactly, and either is strictly better somewhere or they are exact twins
+    and ``q`` has the lower index: a strict, transitive order, so a maximal candidate
+    always survives (no tolerance, so no chain of near-ties can remove them all).
+
+    Examples
+    --------
+    >>> a = np.array([[0.5, 1.0], [0.5, 1.0], [0.4, 1.0], [1.0, 0.0]])
+    >>> dominated_candidates(a, np.array([1.0, 1.0, 1.0, 0.0])).tolist()
+    [False, True, True, False]
+    """
+    a_i = np.asarray(a_i)
+    cost_i = np.asarray(cost_i)
+    alive = np.ones(a_i.shape[0], dtype=bool) if alive is None else np.asarray(alive)
+    idx = np.flatnonzero(alive)
+    out = np.zeros(alive.shape, dtype=bool)
+    if idx.size < 2:
+        return out
+    sub = a_i[idx]
+    # geq[p, q]: candidate q covers at least what p covers on every point
+    geq = np.all(sub[None, :, :] >= sub[:, None, :], axis=2) if sub.shape[1] else \
+        np.ones((idx.size, idx.size), dtype=bool)
+    cheaper = cost_i[idx][None, :] <= cost_i[idx][:, None]
+    dom = geq & cheaper
+    np.fill_diagonal(dom, False)
+    # q dominates p strictly, or they are twins and q has the lower index
+    twin = dom & dom.T
+    lower = np.arange(idx.size)[None, :] < np.arange(idx.size)[:, None]
+    beaten = (dom & ~twin) | (twin & lower)
+    out[idx[beaten.any(axis=1)]] = True
+    return out
