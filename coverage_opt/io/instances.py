@@ -2,9 +2,9 @@
 
 :func:`save_instance` and :func:`load_instance` choose the format by the file name
 (``.npz`` or anything else for JSON). JSON is written as a stream of blocks of rows
-(:func:`write_instance_json`) and read with the rows checked as arrays; a file that
-would not fit in memory once parsed, or whose dense coverage would not, is refused
-before it is read.
+(:func:`write_instance_json`) and read with the rows checked as arrays. A JSON file
+that would not fit in memory once parsed is refused before it is parsed, and an
+instance whose dense coverage tensor would not fit before the tensor is built.
 """
 
 from __future__ import annotations
