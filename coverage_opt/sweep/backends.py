@@ -1,10 +1,10 @@
 """Where the tasks of a sweep run: serially in this process, or on a Dask cluster.
 
 Both back-ends send chunks of tasks to :func:`~coverage_opt.sweep.worker.run_chunk`
-and hand each chunk's rows to a ``record`` callback as the chunk finishes. On Dask a
-failed call is rerun up to ``retries`` times; a chunk whose worker died is split
-into lone tasks, and a lone task is submitted up to :data:`LONE_ATTEMPTS` times
-before it is reported as the one at fault.
+and hand each chunk's rows to a ``record`` callback as the chunk finishes. On Dask
+each call gets ``retries`` reruns from dask; a chunk whose call still fails (its
+worker died, the connection was lost) is split into lone tasks, and a lone task is
+submitted up to :data:`LONE_ATTEMPTS` times before its row reports the failure.
 """
 
 from __future__ import annotations
