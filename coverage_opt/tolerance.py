@@ -49,7 +49,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["COVERAGE_TOL", "COST_RTOL", "TIE_RTOL", "OPT_RTOL", "BACKEND_RTOL", "THRESHOLD",
-           "objective_scale", "cost_scale", "cost_tol", "tie_tol", "opt_tol",
+           "ONE_HOT_TOL", "objective_scale", "cost_scale", "cost_tol", "tie_tol", "opt_tol",
            "budget_limit", "covered", "backend_slack"]
 
 #: Binary semantics: a point counts when its coverage sum is >= ``2 - COVERAGE_TOL``.
@@ -65,6 +65,10 @@ OPT_RTOL = 1e-6
 #: Widening of the bounds of back-ends with tolerances of their own (HiGHS,
 #: Clarabel), relative to the objective scale.
 BACKEND_RTOL = 0.5 * OPT_RTOL
+#: A MILP back-end's candidate values count as a one-hot choice when each camera's
+#: sum is within this of 1 (looser than HiGHS's integrality tolerance, 1e-6; the
+#: selection is verified on the real data anyway).
+ONE_HOT_TOL = 1e-4
 
 
 def objective_scale(instance) -> float:

@@ -1,7 +1,9 @@
 """The solver protocol shared by every back-end.
 
 A solver is a class with a ``name``, capability flags, :meth:`Solver.available`
-(which must not import heavy back-ends) and :meth:`Solver.solve`. Helpers here build
+(which must not import heavy back-ends), the presolve reductions it wants and one
+back-end method, :meth:`Solver.solve_presolved`; :meth:`Solver.solve` is the chain
+around it, the same for every solver. :func:`finish` builds
 :class:`~coverage_opt.model.Solution` objects whose objective and cost come from the
 independent :func:`~coverage_opt.model.evaluate`.
 """
@@ -17,9 +19,13 @@ import numpy as np
 from coverage_opt import tolerance
 from coverage_opt.errors import InvalidParameterError, UnsupportedInstanceError
 from coverage_opt.model import Instance, Solution, SolveStatus, evaluate
+from solvers.presolve import presolve_for
 
 __all__ = ["Solver", "finish", "infeasible_solution", "check_time_limit", "Deadline",
-           "module_available"]
+           "module_available", "MIN_BACKEND_SECONDS"]
+
+#: The least time limit handed to a back-end (some refuse 0 or run without limit).
+MIN_BACKEND_SECONDS = 1e-3
 
 
 def module_available(*modules: str) -> tuple[bool, str]:
@@ -58,14 +64,42 @@ class Deadline:
     def elapsed(self) -> float:
         return time.perf_counter() - self.start
 
+    def backend_limit(self) -> float | None:
+        """Seconds to hand a back-end's own time limit: what is left, at least
+        :data:`MIN_BACKEND_SECONDS` (None without a limit)."""
+        left = self.remaining()
+        return None if left is None else max(MIN_BACKEND_SECONDS, left)
+
 
 class Solver:
-    """Base class of coverage solvers.
+    """Base class of coverage solvers: the solving chain.
 
-    Subclasses set the class attributes and implement :meth:`_solve`, which returns
-    ``(selection or None, status, bound or None, stats)``; :meth:`solve` validates,
-    handles infeasible budgets, times the call and evaluates the selection
-    independently.
+    :meth:`solve` runs, in this order and all under one :class:`Deadline` (presolve
+    included): the checks of the arguments and of the instance against the solver's
+    capabilities (:attr:`semantics`, :attr:`supports_conflicts`, then
+    :meth:`check_instance`); the answer ``infeasible`` when no selection keeps the
+    budget; the presolve of :mod:`solvers.presolve` with the reductions the solver
+    declares in :attr:`reductions`; the back-end, :meth:`solve_presolved`, on the
+    :class:`~solvers.presolve.Presolved` result; the map of its selection back to the
+    original candidate indices; and :func:`finish`, which verifies the selection with
+    :func:`~coverage_opt.model.evaluate` and applies the status rules.
+
+    A new solver sets :attr:`name` and its capability flags, implements
+    :meth:`solve_presolved`, and is registered by one entry point in the group
+    ``coverage_opt.solvers`` (see :mod:`solvers.registry`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from solvers.presolve import FULL
+    >>> class Cheapest(Solver):
+    ...     name = "cheapest"
+    ...     reductions = FULL
+    ...     def solve_presolved(self, pre, deadline, seed):
+    ...         return [int(np.argmin(c)) for c in pre.cost], "feasible", None, {}
+    >>> from solvers.testing import random_instance
+    >>> Cheapest().solve(random_instance(3, 4, 20, seed=1)).status.value
+    'feasible'
     """
 
     name: ClassVar[str] = ""
@@ -77,6 +111,11 @@ class Solver:
     semantics: ClassVar[tuple[str, ...]] = ("binary", "soft")
     #: Whether the solver honours ``Instance.conflicts`` (others refuse such instances).
     supports_conflicts: ClassVar[bool] = False
+    #: Reductions of :func:`solvers.presolve.presolve` run before the back-end, a
+    #: subset of :data:`solvers.presolve.REDUCTIONS` (``FULL``: all of them). Empty:
+    #: the back-end sees the instance as it is, through the identity map. A solver
+    #: whose reductions depend on its options makes this a property.
+    reductions: ClassVar[frozenset[str]] = frozenset()
 
     @classmethod
     def available(cls) -> tuple[bool, str]:
@@ -98,8 +137,9 @@ class Solver:
         ----------
         instance : Instance
         time_limit : float, optional
-            Seconds; on expiry the best selection found is returned with status
-            ``time_limit`` (or no selection, if none was found).
+            Seconds for the whole chain (presolve included); on expiry the best
+            selection found is returned with status ``time_limit`` (or no selection,
+            if none was found).
         seed : int or numpy.random.Generator, optional
             For solvers that use randomness; the same seed gives the same answer.
         """
@@ -120,11 +160,40 @@ class Solver:
         deadline = Deadline(tl)
         if not instance.is_feasible:
             return infeasible_solution(self.name, instance, deadline.elapsed())
-        sel, status, bound, stats = self._solve(instance, deadline, seed)
-        return finish(self.name, instance, sel, status, bound, deadline.elapsed(), stats)
+        self.check_instance(instance)
+        pre = presolve_for(instance, self.reductions, deadline=deadline)
+        sel, status, bound, stats = self.solve_presolved(pre, deadline, seed)
+        sel = None if sel is None else pre.to_original(sel)
+        return finish(self.name, instance, sel, status, bound, deadline.elapsed(),
+                      {**pre.stats, **(stats or {})})
 
-    def _solve(self, instance: Instance, deadline: Deadline, seed):  # pragma: no cover
-        raise NotImplementedError
+    def check_instance(self, instance: Instance) -> None:
+        """Refuse, with a :class:`~coverage_opt.errors.CoverageOptError`, a feasible
+        instance the back-end cannot take (too large, say); by default none."""
+
+    def solve_presolved(self, pre, deadline: Deadline, seed):  # pragma: no cover
+        """The back-end: solve the reduced instance ``pre``.
+
+        Parameters
+        ----------
+        pre : solvers.presolve.Presolved
+            The instance after the declared :attr:`reductions` (``pre.instance`` is
+            the original one).
+        deadline : Deadline
+            What is left of the time limit; the back-end stops by it.
+        seed : int or numpy.random.Generator or None
+
+        Returns
+        -------
+        selection : sequence of int or None
+            Positions in ``pre.candidates`` (one per camera), or None when none was
+            found; the chain maps it back and verifies it.
+        status : SolveStatus or str
+        bound : float or None
+            An upper bound on the optimum of the original instance.
+        stats : dict
+        """
+        raise NotImplementedError(f"solver {self.name!r} has no back-end")
 
 
 def infeasible_solution(name: str, instance: Instance, wall_time: float) -> Solution:

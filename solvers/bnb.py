@@ -36,7 +36,7 @@ from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import SolveStatus
 from solvers.base import Deadline, Solver
 from solvers.conflicts import BranchConflicts, conflict_free_start, find_feasible
-from solvers.presolve import greedy_start, presolve
+from solvers.presolve import greedy_start
 
 __all__ = ["BranchAndBoundSolver"]
 
@@ -316,6 +316,7 @@ class BranchAndBoundSolver(Solver):
     exact = True
     provides_bound = True
     supports_conflicts = True
+    reductions = frozenset({"budget", "points", "merge", "dominance"})
 
     def __init__(self, tabulate_elems: int = 400_000):
         if isinstance(tabulate_elems, bool) or not isinstance(tabulate_elems, int) \
@@ -324,8 +325,8 @@ class BranchAndBoundSolver(Solver):
                 f"tabulate_elems must be an integer >= 0, got {tabulate_elems!r}")
         self.tabulate_elems = tabulate_elems
 
-    def _solve(self, instance, deadline: Deadline, seed):
-        pre = presolve(instance, deadline=deadline)
+    def solve_presolved(self, pre, deadline: Deadline, seed):
+        instance = pre.instance
         start = (greedy_start(pre, deadline=deadline) if not instance.has_conflicts
                  else conflict_free_start(pre))
         stats = dict(pre.stats)
@@ -334,13 +335,13 @@ class BranchAndBoundSolver(Solver):
             if start is None:
                 return None, SolveStatus.INFEASIBLE, None, stats
         if pre.n_points == 0:
-            return pre.to_original(start), SolveStatus.OPTIMAL, pre.constant, stats
+            return start, SolveStatus.OPTIMAL, pre.constant, stats
         search = _Search(pre, deadline, self.tabulate_elems)
         search.run(start)
         root = search.root_bound
         stats.update(nodes=search.nodes, pruned=search.pruned,
                      root_bound=None if root is None else root + pre.constant)
-        sel = pre.to_original(search.best_sel)
+        sel = search.best_sel
         obj = search.best_obj + pre.constant
         if search.timed_out:
             bound = None if root is None else root + pre.constant

@@ -35,7 +35,8 @@ from coverage_opt.errors import InvalidParameterError, SolverUnavailableError
 from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
 from solvers.conflicts import conflict_free_start, local_conflicts
-from solvers.presolve import greedy_start, presolve
+from solvers.greedy import greedy_start
+from solvers.presolve import FULL, Presolved
 
 __all__ = ["CpSatSolver"]
 
@@ -103,15 +104,24 @@ class CpSatSolver(Solver):
     def available(cls):
         return module_available("ortools")
 
-    def _solve(self, instance, deadline: Deadline, seed):
+    @property
+    def reductions(self):
+        return FULL if self.presolve else frozenset({"budget"})
+
+    def solve_presolved(self, pre: Presolved, deadline: Deadline, seed):
+        # the search verifies every selection on the original instance, so it keeps
+        # original indices; the chain wants positions in pre.candidates
+        sel, status, bound, stats = self._search(pre, deadline, seed)
+        return (None if sel is None else pre.to_local(sel)), status, bound, stats
+
+    def _search(self, pre: Presolved, deadline: Deadline, seed):
         try:
             from ortools.sat.python import cp_model
         except ImportError as exc:  # pragma: no cover - depends on the environment
             raise SolverUnavailableError(f"solver 'cpsat' needs ortools: {exc}") from exc
 
-        pre = presolve(instance, deadline=deadline) if self.presolve else presolve(
-            instance, dominance=False, points=False)
-        stats = dict(pre.stats)
+        instance = pre.instance
+        stats = {}
         if instance.has_conflicts:
             start = conflict_free_start(pre)  # None when the quick search finds none
         else:
@@ -186,7 +196,9 @@ class CpSatSolver(Solver):
 
         def real(units_value: float) -> float:
             """A bound in integer units as a bound on the real objective."""
-            return units_value / denom * w_total * (1.0 + 1e-12) + pre.constant + dropped
+            # widened by the round-off of the conversion (coverage_opt.tolerance)
+            return (units_value / denom * w_total * (1.0 + tolerance.TIE_RTOL) + pre.constant
+                    + dropped)
 
         solver = cp_model.CpSolver()
         solver.parameters.num_search_workers = self.workers
@@ -196,9 +208,8 @@ class CpSatSolver(Solver):
             for i in range(n_c):
                 for k in range(len(C[i])):
                     model.AddHint(C[i][k], int(k == start[i]))
-        remaining = deadline.remaining()
-        if remaining is not None:
-            solver.parameters.max_time_in_seconds = max(1e-3, remaining)
+        if deadline.limit is not None:
+            solver.parameters.max_time_in_seconds = deadline.backend_limit()
         code = solver.Solve(model)
         stats["cpsat_status"] = solver.StatusName(code)
         rounds = 1
@@ -247,7 +258,7 @@ class CpSatSolver(Solver):
             model.ClearHints()
             if best_sel is not None:
                 target = (best_obj - pre.constant - dropped) / w_total * denom
-                floor_units = int(math.floor(target - abs(target) * 1e-12)) - 1
+                floor_units = int(math.floor(target - abs(target) * tolerance.TIE_RTOL)) - 1
                 model.Add(objective >= floor_units)
             seen: set = set()
             cap = self.max_solutions
@@ -273,9 +284,8 @@ class CpSatSolver(Solver):
             solver = cp_model.CpSolver()
             solver.parameters.num_search_workers = 1
             solver.parameters.enumerate_all_solutions = True
-            remaining = deadline.remaining()
-            if remaining is not None:
-                solver.parameters.max_time_in_seconds = max(1e-3, remaining)
+            if deadline.limit is not None:
+                solver.parameters.max_time_in_seconds = deadline.backend_limit()
             cb = _Verify()
             code2 = solver.Solve(model, cb)
             stats.update(enumerated=len(seen), cpsat_enum_status=solver.StatusName(code2))

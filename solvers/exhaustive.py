@@ -1,12 +1,13 @@
 """``exhaustive``: every one of the N_K ** N_C selections, the ground truth.
 
-Meet in the middle: the cameras split into a head and a tail; the coverage sums of
-all head assignments and all tail assignments are tabulated once, and each block of
-head rows is combined with the whole tail table in one vectorised step. Before that,
-points that no selection can cover are dropped, points every selection covers become
-a constant, and points with identical coverage columns are merged (weights summed).
-Ties go to the lower motion cost, then to the first selection in lexicographic
-order, so the answer is deterministic.
+Meet in the middle (:func:`best_of_product`, the one enumeration of the package,
+also used by ``hybrid``): the cameras split into a head and a tail; the coverage sums
+of all head assignments and all tail assignments are tabulated once, and each block
+of head rows is combined with the whole tail table in one vectorised step. Before
+that, the chain's presolve drops the points that no selection can cover, turns the
+points every selection covers into a constant and merges points with identical
+coverage columns (weights summed). Ties go to the lower motion cost, then to the
+first selection in lexicographic order, so the answer is deterministic.
 """
 
 from __future__ import annotations
@@ -20,63 +21,142 @@ from coverage_opt.errors import InvalidParameterError, ProblemTooLargeError
 from coverage_opt.model import Instance, SolveStatus
 from solvers.base import Deadline, Solver
 from solvers.conflicts import ExhaustiveConflicts
+from solvers.presolve import Presolved
+from solvers.presolve import reduce_points as presolve_reduce
 
-__all__ = ["ExhaustiveSolver", "reduce_points", "constant_points"]
+__all__ = ["ExhaustiveSolver", "best_of_product", "reduce_points"]
 
 _BLOCK_ELEMS = 6_000_000
 
 
-def constant_points(instance: Instance):
-    """Masks of the points no selection can cover and of those every selection covers.
-
-    Returns
-    -------
-    never, always : ndarray of bool (N_P,)
-    """
-    a = np.asarray(instance.coverage)
-    hi = a.max(axis=1).sum(axis=0)
-    lo = a.min(axis=1).sum(axis=0)
-    if instance.semantics == "binary":
-        return ~tolerance.covered(hi), tolerance.covered(lo)
-    return hi <= 0.0, lo >= 2.0
-
-
 def reduce_points(instance: Instance):
-    """Point reduction that keeps every selection's objective unchanged.
+    """:func:`solvers.presolve.reduce_points` of a whole instance: ``(a, w, constant)``."""
+    return presolve_reduce(np.asarray(instance.coverage), np.asarray(instance.weights),
+                           instance.semantics)
+
+
+def _table(parts):
+    """Coverage sums and costs of every assignment of a group of cameras, each given
+    as ``(coverage rows, costs)`` of its choices (the first camera varies slowest)."""
+    sums, cost = None, np.zeros(1)
+    for a_c, m_c in parts:
+        n_p = a_c.shape[1]
+        sums = np.zeros((1, n_p)) if sums is None else sums
+        sums = (sums[:, None, :] + a_c[None, :, :]).reshape(sums.shape[0] * len(m_c), n_p)
+        cost = (cost[:, None] + m_c[None, :]).reshape(-1)
+    return sums, cost
+
+
+def best_of_product(parts, w, *, binary: bool, budget: float, tie: float,
+                    constant: float = 0.0, base=None, base_cost: float = 0.0,
+                    block_elems: int = _BLOCK_ELEMS, threads: int = 1, deadline=None,
+                    wait_for_one: bool = False, block_ok=None, report: str = "top"):
+    """The enumeration: the best of every combination of one choice per camera.
+
+    Meet in the middle: the cameras split into a head (the first half) and a tail;
+    the coverage sums and costs of all head and all tail assignments are tabulated
+    once, and each block of head rows is combined with the whole tail table in one
+    vectorised step. The best combination keeps the budget and wins by the paper's
+    B: the highest objective, objectives within ``tie`` equal, then the lowest cost,
+    then the first combination in lexicographic order.
+
+    Parameters
+    ----------
+    parts : list of (ndarray (k_c, P), ndarray (k_c,))
+        Coverage rows and motion costs of each camera's choices.
+    w : ndarray (P,)
+        Point weights (``P >= 1``).
+    binary : bool
+        Semantics.
+    budget, tie : float
+        The largest cost that keeps the budget; the objective tie tolerance.
+    constant, base, base_cost : float, ndarray (P,), float
+        Added to every objective, coverage sum and cost (the cameras held fixed).
+    block_elems : int
+        About how many numbers one block tabulates.
+    threads : int
+        Worker threads for the blocks (numpy releases the GIL in the kernels).
+    deadline : solvers.base.Deadline, optional
+        Checked before each batch of blocks (with ``wait_for_one`` only once a
+        combination keeping the budget has been found).
+    block_ok : callable, optional
+        ``block_ok(start, stop)``: mask ``(stop - start, n_tail)`` of the allowed
+        combinations of head rows ``start:stop`` (pairwise conflicts).
+    report : {"top", "chosen"}
+        Which objective a block hands on: its maximum (a bound on the block) or that
+        of the combination it chose.
 
     Returns
     -------
-    a : ndarray (N_C, N_K, N_P')
-        Coverage of the points that remain.
-    w : ndarray (N_P',)
-        Their (merged) weights.
-    constant : float
-        Objective contributed by points every selection covers fully.
+    best : tuple or None
+        ``(objective, cost, positions)``: ``positions[c]`` indexes camera ``c``'s
+        choices; None when no combination keeps the budget (or none was reached).
+    timed_out : bool
+        Whether the deadline stopped the search.
     """
-    a = np.asarray(instance.coverage)
-    w = np.asarray(instance.weights)
-    never, always = constant_points(instance)
-    constant = float(w[always].sum())
-    keep = ~(never | always)
-    a, w = a[:, :, keep], w[keep]
-    if a.shape[2] > 1:
-        cols = a.reshape(-1, a.shape[2]).T
-        uniq, inverse = np.unique(cols, axis=0, return_inverse=True)
-        if uniq.shape[0] < cols.shape[0]:
-            w = np.bincount(inverse.ravel(), weights=w, minlength=uniq.shape[0])
-            a = uniq.T.reshape(a.shape[0], a.shape[1], -1)
-    return np.ascontiguousarray(a), np.asarray(w, dtype=float), constant
+    n_head = len(parts) // 2
+    head_sums, head_cost = _table(parts[:n_head])
+    tail_sums, tail_cost = _table(parts[n_head:])
+    n_p = w.shape[0]
+    if head_sums is None:
+        head_sums = np.zeros((1, n_p))
+    if base is not None:
+        tail_sums += base
+        tail_cost += base_cost
+    n_tail = tail_cost.shape[0]
+    rows = max(1, block_elems // max(1, n_tail * max(1, n_p)))
+    thr = tolerance.THRESHOLD
+    chosen = report == "chosen"
 
+    def block(start: int):
+        stop = min(start + rows, head_cost.shape[0])
+        s = head_sums[start:stop, None, :] + tail_sums[None, :, :]
+        if binary:
+            np.greater_equal(s, thr, out=s)
+        else:
+            np.multiply(s, 0.5, out=s)
+            np.minimum(s, 1.0, out=s)
+        obj = s @ w + constant
+        cost = head_cost[start:stop, None] + tail_cost[None, :]
+        obj = np.where(cost <= budget, obj, -np.inf)
+        if block_ok is not None:
+            obj = np.where(block_ok(start, stop), obj, -np.inf)
+        top = obj.max()
+        if not np.isfinite(top):
+            return None
+        c = np.where(obj >= top - tie, cost, np.inf)
+        flat = int(np.argmin(c.ravel()))
+        h, t = divmod(flat, n_tail)
+        return (float(obj.ravel()[flat]) if chosen else float(top)), float(c.ravel()[flat]), \
+            start + h, t
 
-def _table(a_part: np.ndarray, m_part: np.ndarray):
-    """Coverage sums and costs of every assignment of a group of cameras."""
-    n_c, n_k, n_p = a_part.shape
-    sums = np.zeros((1, n_p))
-    cost = np.zeros(1)
-    for i in range(n_c):
-        sums = (sums[:, None, :] + a_part[i][None, :, :]).reshape(-1, n_p)
-        cost = (cost[:, None] + m_part[i][None, :]).reshape(-1)
-    return sums, cost
+    best, timed_out = None, False
+    starts = list(range(0, head_cost.shape[0], rows))
+    n_threads = max(1, min(threads, len(starts)))
+    # a pool only pays for several blocks; small instances (sweeps) skip its start-up
+    pool = ThreadPoolExecutor(max_workers=n_threads) if n_threads > 1 else None
+    try:
+        for b0 in range(0, len(starts), n_threads):
+            if deadline is not None and (best is not None or not wait_for_one) \
+                    and deadline.expired():
+                timed_out = True
+                break
+            batch = starts[b0:b0 + n_threads]
+            for res in (pool.map(block, batch) if pool else map(block, batch)):
+                if res is not None and (
+                        best is None or res[0] > best[0] + tie
+                        or (abs(res[0] - best[0]) <= tie and res[1] < best[1])):
+                    best = res
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    if best is None:
+        return None, timed_out
+    head_shape = tuple(len(m_c) for _, m_c in parts[:n_head])
+    tail_shape = tuple(len(m_c) for _, m_c in parts[n_head:])
+    pos = [int(x) for x in np.unravel_index(best[2], head_shape)] if head_shape else []
+    pos += [int(x) for x in np.unravel_index(best[3], tail_shape)] if tail_shape else []
+    return (best[0], best[1], np.array(pos, dtype=np.int64)), timed_out
 
 
 class ExhaustiveSolver(Solver):
@@ -101,6 +181,9 @@ class ExhaustiveSolver(Solver):
     exact = True
     provides_bound = True
     supports_conflicts = True
+    #: constant points go and identical ones merge; every candidate stays (the
+    #: lexicographic tie rule and the conflict tables index the original ones)
+    reductions = frozenset({"points", "merge"})
 
     def __init__(self, max_selections: int = 5_000_000, threads: int = 2):
         if int(max_selections) < 1:
@@ -110,7 +193,7 @@ class ExhaustiveSolver(Solver):
         self.max_selections = int(max_selections)
         self.threads = int(threads)
 
-    def _solve(self, instance: Instance, deadline: Deadline, seed):
+    def check_instance(self, instance: Instance) -> None:
         total = instance.n_selections
         if total > self.max_selections:
             raise ProblemTooLargeError(
@@ -118,79 +201,27 @@ class ExhaustiveSolver(Solver):
                 f"{total:,} selections exceeds max_selections={self.max_selections:,}; "
                 "use an exact solver such as bnb or milp-highs"
             )
-        a, w, constant = reduce_points(instance)
+
+    def solve_presolved(self, pre: Presolved, deadline: Deadline, seed):
+        instance = pre.instance
+        a, w = np.stack(pre.a), pre.weights
         if a.shape[2] == 0:  # every point is constant: a zero-weight dummy keeps shapes simple
             a, w = np.zeros(a.shape[:2] + (1,)), np.zeros(1)
         m = np.asarray(instance.motion_cost)
-        n_c, n_k = instance.n_cameras, instance.n_candidates
-        budget = instance.budget_limit
-        tie = tolerance.tie_tol(instance)
-        n_head = n_c // 2
-        head_sums, head_cost = _table(a[:n_head], m[:n_head])
-        tail_sums, tail_cost = _table(a[n_head:], m[n_head:])
-        n_tail = tail_cost.shape[0]
-        binary = instance.semantics == "binary"
-        thr = tolerance.THRESHOLD
-        # under a time limit smaller blocks, so that the deadline is checked often
-        elems = _BLOCK_ELEMS if deadline.limit is None else _BLOCK_ELEMS // 6
-        rows = max(1, elems // max(1, n_tail * max(1, a.shape[2])))
+        n_head = instance.n_cameras // 2
         conf = ExhaustiveConflicts(instance, n_head) if instance.has_conflicts else None
-
-        def block(start: int):
-            stop = min(start + rows, head_cost.shape[0])
-            s = head_sums[start:stop, None, :] + tail_sums[None, :, :]
-            if binary:
-                vals = (s >= thr).astype(float)
-            else:
-                vals = np.minimum(1.0, 0.5 * s, out=s)
-            obj = vals @ w if w.size else np.zeros(s.shape[:2])
-            cost = head_cost[start:stop, None] + tail_cost[None, :]
-            obj = np.where(cost <= budget, obj, -np.inf)
-            if conf is not None:
-                obj = np.where(conf.block_ok(start, stop), obj, -np.inf)
-            # best objective, then lowest cost, then first index
-            best_obj = obj.max()
-            if not np.isfinite(best_obj):
-                return None
-            ties = obj >= best_obj - tie
-            c = np.where(ties, cost, np.inf)
-            flat = int(np.argmin(c.ravel()))
-            h, t = divmod(flat, n_tail)
-            return float(best_obj), float(c.ravel()[flat]), start + h, t
-
-        best = None
-        timed_out = False
-        starts = list(range(0, head_cost.shape[0], rows))
-        done = 0
-        n_threads = min(self.threads, len(starts))
-        # a pool only pays for several blocks; small instances (sweeps) skip its start-up
-        pool = ThreadPoolExecutor(max_workers=n_threads) if n_threads > 1 else None
-        try:
-            for b0 in range(0, len(starts), max(1, n_threads)):
-                batch = starts[b0:b0 + max(1, n_threads)]
-                if deadline.expired():
-                    timed_out = True
-                    break
-                for res in (pool.map(block, batch) if pool else map(block, batch)):
-                    done += 1
-                    if res is None:
-                        continue
-                    if (best is None or res[0] > best[0] + tie
-                            or (abs(res[0] - best[0]) <= tie and res[1] < best[1])):
-                        best = res
-        finally:
-            if pool is not None:
-                pool.shutdown()
-        stats = {"selections": total, "points_after_reduction": int(a.shape[2]),
-                 "blocks_done": done, "blocks": len(starts)}
+        best, timed_out = best_of_product(
+            [(a[i], m[i]) for i in range(instance.n_cameras)], w,
+            binary=instance.semantics == "binary", budget=instance.budget_limit,
+            tie=tolerance.tie_tol(instance), threads=self.threads, deadline=deadline,
+            # under a time limit smaller blocks, so that the deadline is checked often
+            block_elems=_BLOCK_ELEMS if deadline.limit is None else _BLOCK_ELEMS // 6,
+            block_ok=None if conf is None else conf.block_ok)
+        stats = {"selections": instance.n_selections,
+                 "points_after_reduction": int(a.shape[2])}
         if best is None:
             status = SolveStatus.TIME_LIMIT if timed_out else SolveStatus.INFEASIBLE
             return None, status, None, stats
-        sel = np.concatenate([
-            np.array(np.unravel_index(best[2], (n_k,) * n_head), dtype=np.int64).reshape(-1),
-            np.array(np.unravel_index(best[3], (n_k,) * (n_c - n_head)),
-                     dtype=np.int64).reshape(-1),
-        ])
         if timed_out:
-            return sel, SolveStatus.TIME_LIMIT, None, stats
-        return sel, SolveStatus.OPTIMAL, best[0] + constant, stats
+            return best[2], SolveStatus.TIME_LIMIT, None, stats
+        return best[2], SolveStatus.OPTIMAL, best[0] + pre.constant, stats

@@ -12,18 +12,23 @@ comparison cost-effectiveness greedy has no guarantee under a knapsack budget
 If all-stay breaks the budget but the instance is feasible (stay is not always the
 cheapest candidate once a camera has previous-step terms), the search starts from
 every camera's cheapest candidate instead.
+
+The module also holds the warm start of the exact solvers, :func:`greedy_start`
+(the same cost-effectiveness rule from every camera's cheapest candidate, on a
+:class:`~solvers.presolve.Presolved`, ties of the ratio going to the larger gain),
+and the local search :func:`improve` that polishes it and the LP roundings.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import Instance, SolveStatus
 from solvers.base import Deadline, Solver
-from solvers.incremental import REDUCTIONS, TOL, CoverageState, better
+from solvers.incremental import TOL, CoverageState, better, presolve_reductions
+from solvers.presolve import Presolved
 
-__all__ = ["GreedySolver", "greedy_search", "start_selection"]
+__all__ = ["GreedySolver", "greedy_search", "start_selection", "greedy_start", "improve"]
 
 
 def start_selection(instance: Instance) -> np.ndarray:
@@ -133,6 +138,104 @@ def greedy_selection(instance: Instance, *, reduce: str = "light",
     return sel, info
 
 
+# -- the warm start of the exact solvers, on a Presolved -----------------------------
+
+def _single_moves(pre: Presolved, s):
+    """Every single-camera change from ``s``: per camera, the objective and the motion
+    cost of each of its candidates (the other cameras held)."""
+    n_c = pre.n_cameras
+    sums = sum(pre.a[i][s[i]] for i in range(n_c))
+    base_cost = float(sum(pre.cost[i][s[i]] for i in range(n_c)))
+    for i in range(n_c):
+        rest = sums - pre.a[i][s[i]]
+        yield (pre.values(rest[None, :] + pre.a[i]) @ pre.weights,
+               base_cost - pre.cost[i][s[i]] + pre.cost[i])
+
+
+def greedy_start(pre: Presolved, deadline=None) -> np.ndarray:
+    """A fast feasible selection (positions in ``pre.candidates``) for incumbents.
+
+    Cost-effectiveness greedy from every camera's cheapest candidate (ties of the
+    gain per cost go to the larger gain), kept against the best single change, then
+    improved by single-camera swaps (:func:`improve`) until none gains. Every step
+    raises the objective by more than the tie tolerance and at most ``4 N_C K``
+    steps are taken, so it ends; with a ``deadline`` (:class:`~solvers.base.Deadline`)
+    it stops there with the best selection so far (the cheapest one at the latest).
+
+    Examples
+    --------
+    >>> from solvers.presolve import presolve
+    >>> from solvers.testing import random_instance
+    >>> pre = presolve(random_instance(4, 5, 40, seed=3))
+    >>> greedy_start(pre).shape
+    (4,)
+    """
+    n_c = pre.n_cameras
+    budget = pre.budget_limit
+    tie = pre.tie_tol
+    sel = np.array([int(np.argmin(c)) for c in pre.cost], dtype=np.int64)
+    if pre.n_points == 0:
+        return sel
+    start = sel.copy()
+    cur_obj = float(pre.values(sum(pre.a[i][sel[i]] for i in range(n_c))) @ pre.weights)
+    cur_cost = float(sum(pre.cost[i][sel[i]] for i in range(n_c)))
+    best_single = (cur_obj, cur_cost, sel.copy())
+    first = True
+    for _ in range(4 * n_c * max(len(c) for c in pre.cost)):
+        if deadline is not None and deadline.expired():
+            break
+        best = None
+        for i, (vals, costs) in enumerate(_single_moves(pre, sel)):
+            for k in range(len(vals)):
+                if k == sel[i] or costs[k] > budget or vals[k] <= cur_obj + tie:
+                    continue
+                gain, extra = vals[k] - cur_obj, costs[k] - cur_cost
+                score = gain / extra if extra > 0.0 else np.inf
+                key = (score, gain)
+                if best is None or key > best[0]:
+                    best = (key, i, k, vals[k], costs[k])
+                if first and (vals[k] > best_single[0] + tie):
+                    s1 = start.copy()
+                    s1[i] = k
+                    best_single = (vals[k], costs[k], s1)
+        first = False
+        if best is None:
+            break
+        _, i, k, cur_obj, cur_cost = best
+        sel[i] = k
+    if best_single[0] > cur_obj + tie:
+        sel = best_single[2].copy()
+    return improve(pre, sel, deadline=deadline)
+
+
+def improve(pre: Presolved, local, deadline=None) -> np.ndarray:
+    """The local search: single-camera swaps (the best one each time, within the
+    budget) until none gains more than the tie tolerance, at most ``4 N_C K`` of
+    them, or ``deadline``."""
+    n_c = pre.n_cameras
+    sel = np.array(local, dtype=np.int64)
+    if pre.n_points == 0:
+        return sel
+    budget = pre.budget_limit
+    tie = pre.tie_tol
+    cur_obj = float(pre.values(sum(pre.a[i][sel[i]] for i in range(n_c))) @ pre.weights)
+    for _ in range(4 * n_c * max(len(c) for c in pre.cost)):
+        if deadline is not None and deadline.expired():
+            break
+        best = None
+        for i, (vals, costs) in enumerate(_single_moves(pre, sel)):
+            ok = (costs <= budget) & (vals > cur_obj + tie)
+            if ok.any():
+                k = int(np.argmax(np.where(ok, vals, -np.inf)))
+                if best is None or vals[k] > best[2]:
+                    best = (i, k, vals[k], costs[k])
+        if best is None:
+            break
+        sel[best[0]] = best[1]
+        cur_obj = best[2]
+    return sel
+
+
 class GreedySolver(Solver):
     """The paper's G: cost-effective single changes from all-stay.
 
@@ -162,12 +265,15 @@ class GreedySolver(Solver):
     provides_bound = False
 
     def __init__(self, reduce: str = "light"):
-        if reduce not in REDUCTIONS:
-            raise InvalidParameterError(
-                f"reduce must be one of {', '.join(REDUCTIONS)}, got {reduce!r}")
+        presolve_reductions(reduce)
         self.reduce = reduce
 
-    def _solve(self, instance: Instance, deadline: Deadline, seed):
-        sel, info = greedy_selection(instance, reduce=self.reduce, deadline=deadline)
+    @property
+    def reductions(self):
+        return presolve_reductions(self.reduce)
+
+    def solve_presolved(self, pre: Presolved, deadline: Deadline, seed):
+        st = CoverageState(pre, start_selection(pre.instance))
+        sel, info = greedy_selection(pre.instance, state=st, deadline=deadline)
         status = SolveStatus.TIME_LIMIT if deadline.expired() else SolveStatus.FEASIBLE
         return sel, status, None, info

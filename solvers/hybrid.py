@@ -25,10 +25,17 @@ from __future__ import annotations
 import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
-from coverage_opt.model import Instance, SolveStatus, compare
+from coverage_opt.model import SolveStatus, compare
 from solvers.base import Deadline, Solver
 from solvers.greedy import greedy_search, greedy_selection, start_selection
-from solvers.incremental import REDUCTIONS, CoverageState, best_assignment, better, subsets
+from solvers.incremental import (
+    CoverageState,
+    best_assignment,
+    better,
+    presolve_reductions,
+    subsets,
+)
+from solvers.presolve import Presolved
 
 __all__ = ["HybridSolver"]
 
@@ -86,10 +93,12 @@ class HybridSolver(Solver):
         self.max_enum = _int_param("max_enum", max_enum, 1)
         self.n_complete = _int_param("n_complete", n_complete, 0)
         self.rounds = _int_param("rounds", rounds, 0)
-        if reduce not in REDUCTIONS:
-            raise InvalidParameterError(
-                f"reduce must be one of {', '.join(REDUCTIONS)}, got {reduce!r}")
+        presolve_reductions(reduce)
         self.reduce = reduce
+
+    @property
+    def reductions(self):
+        return presolve_reductions(self.reduce)
 
     def _m(self, n_c: int, n_k: int) -> int:
         if self.top_m is not None:
@@ -100,9 +109,10 @@ class HybridSolver(Solver):
                 m += 1
         return min(m, n_k)
 
-    def _solve(self, instance: Instance, deadline: Deadline, seed):
+    def solve_presolved(self, pre: Presolved, deadline: Deadline, seed):
+        instance = pre.instance
         n_c, n_k = instance.n_cameras, instance.n_candidates
-        st = CoverageState(instance, start_selection(instance), reduce=self.reduce)
+        st = CoverageState(pre, start_selection(instance))
         stats = {"points_after_reduction": st.n_p}
         if instance.n_selections <= self.max_enum:
             res = best_assignment(st, range(n_c), deadline=deadline)

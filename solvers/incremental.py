@@ -6,12 +6,12 @@ changes its candidate, so that the gain of every single camera change (for both
 semantics) costs one pass over ``N_C x N_K x N_P'`` numbers instead of a full
 re-evaluation per candidate. :func:`best_assignment` searches every assignment of a
 group of cameras (each over its own list of candidates) with the other cameras held
-fixed, by the same meet-in-the-middle tabulation that ``exhaustive`` uses.
+fixed, by the enumeration of ``exhaustive`` (:func:`solvers.exhaustive.best_of_product`).
 
-Points are first reduced without changing any selection's objective: ``"light"``
-drops points that no selection can cover and turns points that every selection
-covers fully into a constant (two cheap passes); ``"full"`` is
-:func:`solvers.exhaustive.reduce_points`, which also merges identical columns.
+Points are first reduced without changing any selection's objective, by the chain's
+presolve (:func:`solvers.presolve.reduce_points`): ``"light"`` drops points that no
+selection can cover and turns points that every selection covers fully into a
+constant (two cheap passes); ``"full"`` also merges identical columns.
 """
 
 from __future__ import annotations
@@ -23,23 +23,28 @@ import numpy as np
 from coverage_opt import tolerance
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import Instance
-from solvers.exhaustive import constant_points, reduce_points
+from solvers.exhaustive import best_of_product
+from solvers.presolve import Presolved, presolve_for
 
-__all__ = ["CoverageState", "best_assignment", "better", "subsets", "REDUCTIONS"]
+__all__ = ["CoverageState", "best_assignment", "better", "subsets", "REDUCTIONS",
+           "presolve_reductions"]
 
 REDUCTIONS = ("none", "light", "full")
+_PRESOLVE = {"none": frozenset(), "light": frozenset({"points"}),
+             "full": frozenset({"points", "merge"})}
 #: Objective differences below this, relative to the objective scale, count as ties
 #: (:data:`coverage_opt.tolerance.TIE_RTOL`).
 TOL = tolerance.TIE_RTOL
 _BLOCK_ELEMS = 1000000
 
 
-def _light_reduce(instance: Instance):
-    a = np.asarray(instance.coverage)
-    w = np.asarray(instance.weights)
-    never, always = constant_points(instance)
-    keep = ~(never | always)
-    return np.ascontiguousarray(a[:, :, keep]), w[keep].copy(), float(w[always].sum())
+def presolve_reductions(reduce: str) -> frozenset:
+    """The presolve reductions (:data:`solvers.presolve.REDUCTIONS`) of a ``reduce``
+    option; every candidate stays, so that positions are candidate indices."""
+    if reduce not in REDUCTIONS:
+        raise InvalidParameterError(
+            f"reduce must be one of {', '.join(REDUCTIONS)}, got {reduce!r}")
+    return _PRESOLVE[reduce]
 
 
 def better(obj1: float, cost1: float, obj2: float, cost2: float, scale: float = 1.0) -> bool:
@@ -64,7 +69,9 @@ class CoverageState:
 
     Parameters
     ----------
-    instance : Instance
+    instance : Instance or Presolved
+        The instance, or its presolve by the chain (one that keeps every candidate;
+        ``reduce`` is then ignored).
     selection : array_like of int, optional
         Start selection (default: all stay, index 0).
     reduce : {"light", "full", "none"}
@@ -97,20 +104,17 @@ class CoverageState:
     True
     """
 
-    def __init__(self, instance: Instance, selection=None, *, reduce: str = "light"):
-        if reduce not in REDUCTIONS:
-            raise InvalidParameterError(
-                f"reduce must be one of {', '.join(REDUCTIONS)}, got {reduce!r}")
-        self.instance = instance
-        if reduce == "full":
-            a, w, constant = reduce_points(instance)
-        elif reduce == "light":
-            a, w, constant = _light_reduce(instance)
-        else:
-            a, w, constant = np.asarray(instance.coverage), np.asarray(instance.weights), 0.0
-        self.a = np.ascontiguousarray(a, dtype=float)
-        self.w = np.ascontiguousarray(w, dtype=float)
-        self.constant = float(constant)
+    def __init__(self, instance: Instance | Presolved, selection=None, *,
+                 reduce: str = "light"):
+        pre = instance if isinstance(instance, Presolved) else presolve_for(
+            instance, presolve_reductions(reduce))
+        if any(len(c) != pre.instance.n_candidates for c in pre.candidates):
+            raise InvalidParameterError("CoverageState needs a presolve that keeps every "
+                                        "candidate (no 'budget' or 'dominance')")
+        instance = self.instance = pre.instance
+        self.a = np.ascontiguousarray(np.stack(pre.a), dtype=float)
+        self.w = np.ascontiguousarray(pre.weights, dtype=float)
+        self.constant = float(pre.constant)
         self.m = np.asarray(instance.motion_cost, dtype=float)
         self.budget = instance.budget_limit
         self.binary = instance.semantics == "binary"
@@ -238,58 +242,18 @@ def best_assignment(state: CoverageState, cameras, choices=None, *, deadline=Non
     if choices is None:
         choices = [np.arange(state.n_k)] * len(cams)
     choices = [np.asarray(c, dtype=np.int64) for c in choices]
-    a, m = state.a, state.m
-    cur = state.sel
-    base = state.sums - a[cams, cur[cams], :].sum(axis=0)
-    base_cost = state.cost - float(m[cams, cur[cams]].sum())
-    n_head = len(cams) // 2
-
-    def table(part):
-        sums = np.zeros((1, state.n_p))
-        cost = np.zeros(1)
-        for c, ch in part:
-            sums = (sums[:, None, :] + a[c, ch][None, :, :]).reshape(
-                sums.shape[0] * len(ch), state.n_p)
-            cost = (cost[:, None] + m[c, ch][None, :]).reshape(-1)
-        return sums, cost
-
-    pairs = list(zip(cams, choices, strict=True))
-    head_sums, head_cost = table(pairs[:n_head])
-    tail_sums, tail_cost = table(pairs[n_head:])
-    tail_sums += base
-    tail_cost += base_cost
-    n_tail = tail_cost.shape[0]
-    rows = max(1, _BLOCK_ELEMS // max(1, n_tail * max(1, state.n_p)))
-    best = None
-    buf = np.empty((min(rows, head_cost.shape[0]), n_tail, state.n_p))
-    for start in range(0, head_cost.shape[0], rows):
-        if deadline is not None and best is not None and deadline.expired():
-            break
-        stop = min(start + rows, head_cost.shape[0])
-        s = buf[:stop - start]
-        np.add(head_sums[start:stop, None, :], tail_sums[None, :, :], out=s)
-        obj = state.value_inplace(s)
-        cost = head_cost[start:stop, None] + tail_cost[None, :]
-        obj = np.where(cost <= state.budget, obj, -np.inf)
-        top = obj.max()
-        if not np.isfinite(top):
-            continue
-        ties = obj >= top - TOL * state.scale
-        c = np.where(ties, cost, np.inf)
-        flat = int(np.argmin(c.ravel()))
-        h, t = divmod(flat, n_tail)
-        res = (float(obj.ravel()[flat]), float(c.ravel()[flat]), start + h, t)
-        if best is None or better(res[0], res[1], best[0], best[1], state.scale):
-            best = res
+    a, m, cur = state.a, state.m, state.sel
+    best, _ = best_of_product(
+        [(a[c, ch], m[c, ch]) for c, ch in zip(cams, choices, strict=True)], state.w,
+        binary=state.binary, budget=state.budget, tie=TOL * state.scale,
+        constant=state.constant, base=state.sums - a[cams, cur[cams], :].sum(axis=0),
+        base_cost=state.cost - float(m[cams, cur[cams]].sum()),
+        block_elems=_BLOCK_ELEMS, deadline=deadline, wait_for_one=True, report="chosen")
     if best is None:
         return None
-    head_shape = tuple(len(ch) for ch in choices[:n_head])
-    tail_shape = tuple(len(ch) for ch in choices[n_head:])
-    hi = np.unravel_index(best[2], head_shape) if head_shape else ()
-    ti = np.unravel_index(best[3], tail_shape) if tail_shape else ()
-    idx = [int(x) for x in hi] + [int(x) for x in ti]
-    assignment = np.array([int(ch[j]) for ch, j in zip(choices, idx, strict=True)], dtype=np.int64)
-    return best[0], best[1], assignment
+    return best[0], best[1], np.array([int(ch[j]) for ch, j in zip(choices, best[2],
+                                                                    strict=True)],
+                                      dtype=np.int64)
 
 
 def subsets(n: int, size: int):

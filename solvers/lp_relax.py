@@ -16,13 +16,17 @@ import numpy as np
 from coverage_opt import tolerance
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import SolveStatus
-from solvers.base import Deadline, Solver, module_available
+from solvers.base import MIN_BACKEND_SECONDS, Deadline, Solver, module_available
+from solvers.greedy import greedy_start, improve
 from solvers.milp_highs import BuildExpired, build_milp, scaled_model
-from solvers.presolve import Presolved, greedy_start, improve, presolve
+from solvers.presolve import FULL, Presolved
 
 __all__ = ["LpRelaxSolver", "repair"]
 
 _BACKENDS = ("clarabel", "highs")
+#: Clarabel's own accuracy settings (tighter than its defaults; its bound is widened
+#: by coverage_opt.tolerance.backend_slack like HiGHS's).
+_CLARABEL_TOL, _CLARABEL_KKT_TOL = 1e-10, 1e-8
 
 
 def repair(pre: Presolved, local) -> np.ndarray:
@@ -89,10 +93,10 @@ def _clarabel_lp(model, time_limit):
              clarabel.NonnegativeConeT(int(G.shape[0] - eq.sum()))]
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
-    settings.tol_ktratio = 1e-8
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = _CLARABEL_TOL
+    settings.tol_ktratio = _CLARABEL_KKT_TOL
     if time_limit is not None:
-        settings.time_limit = max(1e-3, float(time_limit))
+        settings.time_limit = max(MIN_BACKEND_SECONDS, float(time_limit))
     solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), -model.c, G, b, cones, settings)
     sol = solver.solve()
     status = str(sol.status)
@@ -110,7 +114,7 @@ def _highs_lp(model, time_limit):
 
     h = highs_model(model, relax=True)
     if time_limit is not None:
-        h.setOptionValue("time_limit", max(1e-3, float(time_limit)))
+        h.setOptionValue("time_limit", max(MIN_BACKEND_SECONDS, float(time_limit)))
     h.run()
     status = h.getModelStatus()
     if status != highspy.HighsModelStatus.kOptimal:
@@ -144,6 +148,7 @@ class LpRelaxSolver(Solver):
     name = "lp-relax"
     exact = False
     provides_bound = True
+    reductions = FULL
 
     def __init__(self, backend: str = "highs", samples: int = 8):
         if backend not in _BACKENDS:
@@ -158,19 +163,19 @@ class LpRelaxSolver(Solver):
     def available(cls):
         return module_available("clarabel", "highspy")
 
-    def _solve(self, instance, deadline: Deadline, seed):
-        pre = presolve(instance, deadline=deadline)
-        stats = dict(pre.stats)
+    def solve_presolved(self, pre: Presolved, deadline: Deadline, seed):
+        instance = pre.instance
+        stats = {}
         rng = np.random.default_rng(seed if seed is not None else 0)
         start = greedy_start(pre, deadline=deadline)
         if deadline.expired():
             stats["lp_status"] = "deadline before the back-end"
-            return pre.to_original(start), SolveStatus.TIME_LIMIT, None, stats
+            return start, SolveStatus.TIME_LIMIT, None, stats
         try:
             model = build_milp(pre, names=False, deadline=deadline)
         except BuildExpired:
             stats["lp_status"] = "deadline while building the model"
-            return pre.to_original(start), SolveStatus.TIME_LIMIT, None, stats
+            return start, SolveStatus.TIME_LIMIT, None, stats
         # the LP sees the objective divided by the objective scale (and the budget row
         # by the cost scale), so that its tolerances mean the same in any units
         obj_scale = tolerance.objective_scale(instance)
@@ -216,4 +221,4 @@ class LpRelaxSolver(Solver):
             status = SolveStatus.TIME_LIMIT if deadline.expired() else SolveStatus.FEASIBLE
         elif best_obj + pre.constant >= lp_val - tolerance.backend_slack(instance):
             status = SolveStatus.OPTIMAL
-        return pre.to_original(best), status, bound, stats
+        return best, status, bound, stats

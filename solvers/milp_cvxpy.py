@@ -1,6 +1,14 @@
-"""``milp-cvxpy``: the same strengthened MILP stated in cvxpy and solved by HiGHS.
+"""``milp-cvxpy``: the model of ``milp-highs`` handed to HiGHS through cvxpy.
 
-A cross-check of ``milp-highs`` through an independent modelling layer. cvxpy can
+What it shares with ``milp-highs``, and so does not check: the presolve, the greedy
+warm start, the canonical coverage levels, the model itself
+(:func:`solvers.milp_highs.build_milp`, single-camera hull rows), its scaling
+(:func:`solvers.milp_highs.scaled_model`), the HiGHS options
+(:data:`solvers.milp_highs.TUNED_OPTIONS`) and the MILP solver (HiGHS). What it does
+check: the way from that matrix model to HiGHS and back, by a second route (cvxpy's
+problem, its HiGHS interface and status map, against ``milp-highs``'s direct
+highspy calls). An independent cross-check of the model is ``exhaustive`` (and
+``bnb``, which shares only the presolve), as the contract tests do. cvxpy can
 report a user-limit status with variables filled by zeros when HiGHS stops on its
 time limit before finding a feasible point; a selection is accepted only when HiGHS
 says it has a primal feasible solution *and* the values are one-hot and keep the
@@ -16,8 +24,9 @@ import numpy as np
 from coverage_opt import tolerance
 from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
+from solvers.greedy import greedy_start
 from solvers.milp_highs import BuildExpired, MilpModel, build_milp
-from solvers.presolve import canonical_levels, greedy_start, presolve
+from solvers.presolve import FULL, Presolved, canonical_levels
 
 __all__ = ["CvxpyMilpSolver", "cvxpy_problem", "one_hot_selection"]
 
@@ -59,7 +68,7 @@ def cvxpy_problem(model: MilpModel, *, relax: bool = False):
     return prob, x, inv
 
 
-def one_hot_selection(model: MilpModel, xval, tol: float = 1e-4):
+def one_hot_selection(model: MilpModel, xval, tol: float = tolerance.ONE_HOT_TOL):
     """The selection encoded by candidate columns, or None when they are not one-hot."""
     if xval is None:
         return None
@@ -92,7 +101,8 @@ _CVXPY_STATUS = {
 
 
 class CvxpyMilpSolver(Solver):
-    """The strengthened coverage MILP in cvxpy, solved by HiGHS.
+    """The model of ``milp-highs`` stated in cvxpy and solved by HiGHS (see the module
+    docstring for what the two share).
 
     Parameters
     ----------
@@ -111,6 +121,7 @@ class CvxpyMilpSolver(Solver):
     name = "milp-cvxpy"
     exact = True
     provides_bound = True
+    reductions = FULL
 
     def __init__(self, mip_gap: float = 0.0, threads: int = 1):
         from solvers.milp_highs import check_mip_params
@@ -121,7 +132,7 @@ class CvxpyMilpSolver(Solver):
     def available(cls):
         return module_available("cvxpy", "highspy")
 
-    def _solve(self, instance, deadline: Deadline, seed):
+    def solve_presolved(self, pre: Presolved, deadline: Deadline, seed):
         import cvxpy as cp
 
         from solvers.milp_highs import (
@@ -137,9 +148,9 @@ class CvxpyMilpSolver(Solver):
 
         # the model and options of milp-highs (see HighsMilpSolver), on the objective
         # and budget row scaled as there (solvers.milp_highs.scaled_model)
-        pre = presolve(instance, deadline=deadline)
+        instance = pre.instance
         start = greedy_start(pre, deadline=deadline)
-        stats = dict(pre.stats)
+        stats = {}
         try:
             model = build_milp(canonical_levels(pre, deadline=_share(deadline, 0.25)),
                                max_subset=1, names=False, deadline=deadline)
@@ -147,15 +158,14 @@ class CvxpyMilpSolver(Solver):
             model = None
         if model is None or deadline.expired():
             stats["cvxpy_status"] = "deadline before the back-end"
-            return pre.to_original(start), SolveStatus.TIME_LIMIT, None, stats
+            return start, SolveStatus.TIME_LIMIT, None, stats
         obj_scale = tolerance.objective_scale(instance)
         scaled = scaled_model(model, obj_scale, tolerance.cost_scale(instance))
         prob, x, inv = cvxpy_problem(scaled)
         opts = {"mip_rel_gap": self.mip_gap, "mip_abs_gap": mip_abs_gap(self.mip_gap),
                 "threads": self.threads, "random_seed": 0, **TUNED_OPTIONS}
-        remaining = deadline.remaining()
-        if remaining is not None:
-            opts["time_limit"] = max(1e-3, remaining)
+        if deadline.limit is not None:
+            opts["time_limit"] = deadline.backend_limit()
         _ensure_threads(self.threads)
         try:
             with warnings.catch_warnings():
@@ -187,4 +197,4 @@ class CvxpyMilpSolver(Solver):
                 evaluate(instance, sel).objective + tolerance.tie_tol(instance):
             sel = greedy
         # whether the verified objective meets the bound: solvers.base.finish
-        return sel, status, bound, stats
+        return pre.to_local(sel), status, bound, stats

@@ -399,11 +399,12 @@ class HighsMilpSolver(Solver):
     def available(cls):
         return module_available("highspy")
 
-    def _solve(self, instance, deadline: Deadline, seed):
-        if self.presolve:
-            pre = presolve(instance, deadline=deadline)
-        else:
-            pre = presolve(instance, dominance=False, points=False)
+    @property
+    def reductions(self):
+        return frozenset({"budget", "points", "merge", "dominance"} if self.presolve else
+                         {"budget"})
+
+    def solve_presolved(self, pre, deadline: Deadline, seed):
         # the warm start first: it is the answer if the deadline comes early
         start = _warm_start(pre, deadline)
         if self.presolve and self.levels and self.strengthen:
@@ -412,12 +413,13 @@ class HighsMilpSolver(Solver):
             model = build_milp(pre, strengthen=self.strengthen, max_subset=self.max_subset,
                                names=False, deadline=deadline)
         except BuildExpired:
-            return (None if start is None else pre.to_original(start), SolveStatus.TIME_LIMIT,
-                    None,
+            return (start, SolveStatus.TIME_LIMIT, None,
                     dict(pre.stats, model_status="deadline while building the model"))
-        return solve_highs(model, deadline, mip_gap=self.mip_gap, threads=self.threads,
-                           seed=seed, warm_start=self.warm_start,
-                           options=TUNED_OPTIONS if self.tuned else None, start=start)
+        sel, status, bound, stats = solve_highs(
+            model, deadline, mip_gap=self.mip_gap, threads=self.threads, seed=seed,
+            warm_start=self.warm_start, options=TUNED_OPTIONS if self.tuned else None,
+            start=start)
+        return (None if sel is None else pre.to_local(sel)), status, bound, stats
 
 
 def _share(deadline: Deadline, fraction: float) -> Deadline:

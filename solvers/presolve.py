@@ -1,13 +1,16 @@
-"""Presolve shared by the exact solvers and the LP relaxation.
+"""The presolve of the solving chain (:meth:`solvers.base.Solver.solve`).
 
-Every reduction keeps the optimum and maps back to the original indices:
+Each solver declares which reductions it wants (:attr:`solvers.base.Solver.reductions`,
+names from :data:`REDUCTIONS`); every reduction keeps the optimum and maps back to
+the original indices:
 
-- candidates that cannot keep the budget even with every other camera at its
-  cheapest are dropped;
-- points that no selection can cover become nothing and points that every selection
-  covers become a constant (as in :func:`solvers.exhaustive.reduce_points`); points
-  with identical coverage columns are merged, their weights summed;
-- a candidate is dropped when another candidate of the same camera has at least its
+- ``"budget"``: candidates that cannot keep the budget even with every other camera
+  at its cheapest are dropped;
+- ``"points"``: points that no selection can cover become nothing and points that
+  every selection covers become a constant (:func:`reduce_points`, the one point
+  reduction of the package); with ``"merge"`` points with identical coverage
+  columns are also merged, their weights summed;
+- ``"dominance"``: a candidate is dropped when another candidate of the same camera has at least its
   coverage on every remaining point at no more cost (the objective is monotone in
   the coverage in both semantics, so the other one is never worse). Of exact twins
   the lower index stays, so stay (index 0) survives any tie with a copy of itself.
@@ -29,7 +32,23 @@ import numpy as np
 from coverage_opt import tolerance
 from coverage_opt.model import Instance, dominated_candidates
 
-__all__ = ["Presolved", "presolve", "greedy_start", "improve", "canonical_levels"]
+__all__ = ["Presolved", "presolve", "presolve_for", "reduce_points", "REDUCTIONS", "FULL",
+           "canonical_levels"]
+
+#: The reductions a solver may declare (:attr:`solvers.base.Solver.reductions`).
+REDUCTIONS = frozenset({"budget", "points", "merge", "dominance"})
+#: All of them: the presolve of the exact solvers and the LP relaxation.
+FULL = REDUCTIONS
+
+
+def __getattr__(name):
+    # the warm start lives with the other greedy search (solvers.greedy); the old
+    # import path stays valid without an import cycle
+    if name in ("greedy_start", "improve"):
+        from solvers import greedy
+
+        return getattr(greedy, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @dataclass(frozen=True)
@@ -99,6 +118,12 @@ class Presolved:
         return np.array([int(self.candidates[i][int(p)]) for i, p in enumerate(local)],
                         dtype=np.int64)
 
+    def to_local(self, selection) -> np.ndarray:
+        """Map a selection of original indices to positions in ``candidates[i]``
+        (the inverse of :meth:`to_original`; every index must be a kept candidate)."""
+        return np.array([int(np.searchsorted(self.candidates[i], int(k)))
+                         for i, k in enumerate(selection)], dtype=np.int64)
+
     def values(self, sums: np.ndarray) -> np.ndarray:
         """Point values ``v_j`` of coverage sums over the kept points."""
         if self.semantics == "binary":
@@ -131,10 +156,45 @@ def _merge_identical(a: np.ndarray, w: np.ndarray):
     return np.ascontiguousarray(a[:, :, first]), w
 
 
-def _point_reduce(a: np.ndarray, w: np.ndarray, mask: np.ndarray, semantics: str):
-    """Drop never/always points and merge identical columns (masked candidates ignored)."""
-    big = np.where(mask[:, :, None], a, -np.inf).max(axis=1)
-    small = np.where(mask[:, :, None], a, np.inf).min(axis=1)
+def reduce_points(a: np.ndarray, w: np.ndarray, semantics: str, mask=None, *,
+                  merge: bool = True):
+    """The point reduction: it keeps every selection's objective.
+
+    Points that no selection can cover are dropped, points that every selection
+    covers fully become a constant, and (``merge``) points with identical coverage
+    columns are merged, their weights summed.
+
+    Parameters
+    ----------
+    a : ndarray (N_C, N_K, N_P)
+        Coverage.
+    w : ndarray (N_P,)
+        Weights.
+    semantics : {"binary", "soft"}
+    mask : ndarray of bool (N_C, N_K), optional
+        The live candidates (default: all); the others are ignored.
+    merge : bool
+        Also merge identical columns.
+
+    Returns
+    -------
+    a : ndarray (N_C, N_K, N_P')
+    w : ndarray (N_P',)
+    constant : float
+        Objective of the points every selection covers fully.
+
+    Examples
+    --------
+    >>> a = np.array([[[1.0, 0.0, 1.0, 0.5]], [[1.0, 0.0, 0.0, 0.5]]])
+    >>> a2, w2, c = reduce_points(a, np.ones(4), "binary")
+    >>> a2.shape, c
+    ((2, 1, 2), 1.0)
+    """
+    if mask is None:
+        big, small = a.max(axis=1), a.min(axis=1)
+    else:
+        big = np.where(mask[:, :, None], a, -np.inf).max(axis=1)
+        small = np.where(mask[:, :, None], a, np.inf).min(axis=1)
     hi, lo = big.sum(axis=0), small.sum(axis=0)
     if semantics == "binary":
         never, always = ~tolerance.covered(hi), tolerance.covered(lo)
@@ -143,8 +203,9 @@ def _point_reduce(a: np.ndarray, w: np.ndarray, mask: np.ndarray, semantics: str
     constant = float(w[always].sum())
     keep = ~(never | always)
     a, w = a[:, :, keep], w[keep]
-    # masked entries are zeroed first so that they do not split equal columns
-    a, w = _merge_identical(np.where(mask[:, :, None], a, 0.0), w)
+    if merge:
+        # masked entries are zeroed first so that they do not split equal columns
+        a, w = _merge_identical(a if mask is None else np.where(mask[:, :, None], a, 0.0), w)
     return np.ascontiguousarray(a), np.asarray(w, dtype=float), constant
 
 
@@ -155,7 +216,8 @@ def _dominated(a_i: np.ndarray, m_i: np.ndarray, alive: np.ndarray) -> np.ndarra
 
 
 def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
-             max_rounds: int = 10, deadline=None) -> Presolved:
+             max_rounds: int = 10, deadline=None, budget: bool = True,
+             merge: bool = True) -> Presolved:
     """Reduce ``instance`` while keeping its optimum.
 
     Parameters
@@ -164,8 +226,12 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
     dominance : bool
         Also drop dominated candidates.
     points : bool
-        Drop and merge points (False, with ``dominance=False``: only candidates that
+        Drop constant points (False, with ``dominance=False``: only candidates that
         break the budget on their own go; the identity map otherwise).
+    budget : bool
+        Drop candidates that break the budget on their own.
+    merge : bool
+        With ``points``: also merge points with identical coverage columns.
     max_rounds : int
         Upper limit on the rounds of reductions.
     deadline : solvers.base.Deadline, optional
@@ -189,7 +255,7 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
     m = np.asarray(instance.motion_cost, dtype=float)
     n_c, n_k = m.shape
     alive = np.ones((n_c, n_k), dtype=bool)
-    if instance.budget is not None:
+    if budget and instance.budget is not None:
         cheapest = m.min(axis=1)
         limit = instance.budget_limit
         # a hair of slack against the order of the additions: keeping a candidate too
@@ -199,7 +265,7 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
         alive[np.arange(n_c), np.argmin(m, axis=1)] = True
     a, w, constant = a0, w0, const0
     if points:
-        a, w, constant = _point_reduce(a, w, alive, instance.semantics)
+        a, w, constant = reduce_points(a, w, instance.semantics, alive, merge=merge)
     for _ in range(max_rounds if dominance else 0):
         if deadline is not None and deadline.expired():
             break
@@ -213,7 +279,7 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
             break
         # fewer candidates can make points constant, and fewer points more dominance
         n_before = a.shape[2]
-        a, w, c2 = _point_reduce(a, w, alive, instance.semantics)
+        a, w, c2 = reduce_points(a, w, instance.semantics, alive, merge=merge)
         constant += c2
         if a.shape[2] == n_before:
             break
@@ -221,113 +287,33 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
     assert all(c.size for c in candidates), "presolve left a camera without candidates"
     stats = {"points": int(instance.n_points), "points_kept": int(w.shape[0]),
              "candidates": int(n_c * n_k), "candidates_kept": int(alive.sum())}
-    return Presolved(instance, candidates, [np.ascontiguousarray(a[i, c]) for i, c in
-                                            enumerate(candidates)],
-                     [m[i, c].copy() for i, c in enumerate(candidates)], w, constant, stats)
+    # a camera that keeps every candidate gets views (the identity map costs nothing)
+    full = [c.size == n_k for c in candidates]
+    return Presolved(instance, candidates,
+                     [np.ascontiguousarray(a[i]) if f else np.ascontiguousarray(a[i, c])
+                      for i, (c, f) in enumerate(zip(candidates, full, strict=True))],
+                     [m[i] if f else m[i, c].copy()
+                      for i, (c, f) in enumerate(zip(candidates, full, strict=True))],
+                     np.asarray(w, dtype=float), constant, stats)
 
 
-def greedy_start(pre: Presolved, deadline=None) -> np.ndarray:
-    """A fast feasible selection (positions in ``pre.candidates``) for incumbents.
+def presolve_for(instance: Instance, reductions, *, deadline=None) -> Presolved:
+    """:func:`presolve` with the reductions named in ``reductions`` (a subset of
+    :data:`REDUCTIONS`; empty: the identity map).
 
-    Cost-effectiveness greedy from every camera's cheapest candidate, kept against
-    the best single change, then improved by single-camera swaps until none gains.
-    Every step raises the objective by more than the tie tolerance and at most
-    ``4 N_C K`` steps are taken, so it ends; with a ``deadline``
-    (:class:`~solvers.base.Deadline`) it stops there with the best selection so far
-    (the cheapest one at the latest).
+    Examples
+    --------
+    >>> from solvers.testing import random_instance
+    >>> inst = random_instance(3, 4, 50, seed=2)
+    >>> pre = presolve_for(inst, ())
+    >>> pre.n_points, [len(c) for c in pre.candidates]
+    (50, [4, 4, 4])
     """
-    n_c = pre.n_cameras
-    budget = pre.budget_limit
-    tie = pre.tie_tol
-    sel = np.array([int(np.argmin(c)) for c in pre.cost], dtype=np.int64)
-    if pre.n_points == 0:
-        return sel
-
-    def obj(s):
-        sums = sum(pre.a[i][s[i]] for i in range(n_c))
-        return float(pre.values(sums) @ pre.weights)
-
-    def cost(s):
-        return float(sum(pre.cost[i][s[i]] for i in range(n_c)))
-
-    def moves(s):
-        """Every single-camera change: (camera, position, objective, cost)."""
-        sums = sum(pre.a[i][s[i]] for i in range(n_c))
-        base_cost = cost(s)
-        out = []
-        for i in range(n_c):
-            rest = sums - pre.a[i][s[i]]
-            vals = pre.values(rest[None, :] + pre.a[i]) @ pre.weights
-            costs = base_cost - pre.cost[i][s[i]] + pre.cost[i]
-            out.append((vals, costs))
-        return out
-
-    start = sel.copy()
-    cur_obj, cur_cost = obj(sel), cost(sel)
-    best_single = (cur_obj, cur_cost, sel.copy())
-    first = True
-    cap = 4 * n_c * max(len(c) for c in pre.cost)
-    for _ in range(cap):
-        if deadline is not None and deadline.expired():
-            break
-        best = None
-        for i, (vals, costs) in enumerate(moves(sel)):
-            for k in range(len(vals)):
-                if k == sel[i] or costs[k] > budget or vals[k] <= cur_obj + tie:
-                    continue
-                gain, extra = vals[k] - cur_obj, costs[k] - cur_cost
-                score = gain / extra if extra > 0.0 else np.inf
-                key = (score, gain)
-                if best is None or key > best[0]:
-                    best = (key, i, k, vals[k], costs[k])
-                if first and (vals[k] > best_single[0] + tie):
-                    s1 = start.copy()
-                    s1[i] = k
-                    best_single = (vals[k], costs[k], s1)
-        first = False
-        if best is None:
-            break
-        _, i, k, cur_obj, cur_cost = best
-        sel[i] = k
-    if best_single[0] > cur_obj + tie:
-        sel = best_single[2].copy()
-    return improve(pre, sel, deadline=deadline)
-
-
-def improve(pre: Presolved, local, deadline=None) -> np.ndarray:
-    """Single-camera swaps (the best one each time, within the budget) until none
-    gains more than the tie tolerance, at most ``4 N_C K`` of them, or ``deadline``."""
-    n_c = pre.n_cameras
-    sel = np.array(local, dtype=np.int64)
-    if pre.n_points == 0:
-        return sel
-    budget = pre.budget_limit
-    tie = pre.tie_tol
-
-    def moves(s):
-        sums = sum(pre.a[i][s[i]] for i in range(n_c))
-        base_cost = float(sum(pre.cost[i][s[i]] for i in range(n_c)))
-        for i in range(n_c):
-            rest = sums - pre.a[i][s[i]]
-            vals = pre.values(rest[None, :] + pre.a[i]) @ pre.weights
-            yield vals, base_cost - pre.cost[i][s[i]] + pre.cost[i]
-
-    cur_obj = float(pre.values(sum(pre.a[i][sel[i]] for i in range(n_c))) @ pre.weights)
-    for _ in range(4 * n_c * max(len(c) for c in pre.cost)):
-        if deadline is not None and deadline.expired():
-            break
-        best = None
-        for i, (vals, costs) in enumerate(moves(sel)):
-            ok = (costs <= budget) & (vals > cur_obj + tie)
-            if ok.any():
-                k = int(np.argmax(np.where(ok, vals, -np.inf)))
-                if best is None or vals[k] > best[2]:
-                    best = (i, k, vals[k], costs[k])
-        if best is None:
-            break
-        sel[best[0]] = best[1]
-        cur_obj = best[2]
-    return sel
+    unknown = set(reductions) - REDUCTIONS
+    if unknown:
+        raise ValueError(f"unknown reductions {sorted(unknown)}; known: {sorted(REDUCTIONS)}")
+    return presolve(instance, deadline=deadline,
+                    **{r: r in reductions for r in ("budget", "points", "merge", "dominance")})
 
 
 def _unique(x: np.ndarray) -> np.ndarray:

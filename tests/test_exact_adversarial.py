@@ -518,7 +518,7 @@ def test_compare_gap_not_clamped(monkeypatch):
         exact = True
         provides_bound = True
 
-        def _solve(self, instance, deadline, seed):
+        def solve_presolved(self, pre, deadline, seed):
             return [1, 1], SolveStatus.OPTIMAL, 0.5, {}
 
     a = np.zeros((2, 2, 1))
@@ -539,8 +539,8 @@ def test_check_solver_fails_loudly_on_a_low_bound():
     class LowBound(BranchAndBoundSolver):
         name = "low-bound"
 
-        def _solve(self, instance, deadline, seed):
-            sel, status, bound, stats = super()._solve(instance, deadline, seed)
+        def solve_presolved(self, pre, deadline, seed):
+            sel, status, bound, stats = super().solve_presolved(pre, deadline, seed)
             return sel, status, bound * 0.9, stats
 
     assert issubclass(LowBound, Solver)
