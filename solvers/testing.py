@@ -125,26 +125,47 @@ def check_conflicts(solver, *, instances=None, exhaustive=None) -> None:
             _assert(not solver.exact, f"{where}: exact solver found no selection "
                                       f"(status {sol.status})")
             continue
-        ev = evaluate(inst, sol.selection)
-        _assert(ev.feasible and ev.conflicts == 0,
-                f"{where}: selection breaks {ev.conflicts} conflict(s) or the budget")
-        _assert(abs(ev.objective - sol.objective) <= 1e-9 * max(1.0, abs(ev.objective)),
-                f"{where}: reports objective {sol.objective}, evaluate gives {ev.objective}")
-        tol = 1e-7 * max(1.0, abs(opt.objective))
-        _assert(sol.objective <= opt.objective + tol,
-                f"{where}: objective {sol.objective} exceeds the optimum {opt.objective}")
-        if solver.exact:
-            _assert(sol.status == SolveStatus.OPTIMAL, f"{where}: exact solver status {sol.status}")
-            _assert(abs(sol.objective - opt.objective) <= tol,
-                    f"{where}: exact solver found {sol.objective}, optimum is {opt.objective}")
-        if sol.bound is not None:
-            _assert(sol.bound >= opt.objective - tol,
-                    f"{where}: bound {sol.bound} is below the optimum {opt.objective}")
+        _check_answer(solver, inst, sol, opt, where)
 
 
 def _assert(cond: bool, msg: str) -> None:
     if not cond:
         raise AssertionError(msg)
+
+
+def _check_reported(inst: Instance, sol, where: str) -> None:
+    """The selection keeps the budget and the conflicts, and the reported objective
+    and motion cost are those of :func:`~coverage_opt.model.evaluate`."""
+    ev = evaluate(inst, sol.selection)
+    _assert(ev.feasible, f"{where}: selection breaks the budget")
+    _assert(ev.conflicts == 0, f"{where}: selection breaks {ev.conflicts} conflict(s)")
+    _assert(abs(ev.objective - sol.objective) <= tolerance.tie_tol(inst),
+            f"{where}: reports objective {sol.objective}, evaluate gives {ev.objective}")
+    _assert(sol.motion_cost is not None
+            and abs(ev.motion_cost - sol.motion_cost) <= tolerance.cost_tol(inst),
+            f"{where}: reports motion cost {sol.motion_cost}, evaluate gives "
+            f"{ev.motion_cost}")
+
+
+def _check_answer(solver, inst: Instance, sol, opt, where: str) -> None:
+    """The checks of one answer against the exhaustive optimum ``opt``: what it
+    reports is what :func:`~coverage_opt.model.evaluate` gives; it does not beat the
+    optimum; an exact solver reaches it with status ``optimal``; a bound is at least
+    the optimum and the answer's own objective (all within
+    :func:`~coverage_opt.tolerance.opt_tol`)."""
+    _check_reported(inst, sol, where)
+    tol = tolerance.opt_tol(inst)
+    _assert(sol.objective <= opt.objective + tol,
+            f"{where}: objective {sol.objective} exceeds the optimum {opt.objective}")
+    if solver.exact:
+        _assert(sol.status == SolveStatus.OPTIMAL, f"{where}: exact solver status {sol.status}")
+        _assert(abs(sol.objective - opt.objective) <= tol,
+                f"{where}: exact solver found {sol.objective}, optimum is {opt.objective}")
+    if sol.bound is not None:
+        _assert(sol.bound >= sol.objective - tol,
+                f"{where}: bound {sol.bound} is below its own objective {sol.objective}")
+        _assert(sol.bound >= opt.objective - tol,
+                f"{where}: bound {sol.bound} is below the optimum {opt.objective}")
 
 
 def check_solver(solver, *, instances=None, exhaustive=None, time_limit_check: bool = True):
@@ -196,32 +217,13 @@ def check_solver(solver, *, instances=None, exhaustive=None, time_limit_check: b
         _assert(sol.status != SolveStatus.ERROR,
                 f"{where}: status error ({sol.stats.get('reason', 'no reason given')})")
         _assert(sol.selection is not None, f"{where}: no selection (status {sol.status})")
-        ev = evaluate(inst, sol.selection)
-        _assert(abs(ev.objective - sol.objective) <= 1e-9 * max(1.0, abs(ev.objective)),
-                f"{where}: reports objective {sol.objective}, evaluate gives {ev.objective}")
-        _assert(abs(ev.motion_cost - sol.motion_cost) <= 1e-9 * max(1.0, ev.motion_cost),
-                f"{where}: reports motion cost {sol.motion_cost}, evaluate gives "
-                f"{ev.motion_cost}")
-        _assert(ev.feasible, f"{where}: selection breaks the budget")
         again = solver.solve(inst, seed=7)
         _assert(again.selection is not None and np.array_equal(again.selection, sol.selection),
                 f"{where}: same seed gave a different selection")
         after = (inst.coverage, inst.weights, inst.motion_cost, inst.budget, inst.semantics)
         _assert(all(np.array_equal(x, y) for x, y in zip(before[:3], after[:3]))
                 and before[3:] == after[3:], f"{where}: the instance was modified")
-        opt = ref.solve(inst)
-        tol = tolerance.opt_tol(inst)
-        _assert(sol.objective <= opt.objective + tol,
-                f"{where}: objective {sol.objective} exceeds the optimum {opt.objective}")
-        if solver.exact:
-            _assert(sol.status == SolveStatus.OPTIMAL, f"{where}: exact solver status {sol.status}")
-            _assert(abs(sol.objective - opt.objective) <= tol,
-                    f"{where}: exact solver found {sol.objective}, optimum is {opt.objective}")
-        if sol.bound is not None:
-            _assert(sol.bound >= sol.objective - tol,
-                    f"{where}: bound {sol.bound} is below its own objective {sol.objective}")
-            _assert(sol.bound >= opt.objective - tol,
-                    f"{where}: bound {sol.bound} is below the optimum {opt.objective}")
+        _check_answer(solver, inst, sol, ref.solve(inst), where)
     # an infeasible budget
     inst = instances[0]
     bad = Instance(inst.coverage, inst.weights, inst.motion_cost + 1.0,
@@ -250,10 +252,7 @@ def check_solver(solver, *, instances=None, exhaustive=None, time_limit_check: b
                 or sol.bound >= sol.objective - tolerance.opt_tol(big),
                 f"{name}: time-limited bound {sol.bound} is below its objective {sol.objective}")
         if sol.selection is not None:
-            ev = evaluate(big, sol.selection)
-            _assert(ev.feasible, f"{name}: time-limited selection breaks the budget")
-            _assert(abs(ev.objective - sol.objective) <= 1e-9 * max(1.0, ev.objective),
-                    f"{name}: time-limited run reports a wrong objective")
+            _check_reported(big, sol, f"{name}: time-limited run")
         else:
             _assert(sol.status == SolveStatus.TIME_LIMIT,
                     f"{name}: no selection but status {sol.status}")
