@@ -49,7 +49,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["COVERAGE_TOL", "COST_RTOL", "TIE_RTOL", "OPT_RTOL", "BACKEND_RTOL", "THRESHOLD",
-           "ONE_HOT_TOL", "objective_scale", "cost_scale", "cost_tol", "tie_tol", "opt_tol",
+           "ONE_HOT_TOL", "CLARABEL_TOL", "CLARABEL_KKT_TOL", "objective_scale", "cost_scale", "cost_tol", "tie_tol", "opt_tol",
            "budget_limit", "covered", "backend_slack"]
 
 #: Binary semantics: a point counts when its coverage sum is >= ``2 - COVERAGE_TOL``.
@@ -69,6 +69,9 @@ BACKEND_RTOL = 0.5 * OPT_RTOL
 #: sum is within this of 1 (looser than HiGHS's integrality tolerance, 1e-6; the
 #: selection is verified on the real data anyway).
 ONE_HOT_TOL = 1e-4
+#: Accuracy asked of Clarabel's interior point (gap and feasibility; KKT ratio), tighter
+#: than its defaults; its bound is widened by :func:`backend_slack` like HiGHS's.
+CLARABEL_TOL, CLARABEL_KKT_TOL = 1e-10, 1e-8
 
 
 def objective_scale(instance) -> float:

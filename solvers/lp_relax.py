@@ -24,9 +24,6 @@ from solvers.presolve import FULL, Presolved
 __all__ = ["LpRelaxSolver", "repair"]
 
 _BACKENDS = ("clarabel", "highs")
-#: Clarabel's own accuracy settings (tighter than its defaults; its bound is widened
-#: by coverage_opt.tolerance.backend_slack like HiGHS's).
-_CLARABEL_TOL, _CLARABEL_KKT_TOL = 1e-10, 1e-8
 
 
 def repair(pre: Presolved, local) -> np.ndarray:
@@ -93,8 +90,8 @@ def _clarabel_lp(model, time_limit):
              clarabel.NonnegativeConeT(int(G.shape[0] - eq.sum()))]
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = _CLARABEL_TOL
-    settings.tol_ktratio = _CLARABEL_KKT_TOL
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = tolerance.CLARABEL_TOL
+    settings.tol_ktratio = tolerance.CLARABEL_KKT_TOL
     if time_limit is not None:
         settings.time_limit = max(MIN_BACKEND_SECONDS, float(time_limit))
     solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), -model.c, G, b, cones, settings)

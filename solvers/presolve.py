@@ -185,10 +185,12 @@ def reduce_points(a: np.ndarray, w: np.ndarray, semantics: str, mask=None, *,
 
     Examples
     --------
-    >>> a = np.array([[[1.0, 0.0, 1.0, 0.5]], [[1.0, 0.0, 0.0, 0.5]]])
-    >>> a2, w2, c = reduce_points(a, np.ones(4), "binary")
+    Point 0 is always covered, point 1 never; points 2 and 3 stay:
+
+    >>> cam = [[1.0, 0.0, 1.0, 0.5], [1.0, 0.0, 0.0, 1.0]]
+    >>> a2, w2, c = reduce_points(np.array([cam, cam]), np.ones(4), "binary")
     >>> a2.shape, c
-    ((2, 1, 2), 1.0)
+    ((2, 2, 2), 1.0)
     """
     if mask is None:
         big, small = a.max(axis=1), a.min(axis=1)
