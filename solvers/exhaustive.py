@@ -107,10 +107,18 @@ def best_of_product(parts, w, *, binary: bool, budget: float, tie: float,
     rows = max(1, block_elems // max(1, n_tail * max(1, n_p)))
     thr = tolerance.THRESHOLD
     chosen = report == "chosen"
+    starts = list(range(0, head_cost.shape[0], rows))
+    n_threads = max(1, min(threads, len(starts)))
+    # one thread reuses one buffer (fresh large arrays cost page faults every block)
+    buf = None if n_threads > 1 else np.empty((min(rows, head_cost.shape[0]), n_tail, n_p))
 
     def block(start: int):
         stop = min(start + rows, head_cost.shape[0])
-        s = head_sums[start:stop, None, :] + tail_sums[None, :, :]
+        if buf is None:
+            s = head_sums[start:stop, None, :] + tail_sums[None, :, :]
+        else:
+            s = np.add(head_sums[start:stop, None, :], tail_sums[None, :, :],
+                       out=buf[:stop - start])
         if binary:
             np.greater_equal(s, thr, out=s)
         else:
@@ -131,8 +139,6 @@ def best_of_product(parts, w, *, binary: bool, budget: float, tie: float,
             start + h, t
 
     best, timed_out = None, False
-    starts = list(range(0, head_cost.shape[0], rows))
-    n_threads = max(1, min(threads, len(starts)))
     # a pool only pays for several blocks; small instances (sweeps) skip its start-up
     pool = ThreadPoolExecutor(max_workers=n_threads) if n_threads > 1 else None
     try:

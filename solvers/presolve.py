@@ -267,7 +267,8 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
         alive[np.arange(n_c), np.argmin(m, axis=1)] = True
     a, w, constant = a0, w0, const0
     if points:
-        a, w, constant = reduce_points(a, w, instance.semantics, alive, merge=merge)
+        a, w, constant = reduce_points(a, w, instance.semantics,
+                                       None if alive.all() else alive, merge=merge)
     for _ in range(max_rounds if dominance else 0):
         if deadline is not None and deadline.expired():
             break
@@ -285,17 +286,16 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
         constant += c2
         if a.shape[2] == n_before:
             break
-    candidates = [np.flatnonzero(alive[i]) for i in range(n_c)]
+    # a camera that keeps every candidate gets views (the identity map costs nothing)
+    full = alive.all(axis=1)
+    candidates = [np.arange(n_k) if full[i] else np.flatnonzero(alive[i]) for i in range(n_c)]
     assert all(c.size for c in candidates), "presolve left a camera without candidates"
     stats = {"points": int(instance.n_points), "points_kept": int(w.shape[0]),
              "candidates": int(n_c * n_k), "candidates_kept": int(alive.sum())}
-    # a camera that keeps every candidate gets views (the identity map costs nothing)
-    full = [c.size == n_k for c in candidates]
     return Presolved(instance, candidates,
-                     [np.ascontiguousarray(a[i]) if f else np.ascontiguousarray(a[i, c])
-                      for i, (c, f) in enumerate(zip(candidates, full, strict=True))],
-                     [m[i] if f else m[i, c].copy()
-                      for i, (c, f) in enumerate(zip(candidates, full, strict=True))],
+                     [np.ascontiguousarray(a[i] if full[i] else a[i, c])
+                      for i, c in enumerate(candidates)],
+                     [m[i] if full[i] else m[i, c] for i, c in enumerate(candidates)],
                      np.asarray(w, dtype=float), constant, stats)
 
 
