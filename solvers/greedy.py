@@ -211,7 +211,19 @@ def greedy_start(pre: Presolved, deadline=None) -> np.ndarray:
 def improve(pre: Presolved, local, deadline=None) -> np.ndarray:
     """The local search: single-camera swaps (the best one each time, within the
     budget) until none gains more than the tie tolerance, at most ``4 N_C K`` of
-    them, or ``deadline``."""
+    them, or ``deadline``.
+
+    Examples
+    --------
+    >>> from solvers.presolve import presolve
+    >>> from solvers.testing import random_instance
+    >>> pre = presolve(random_instance(4, 5, 40, seed=3))
+    >>> cheapest = [int(np.argmin(c)) for c in pre.cost]
+    >>> def value(s):
+    ...     return float(pre.values(sum(pre.a[i][s[i]] for i in range(4))) @ pre.weights)
+    >>> value(improve(pre, cheapest)) >= value(cheapest)
+    True
+    """
     n_c = pre.n_cameras
     sel = np.array(local, dtype=np.int64)
     if pre.n_points == 0:
