@@ -51,7 +51,7 @@ class _Search:
     cameras there, the weights and the value ``const`` already earned elsewhere.
     """
 
-    def __init__(self, pre, deadline: Deadline, tabulate_elems: int):
+    def __init__(self, pre, deadline: Deadline, tabulate_elems: int, mitm_combos: int = 0):
         self.pre = pre
         self.deadline = deadline
         self.binary = pre.semantics == "binary"
@@ -64,6 +64,7 @@ class _Search:
         self.cheapest = np.array([int(np.argmin(c)) for c in pre.cost])
         self.thr = tolerance.THRESHOLD
         self.tabulate_elems = tabulate_elems
+        self.mitm_combos = mitm_combos
         self.nodes = 0
         self.pruned = 0
         self.timed_out = False
@@ -153,6 +154,127 @@ class _Search:
             local[i], local[i1], local[i2] = ks[t], k1, k2
             self.offer(const + float(vals[t, k1, k2]), local)
 
+    # -- meet in the middle -----------------------------------------------------------
+    @staticmethod
+    def _split(n_ok):
+        """Positions ``0..R-1`` (``R >= 2``) in two non-empty halves whose candidate
+        counts multiply to about the same (largest first, each to the half with the
+        smaller product, then the fewer cameras)."""
+        halves, prods = ([], []), [1, 1]
+        for r in np.argsort(-n_ok, kind="stable"):
+            h = 0 if (prods[0], len(halves[0])) <= (prods[1], len(halves[1])) else 1
+            halves[h].append(int(r))
+            prods[h] *= int(n_ok[r])
+        return halves, prods
+
+    def _combos(self, pos, A, ok, cost, limit, base):
+        """Every choice of candidates for the cameras at ``pos`` whose cost keeps
+        within ``limit``: their sums ``base + A`` (n, P), costs (n,) and positions
+        (n, len(pos)), cheapest first."""
+        cands = [np.flatnonzero(ok[r]) for r in pos]
+        cmin = [float(cost[r, c].min()) for r, c in zip(pos, cands)]
+        ks = np.zeros((1, 0), dtype=np.int64)
+        c = np.zeros(1)
+        for t, (r, cand) in enumerate(zip(pos, cands)):
+            c = (c[:, None] + cost[r, cand][None, :]).ravel()
+            ks = np.concatenate([np.repeat(ks, cand.size, axis=0),
+                                 np.tile(cand, ks.shape[0])[:, None]], axis=1)
+            # a prefix that cannot be completed within the limit goes now
+            keep = c <= limit - sum(cmin[t + 1:])
+            if not keep.all():
+                c, ks = c[keep], ks[keep]
+        order = np.argsort(c, kind="stable")
+        c, ks = c[order], ks[order]
+        S = base + A[pos[0], ks[:, 0]]
+        for t in range(1, len(pos)):
+            S += A[pos[t], ks[:, t]]
+        return S, c, ks
+
+    def _prefix_max(self, S, n):
+        """``M[t] = S[:n[t]].max(axis=0)`` for the prefix lengths ``n >= 1`` (rows of
+        ``M`` for the distinct lengths, and each length's row)."""
+        lengths, row = np.unique(n, return_inverse=True)
+        starts = np.concatenate([[0], lengths[:-1]])
+        M = np.maximum.reduceat(S[:lengths[-1]], starts, axis=0)
+        np.maximum.accumulate(M, axis=0, out=M)
+        return M, row
+
+    def _mitm(self, rem, A, s, w, const, b_rem, local, ok, cost, halves):
+        """Solve the node exactly by splitting its cameras into two halves ``X`` and
+        ``Y``: every combination of each half is tabulated; each one's bound is its
+        value with the other half at its point-wise best among the combinations the
+        budget leaves to it; the combinations of ``X`` are then evaluated best bound
+        first against the ``Y`` combinations whose own bound still beats the
+        incumbent, until no bound does."""
+        X, Y = halves
+        cost_r = np.where(ok, cost, np.inf)
+        cmin = cost_r.min(axis=1)
+        thr = self.thr
+        SX, CX, KX = self._combos(X, A, ok, cost, b_rem - float(cmin[Y].sum()), s)
+        SY, CY, KY = self._combos(Y, A, ok, cost, b_rem - float(cmin[X].sum()), 0.0)
+        if CX.size == 0 or CY.size == 0:
+            return
+        # pair (x, y) keeps the budget iff CY[y] <= D[x]; D falls as CX rises, so the
+        # y that x may take and the x that y may take are both prefixes
+        D = b_rem - CX
+        ny = np.searchsorted(CY, D, side="right")
+        nx = np.searchsorted(-D, -CY, side="right")
+        fx, fy = ny > 0, nx > 0
+        ubx = np.full(CX.size, -np.inf)
+        uby = np.full(CY.size, -np.inf)
+        if fx.any():
+            M, row = self._prefix_max(SY, ny[fx])
+            if self.binary:
+                # the same comparison as the pairs below, so that no pair beats its bound
+                ubx[fx] = (M[row] >= thr - SX[fx]) @ w
+            else:
+                ubx[fx] = np.minimum(1.0, 0.5 * (SX[fx] + M[row])) @ w
+        if fy.any():
+            M, row = self._prefix_max(SX, nx[fy])
+            if self.binary:
+                uby[fy] = (SY[fy] >= thr - M[row]) @ w
+            else:
+                uby[fy] = np.minimum(1.0, 0.5 * (M[row] + SY[fy])) @ w
+        if self.root_bound is None:
+            self.root_bound = const + float(ubx.max())
+        bar = self.best_obj + self.tie - const
+        xs = np.flatnonzero(ubx > bar)
+        xs = xs[np.argsort(-ubx[xs], kind="stable")]
+        ys = np.flatnonzero(uby > bar)
+        SYa, CYa = SY[ys], CY[ys]
+        n_p = SX.shape[1]
+        t = 0
+        while t < xs.size and ys.size:
+            if ubx[xs[t]] <= bar:
+                break
+            self.nodes += 1
+            if self.nodes % 8 == 0 and self.deadline.expired():
+                self.timed_out = True
+                break
+            keep = uby[ys] > bar
+            if not keep.all():
+                ys, SYa, CYa = ys[keep], SYa[keep], CYa[keep]
+                if ys.size == 0:
+                    break
+            nb = max(1, min(64, self.tabulate_elems // (ys.size * n_p)))
+            blk = xs[t:t + nb]
+            t += nb
+            blk = blk[ubx[blk] > bar]
+            if self.binary:
+                vals = (SYa[None, :, :] >= (thr - SX[blk])[:, None, :]) @ w
+            else:
+                vals = np.minimum(1.0, 0.5 * (SX[blk][:, None, :] + SYa[None, :, :])) @ w
+            vals[CYa[None, :] > D[blk][:, None]] = -np.inf
+            q = int(vals.argmax())
+            qx, qy = divmod(q, ys.size)
+            if vals[qx, qy] > bar:
+                local[rem[X]] = KX[blk[qx]]
+                local[rem[Y]] = KY[ys[qy]]
+                self.offer(const + float(vals[qx, qy]), local)
+                bar = self.best_obj + self.tie - const
+        self.pruned += 1
+        local[rem] = self.cheapest[rem]
+
     # -- nodes -----------------------------------------------------------------------
     def _node(self, rem, A, s, w, const, b_rem, local):
         # nodes are small (a few thousand entries), so the number of numpy calls, not
@@ -212,6 +334,12 @@ class _Search:
             # zero weights keep the dead points out of this node's and the children's
             # sums without a copy
             w = w * live
+        if self.conf is None and R >= 4 and self.mitm_combos:
+            n_ok = ok.sum(axis=1)
+            halves, prods = self._split(n_ok)
+            if max(prods) <= self.mitm_combos:
+                self._mitm(rem, A, s, w, const, b_rem, local, ok, cost, halves)
+                return
         if self.binary:
             # candidate k keeps point j coverable (the other unfixed cameras at their
             # best) iff a_kj >= u_j - (s_j + U_j - 2)
@@ -317,12 +445,12 @@ class BranchAndBoundSolver(Solver):
     provides_bound = True
     supports_conflicts = True
 
-    def __init__(self, tabulate_elems: int = 400_000):
-        if isinstance(tabulate_elems, bool) or not isinstance(tabulate_elems, int) \
-                or tabulate_elems < 0:
-            raise InvalidParameterError(
-                f"tabulate_elems must be an integer >= 0, got {tabulate_elems!r}")
+    def __init__(self, tabulate_elems: int = 400_000, mitm_combos: int = 4096):
+        for name, v in (("tabulate_elems", tabulate_elems), ("mitm_combos", mitm_combos)):
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise InvalidParameterError(f"{name} must be an integer >= 0, got {v!r}")
         self.tabulate_elems = tabulate_elems
+        self.mitm_combos = mitm_combos
 
     def _solve(self, instance, deadline: Deadline, seed):
         pre = presolve(instance, deadline=deadline)
@@ -335,7 +463,7 @@ class BranchAndBoundSolver(Solver):
                 return None, SolveStatus.INFEASIBLE, None, stats
         if pre.n_points == 0:
             return pre.to_original(start), SolveStatus.OPTIMAL, pre.constant, stats
-        search = _Search(pre, deadline, self.tabulate_elems)
+        search = _Search(pre, deadline, self.tabulate_elems, self.mitm_combos)
         search.run(start)
         root = search.root_bound
         stats.update(nodes=search.nodes, pruned=search.pruned,
