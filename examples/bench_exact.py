@@ -9,7 +9,8 @@ Instances (binary semantics, budget 40, Table 1 initial poses unless said):
 
 For each solver: the median wall time to a proven optimum over ``--repeats`` runs
 (solvers under 0.5 s get four extra runs; runs go round-robin over the solvers), or
-its status at the cap, and the ratio to CP-SAT's median on the same instance.
+its status at the cap, and the ratios to the medians of ``cpsat-raw`` and of the
+registered ``cpsat`` on the same instance.
 ``cpsat-raw`` is CP-SAT with 2 workers on the instance as built (no presolve, no
 hint), the baseline; ``cpsat`` is the registered solver (shared presolve, greedy
 hint, 1 worker).
@@ -19,6 +20,7 @@ Run::
     python examples/bench_exact.py                 # full: cap 60 s, 3 repeats
     python examples/bench_exact.py --quick         # cap 10 s, 1 repeat
     python examples/bench_exact.py --instances a --frames 0,250 --plain
+    python examples/bench_exact.py --instances b --seeds 0,1,2,3 --solvers cpsat,bnb
     python examples/bench_exact.py --time-limit 2   # the time-limit table on ``c``
 
 ``--time-limit S`` measures instead how long ``solve(instance, time_limit=S)`` takes
@@ -45,23 +47,23 @@ def ring_poses(wall, n: int = 12, radius: float = 70.0, tilt: float = 0.2) -> np
     return wall.place(poses, 0.0)
 
 
-def build(which: str, frame: int):
+def build(which: str, frame: int, seed: int = 0):
     from coverage_opt.geometry import CameraModel
     from problems.instances import InstanceConfig, build_instance
     from problems.scene import make_scene
     from problems.table1 import initial_poses
 
     if which == "a":
-        scene = make_scene(frames=frame + 1)
+        scene = make_scene(frames=frame + 1, seed=seed)
         return build_instance(scene, frame, initial_poses(scene.wall))
     if which == "b":
-        scene = make_scene(frames=frame + 1)
+        scene = make_scene(frames=frame + 1, seed=seed)
         # steps 8 and 20 mm, rotations 0.08 and 0.2 rad: scales 2 and 5 of (4 mm, 0.04)
         cfg = InstanceConfig(step=4.0, rot_step=0.04, scales=(2, 5),
                              camera=CameraModel(fov_half=float(np.deg2rad(25.0))))
         return build_instance(scene, frame, initial_poses(scene.wall), config=cfg)
     if which == "c":
-        scene = make_scene(frames=frame + 1, points=20000)
+        scene = make_scene(frames=frame + 1, points=20000, seed=seed)
         return build_instance(scene, frame, ring_poses(scene.wall))
     raise ValueError(which)
 
@@ -120,10 +122,18 @@ def time_limit_table(limit: float, which: str = "c", frame: int = 0) -> bool:
     return ok
 
 
+def _proven_median(results: dict, name: str):
+    """The median time of ``name`` if it proved optimality, else None."""
+    r = results.get(name)
+    return r[0] if r and r[1].status.value == "optimal" else None
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--instances", default="a,b,c", help="comma-separated subset of a,b,c")
     p.add_argument("--frames", default="0", help="comma-separated frames (default 0)")
+    p.add_argument("--seeds", default="0",
+                   help="comma-separated seeds of the built-in scene (default 0)")
     p.add_argument("--cap", type=float, default=60.0, help="time cap per run, seconds")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--quick", action="store_true", help="cap 10 s, 1 repeat")
@@ -140,14 +150,19 @@ def main(argv=None) -> None:
     table = solvers(args.plain)
     if args.solvers:
         table = {k: v for k, v in table.items() if k in args.solvers.split(",")}
+    import itertools
+    import os
+
     for which in args.instances.split(","):
-        for frame in [int(f) for f in args.frames.split(",")]:
+        for seed, frame in itertools.product([int(s) for s in args.seeds.split(",")],
+                                             [int(f) for f in args.frames.split(",")]):
             t0 = time.perf_counter()
-            inst = build(which, frame)
-            print(f"\n== instance {which}, frame {frame}: {inst.n_cameras} cameras x "
-                  f"{inst.n_candidates} candidates x {inst.n_points} points "
-                  f"(built in {time.perf_counter() - t0:.1f} s), cap {args.cap:g} s, "
-                  f"{args.repeats} repeat(s)")
+            inst = build(which, frame, seed)
+            print(f"\n== instance {which}, scene seed {seed}, frame {frame}: "
+                  f"{inst.n_cameras} cameras x {inst.n_candidates} candidates x "
+                  f"{inst.n_points} points (built in {time.perf_counter() - t0:.1f} s), cap "
+                  f"{args.cap:g} s, {args.repeats} repeat(s); load average "
+                  f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}")
             # repeats go round-robin over the solvers so that the load of a shared
             # machine falls on all of them alike; fast solvers get extra runs
             times = {name: [] for name in table}
@@ -164,18 +179,19 @@ def main(argv=None) -> None:
                             times[name].append(solver.solve(inst, time_limit=args.cap,
                                                             seed=0).wall_time_s)
             results = {name: (statistics.median(times[name]), last[name]) for name in table}
-            base = results.get("cpsat-raw")
-            ref = base[0] if base and base[1].status.value == "optimal" else None
+            ref, ref_reg = (_proven_median(results, n) for n in ("cpsat-raw", "cpsat"))
             print(f"{'solver':<11} {'status':<10} {'objective':>12} {'bound':>12} "
-                  f"{'median_s':>10} {'x cpsat-raw':>12}")
+                  f"{'median_s':>10} {'x cpsat-raw':>12} {'x cpsat':>8}")
             for name, (t, sol) in results.items():
                 obj = "-" if sol.objective is None else f"{sol.objective:.6f}"
                 bnd = "-" if sol.bound is None else f"{sol.bound:.6f}"
                 proven = sol.status.value == "optimal"
                 tt = f"{t:.4f}" if proven else f">{args.cap:g}"
                 ratio = f"{t / ref:.4f}" if (ref and proven) else "-"
+                ratio_reg = f"{t / ref_reg:.4f}" if (ref_reg and proven) else "-"
                 print(f"{name:<11} {sol.status.value:<10} {obj:>12} {bnd:>12} {tt:>10} "
-                      f"{ratio:>12}")
+                      f"{ratio:>12} {ratio_reg:>8}")
+            print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":

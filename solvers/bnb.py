@@ -22,6 +22,16 @@ cameras and remaining budget ``B``:
   first. The node branches on the camera with the fewest surviving children; the last
   two cameras are evaluated in one vectorised step.
 
+A node of four or more cameras whose cameras split into two halves of few enough
+candidate combinations (``mitm_combos``) is solved by meeting in the middle instead:
+each half's combinations within the budget are tabulated (sums and costs, cheapest
+first); a combination's bound is its value with the other half's cameras at the
+point-wise best of the combinations the budget leaves to it (a prefix maximum, since
+they are sorted by cost); the combinations of one half are then evaluated in blocks,
+best bound first, against those of the other half whose own bound still beats the
+incumbent, until no bound does. At paper scale (six cameras of about eight kept
+candidates) this is one step at the root.
+
 The incumbent starts from a greedy selection and swaps (:func:`solvers.presolve.
 greedy_start`). The status is ``optimal`` only when the tree is exhausted; on a time
 limit the best selection so far comes back with status ``time_limit``.
@@ -65,6 +75,7 @@ class _Search:
         self.thr = tolerance.THRESHOLD
         self.tabulate_elems = tabulate_elems
         self.mitm_combos = mitm_combos
+        self.mitm_rounds = 3
         self.nodes = 0
         self.pruned = 0
         self.timed_out = False
@@ -173,22 +184,34 @@ class _Search:
         (n, len(pos)), cheapest first."""
         cands = [np.flatnonzero(ok[r]) for r in pos]
         cmin = [float(cost[r, c].min()) for r, c in zip(pos, cands)]
-        ks = np.zeros((1, 0), dtype=np.int64)
-        c = np.zeros(1)
+        n_p = A.shape[2]
+        last = len(pos) - 1
+        S, c, ks = None, np.zeros(1), np.zeros((1, 0), dtype=np.int64)
         for t, (r, cand) in enumerate(zip(pos, cands)):
+            a = A[r] if cand.size == A.shape[1] else A[r, cand]
+            n_prev = c.size
             c = (c[:, None] + cost[r, cand][None, :]).ravel()
             ks = np.concatenate([np.repeat(ks, cand.size, axis=0),
-                                 np.tile(cand, ks.shape[0])[:, None]], axis=1)
-            # a prefix that cannot be completed within the limit goes now
+                                 np.tile(cand, n_prev)[:, None]], axis=1)
             keep = c <= limit - sum(cmin[t + 1:])
-            if not keep.all():
-                c, ks = c[keep], ks[keep]
-        order = np.argsort(c, kind="stable")
-        c, ks = c[order], ks[order]
-        S = base + A[pos[0], ks[:, 0]]
-        for t in range(1, len(pos)):
-            S += A[pos[t], ks[:, t]]
-        return S, c, ks
+            n_keep = np.count_nonzero(keep)
+            if t == last:
+                sel = np.flatnonzero(keep)
+                sel = sel[np.argsort(c[sel], kind="stable")]
+                if S is None:
+                    S = base + a[sel]
+                elif n_keep < 0.5 * keep.size:
+                    # few survive: gather the two parts of each instead of the product
+                    q, k = np.divmod(sel, cand.size)
+                    S = S[q] + a[k]
+                else:
+                    S = (S[:, None, :] + a[None, :, :]).reshape(-1, n_p)[sel]
+                return S, c[sel], ks[sel]
+            # the sums grow by broadcasting (no gathers); the combinations that
+            # cannot keep the limit go when they are many, and at the end
+            S = base + a if S is None else (S[:, None, :] + a[None, :, :]).reshape(-1, n_p)
+            if n_keep < 0.7 * keep.size:
+                S, c, ks = S[keep], c[keep], ks[keep]
 
     def _prefix_max(self, S, n):
         """``M[t] = S[:n[t]].max(axis=0)`` for the prefix lengths ``n >= 1`` (rows of
@@ -217,30 +240,51 @@ class _Search:
         # pair (x, y) keeps the budget iff CY[y] <= D[x]; D falls as CX rises, so the
         # y that x may take and the x that y may take are both prefixes
         D = b_rem - CX
-        ny = np.searchsorted(CY, D, side="right")
-        nx = np.searchsorted(-D, -CY, side="right")
-        fx, fy = ny > 0, nx > 0
+        xs = np.flatnonzero(np.searchsorted(CY, D, side="right") > 0)
+        ys = np.flatnonzero(np.searchsorted(-D, -CY, side="right") > 0)
         ubx = np.full(CX.size, -np.inf)
         uby = np.full(CY.size, -np.inf)
-        if fx.any():
-            M, row = self._prefix_max(SY, ny[fx])
+        bar = self.best_obj + self.tie - const
+        # a pair that beats the incumbent has both bounds above it, so each half's
+        # bounds need only the other half's combinations still alive: a few rounds
+        # shrink both sides
+        for rnd in range(self.mitm_rounds):
+            n_before = xs.size + ys.size
+            if xs.size == 0 or ys.size == 0:
+                break
+            SYs = SY[ys]
+            ny = np.searchsorted(CY[ys], D[xs], side="right")
+            f = ny > 0
+            xs, ny = xs[f], ny[f]
+            if xs.size == 0:
+                break
+            M, row = self._prefix_max(SYs, ny)
             if self.binary:
                 # the same comparison as the pairs below, so that no pair beats its bound
-                ubx[fx] = (M[row] >= thr - SX[fx]) @ w
+                ubx[xs] = (M[row] >= thr - SX[xs]) @ w
             else:
-                ubx[fx] = np.minimum(1.0, 0.5 * (SX[fx] + M[row])) @ w
-        if fy.any():
-            M, row = self._prefix_max(SX, nx[fy])
+                ubx[xs] = np.minimum(1.0, 0.5 * (SX[xs] + M[row])) @ w
+            if rnd == 0 and self.root_bound is None:
+                self.root_bound = const + float(ubx.max())
+            xs = xs[ubx[xs] > bar]
+            if xs.size == 0:
+                break
+            nx = np.searchsorted(-D[xs], -CY[ys], side="right")
+            f = nx > 0
+            ys, nx = ys[f], nx[f]
+            if ys.size == 0:
+                break
+            M, row = self._prefix_max(SX[xs], nx)
             if self.binary:
-                uby[fy] = (SY[fy] >= thr - M[row]) @ w
+                uby[ys] = (SY[ys] >= thr - M[row]) @ w
             else:
-                uby[fy] = np.minimum(1.0, 0.5 * (M[row] + SY[fy])) @ w
+                uby[ys] = np.minimum(1.0, 0.5 * (M[row] + SY[ys])) @ w
+            ys = ys[uby[ys] > bar]
+            if xs.size + ys.size > 0.8 * n_before:
+                break
         if self.root_bound is None:
-            self.root_bound = const + float(ubx.max())
-        bar = self.best_obj + self.tie - const
-        xs = np.flatnonzero(ubx > bar)
+            self.root_bound = const + float(max(ubx.max(), uby.max()))
         xs = xs[np.argsort(-ubx[xs], kind="stable")]
-        ys = np.flatnonzero(uby > bar)
         SYa, CYa = SY[ys], CY[ys]
         n_p = SX.shape[1]
         t = 0
@@ -430,7 +474,12 @@ class BranchAndBoundSolver(Solver):
     ----------
     tabulate_elems : int
         The last two cameras are enumerated together when ``K**2 * P`` is at most
-        this, ``P`` the node's live points.
+        this, ``P`` the node's live points (also the size of a block of pairs in the
+        meet-in-the-middle step).
+    mitm_combos : int
+        A node with four or more unfixed cameras is solved by meeting in the middle
+        when its cameras split into two halves of at most this many candidate
+        combinations each (0: never).
 
     Examples
     --------
@@ -454,19 +503,22 @@ class BranchAndBoundSolver(Solver):
 
     def _solve(self, instance, deadline: Deadline, seed):
         pre = presolve(instance, deadline=deadline)
+        t_pre = deadline.elapsed()
         start = (greedy_start(pre, deadline=deadline) if not instance.has_conflicts
                  else conflict_free_start(pre))
-        stats = dict(pre.stats)
+        stats = dict(pre.stats, presolve_s=t_pre, start_s=deadline.elapsed() - t_pre)
         if instance.has_conflicts and start is None:
             start = find_feasible(pre)
             if start is None:
                 return None, SolveStatus.INFEASIBLE, None, stats
         if pre.n_points == 0:
             return pre.to_original(start), SolveStatus.OPTIMAL, pre.constant, stats
+        t_search = deadline.elapsed()
         search = _Search(pre, deadline, self.tabulate_elems, self.mitm_combos)
         search.run(start)
         root = search.root_bound
         stats.update(nodes=search.nodes, pruned=search.pruned,
+                     search_s=deadline.elapsed() - t_search,
                      root_bound=None if root is None else root + pre.constant)
         sel = pre.to_original(search.best_sel)
         obj = search.best_obj + pre.constant
