@@ -23,7 +23,8 @@ cameras and remaining budget ``B``:
   two cameras are evaluated in one vectorised step.
 
 A node of four or more cameras whose cameras split into two halves of few enough
-candidate combinations (``mitm_combos``) is solved by meeting in the middle instead:
+candidate combinations (``mitm_combos``), at most ``mitm_depth`` cameras below the
+root, is solved by meeting in the middle instead:
 each half's combinations within the budget are tabulated (sums and costs, cheapest
 first); a combination's bound is its value with the other half's cameras at the
 point-wise best of the combinations the budget leaves to it (a prefix maximum, since
@@ -61,7 +62,8 @@ class _Search:
     cameras there, the weights and the value ``const`` already earned elsewhere.
     """
 
-    def __init__(self, pre, deadline: Deadline, tabulate_elems: int, mitm_combos: int = 0):
+    def __init__(self, pre, deadline: Deadline, tabulate_elems: int, mitm_combos: int = 0,
+                 mitm_depth: int = 1):
         self.pre = pre
         self.deadline = deadline
         self.binary = pre.semantics == "binary"
@@ -75,6 +77,7 @@ class _Search:
         self.thr = tolerance.THRESHOLD
         self.tabulate_elems = tabulate_elems
         self.mitm_combos = mitm_combos
+        self.mitm_depth = mitm_depth
         self.mitm_rounds = 3
         self.nodes = 0
         self.pruned = 0
@@ -378,7 +381,8 @@ class _Search:
             # zero weights keep the dead points out of this node's and the children's
             # sums without a copy
             w = w * live
-        if self.conf is None and R >= 4 and self.mitm_combos:
+        if self.conf is None and R >= 4 and self.mitm_combos \
+                and self.n_c - R <= self.mitm_depth:
             n_ok = ok.sum(axis=1)
             halves, prods = self._split(n_ok)
             if max(prods) <= self.mitm_combos:
@@ -480,6 +484,11 @@ class BranchAndBoundSolver(Solver):
         A node with four or more unfixed cameras is solved by meeting in the middle
         when its cameras split into two halves of at most this many candidate
         combinations each (0: never).
+    mitm_depth : int
+        ... and when at most this many cameras are fixed above it (deeper nodes have
+        tight bounds that the depth-first search uses better: on 12 cameras x 9 x
+        20,000 points, meeting in the middle at six fixed cameras took over twice as
+        long).
 
     Examples
     --------
@@ -494,12 +503,15 @@ class BranchAndBoundSolver(Solver):
     provides_bound = True
     supports_conflicts = True
 
-    def __init__(self, tabulate_elems: int = 400_000, mitm_combos: int = 4096):
-        for name, v in (("tabulate_elems", tabulate_elems), ("mitm_combos", mitm_combos)):
+    def __init__(self, tabulate_elems: int = 400_000, mitm_combos: int = 4096,
+                 mitm_depth: int = 1):
+        for name, v in (("tabulate_elems", tabulate_elems), ("mitm_combos", mitm_combos),
+                        ("mitm_depth", mitm_depth)):
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise InvalidParameterError(f"{name} must be an integer >= 0, got {v!r}")
         self.tabulate_elems = tabulate_elems
         self.mitm_combos = mitm_combos
+        self.mitm_depth = mitm_depth
 
     def _solve(self, instance, deadline: Deadline, seed):
         pre = presolve(instance, deadline=deadline)
@@ -514,7 +526,8 @@ class BranchAndBoundSolver(Solver):
         if pre.n_points == 0:
             return pre.to_original(start), SolveStatus.OPTIMAL, pre.constant, stats
         t_search = deadline.elapsed()
-        search = _Search(pre, deadline, self.tabulate_elems, self.mitm_combos)
+        search = _Search(pre, deadline, self.tabulate_elems, self.mitm_combos,
+                         self.mitm_depth)
         search.run(start)
         root = search.root_bound
         stats.update(nodes=search.nodes, pruned=search.pruned,

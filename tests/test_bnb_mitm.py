@@ -62,7 +62,7 @@ def _instance(seed: int, semantics: str) -> Instance:
 SOLVERS = {
     "mitm": BranchAndBoundSolver(),
     "dfs": BranchAndBoundSolver(mitm_combos=0),
-    "deep-mitm": BranchAndBoundSolver(mitm_combos=6),
+    "deep-mitm": BranchAndBoundSolver(mitm_combos=6, mitm_depth=7),
     "mitm-small-blocks": BranchAndBoundSolver(tabulate_elems=1),
 }
 
@@ -112,6 +112,7 @@ def test_time_limit_inside_the_pairs():
 def test_bad_mitm_parameter():
     from coverage_opt.errors import InvalidParameterError
 
-    for bad in (-1, 1.5, True, "4"):
-        with pytest.raises(InvalidParameterError, match="mitm_combos"):
-            BranchAndBoundSolver(mitm_combos=bad)
+    for key in ("mitm_combos", "mitm_depth"):
+        for bad in (-1, 1.5, True, "4"):
+            with pytest.raises(InvalidParameterError, match=key):
+                BranchAndBoundSolver(**{key: bad})
