@@ -24,6 +24,7 @@ Run::
     python examples/bench_realtime.py                   # 562 frames, bnb, 1 run
     python examples/bench_realtime.py --repeats 3
     python examples/bench_realtime.py --frames 0:100 --solver exhaustive
+    python examples/bench_realtime.py --baseline-dfs    # and bnb without meeting in the middle
 
 The scene is built (and every frame touched) once before the timed run, and a few
 frames are solved untimed to warm the code paths; nothing else is cached between
@@ -60,8 +61,10 @@ def _pct(x) -> tuple[float, float, float]:
     return float(np.percentile(x, 50)), float(np.percentile(x, 95)), float(x.max())
 
 
-def run_once(scene, poses, frames, solver, config):
-    """Build and solve each frame; one dict of timings per frame."""
+def run_once(scene, poses, frames, solver, config, baseline=None):
+    """Build and solve each frame; one dict of timings per frame. With a
+    ``baseline`` solver, each frame is also solved by it (untimed in the totals;
+    its solve time and objective are kept)."""
     from problems.instances import build_instance
 
     rows = []
@@ -71,6 +74,7 @@ def run_once(scene, poses, frames, solver, config):
         c1, t1 = time.thread_time(), time.perf_counter()
         sol = solver.solve(inst)
         c2, t2 = time.thread_time(), time.perf_counter()
+        base = None if baseline is None else baseline.solve(inst)
         st = sol.stats
         solve = t2 - t1
         pre, start, search = (float(st.get(k, 0.0)) for k in ("presolve_s", "start_s",
@@ -83,6 +87,8 @@ def run_once(scene, poses, frames, solver, config):
             "cpu_build": c1 - c0, "cpu_solve": c2 - c1, "cpu_total": c2 - c0,
             "nodes": st.get("nodes"), "points_kept": st.get("points_kept"),
             "candidates_kept": st.get("candidates_kept"),
+            "base_solve": None if base is None else base.wall_time_s,
+            "base_objective": None if base is None else base.objective,
         })
     return rows
 
@@ -120,10 +126,23 @@ def report(rows, args, load_before, load_after) -> dict:
     for part in PARTS:
         q = _pct([r[part] for r in rows])
         print(f"    {part:<9} p50 {q[0]:6.2f}  p95 {q[1]:6.2f}  max {q[2]:6.2f} ms")
+    qb, qs = _pct([r["cpu_build"] for r in rows]), _pct([r["cpu_solve"] for r in rows])
+    print(f"    cpu: build p50 {qb[0]:6.2f}  max {qb[2]:6.2f} ms, solve p50 {qs[0]:6.2f}  "
+          f"max {qs[2]:6.2f} ms")
     print(f"  load average before {load_before}, after {load_after}; "
           f"{len(rows) - len(not_opt)}/{len(rows)} frames optimal")
     if not_opt:
         print(f"  NOT optimal: frames {not_opt[:10]}")
+    if rows[0]["base_solve"] is not None:
+        bs = [r["base_solve"] for r in rows]
+        ss = [r["solve"] for r in rows]
+        differ = [r["frame"] for r in rows if abs(r["objective"] - r["base_objective"])
+                  > 1e-9 * max(1.0, abs(r["objective"]))]
+        q = _pct(bs)
+        print(f"  baseline (depth-first bnb) solve: p50 {q[0]:6.2f}  p95 {q[1]:6.2f}  "
+              f"max {q[2]:6.2f} ms; solve time ratio, medians: "
+              f"{statistics.median(ss) / statistics.median(bs):.3f}, maxima: "
+              f"{max(ss) / max(bs):.3f}; objectives differ on {len(differ)} frames {differ[:5]}")
     ok = mx <= args.max_ms and p95 <= args.p95_ms and not not_opt
     print(f"  targets (max <= {args.max_ms:g} ms, p95 <= {args.p95_ms:g} ms): "
           f"{'met' if ok else 'MISSED'}")
@@ -139,6 +158,9 @@ def main(argv=None) -> int:
     ap.add_argument("--worst", type=int, default=5, help="how many worst frames to show")
     ap.add_argument("--max-ms", type=float, default=33.0)
     ap.add_argument("--p95-ms", type=float, default=20.0)
+    ap.add_argument("--baseline-dfs", action="store_true",
+                    help="also solve each frame with bnb's depth-first search alone "
+                         "(mitm_combos=0) and compare, in the same run")
     args = ap.parse_args(argv)
 
     from coverage_opt.sweep import parse_frames
@@ -155,7 +177,8 @@ def main(argv=None) -> int:
     poses = initial_poses(scene.wall)
     config = InstanceConfig()
     solver = make_solver(args.solver)
-    run_once(scene, poses, frames[:3], solver, config)      # warm the code paths
+    baseline = make_solver("bnb", mitm_combos=0) if args.baseline_dfs else None
+    run_once(scene, poses, frames[:3], solver, config, baseline)   # warm the code paths
     print(f"{len(frames)} frames of the default scene, Table 1 poses, solver "
           f"{args.solver}, serial, one thread (scene built and warmed in "
           f"{time.perf_counter() - t0:.1f} s)")
@@ -163,7 +186,7 @@ def main(argv=None) -> int:
     runs, all_rows = [], []
     for rep in range(args.repeats):
         before = _load()
-        rows = run_once(scene, poses, frames, solver, config)
+        rows = run_once(scene, poses, frames, solver, config, baseline)
         after = _load()
         print(f"run {rep + 1}:")
         runs.append(report(rows, args, before, after))
