@@ -79,6 +79,8 @@ class _Search:
         self.mitm_combos = mitm_combos
         self.mitm_depth = mitm_depth
         self.mitm_rounds = 3
+        self.chunk_elems = 12_000
+        self.pair_elems = 64_000
         self.nodes = 0
         self.pruned = 0
         self.timed_out = False
@@ -202,19 +204,35 @@ class _Search:
                 sel = np.flatnonzero(keep)
                 sel = sel[np.argsort(c[sel], kind="stable")]
                 if S is None:
-                    S = base + a[sel]
-                elif n_keep < 0.5 * keep.size:
-                    # few survive: gather the two parts of each instead of the product
-                    q, k = np.divmod(sel, cand.size)
-                    S = S[q] + a[k]
-                else:
-                    S = (S[:, None, :] + a[None, :, :]).reshape(-1, n_p)[sel]
-                return S, c[sel], ks[sel]
+                    return base + a[sel], c[sel], ks[sel]
+                # the two parts of each survivor, added in chunks into the result (no
+                # large temporary)
+                q, k = np.divmod(sel, cand.size)
+                out = np.empty((sel.size, n_p))
+                step = max(1, self.chunk_elems // max(1, n_p))
+                for u in range(0, sel.size, step):
+                    np.add(S[q[u:u + step]], a[k[u:u + step]], out=out[u:u + step])
+                return out, c[sel], ks[sel]
             # the sums grow by broadcasting (no gathers); the combinations that
             # cannot keep the limit go when they are many, and at the end
             S = base + a if S is None else (S[:, None, :] + a[None, :, :]).reshape(-1, n_p)
             if n_keep < 0.7 * keep.size:
                 S, c, ks = S[keep], c[keep], ks[keep]
+
+    def _rows_value(self, S1, i1, S2, i2, w):
+        """Values of the row pairs ``(S1[i1[t]], S2[i2[t]])``: binary, the weight where
+        ``S2 >= S1`` (``S1`` holds what is still needed); soft, the value of the sum.
+        In chunks of rows, so that no temporary array is large (large ones cost a
+        fresh mapping of memory each time)."""
+        out = np.empty(len(i1))
+        step = max(1, self.chunk_elems // max(1, S1.shape[1]))
+        for t in range(0, len(i1), step):
+            a, b = S1[i1[t:t + step]], S2[i2[t:t + step]]
+            if self.binary:
+                out[t:t + step] = (b >= a) @ w
+            else:
+                out[t:t + step] = np.minimum(1.0, 0.5 * (a + b)) @ w
+        return out
 
     def _prefix_max(self, S, n):
         """``M[t] = S[:n[t]].max(axis=0)`` for the prefix lengths ``n >= 1`` (rows of
@@ -243,6 +261,8 @@ class _Search:
         # pair (x, y) keeps the budget iff CY[y] <= D[x]; D falls as CX rises, so the
         # y that x may take and the x that y may take are both prefixes
         D = b_rem - CX
+        # binary: a pair covers j iff SY[y, j] >= TX[x, j]
+        TX = thr - SX if self.binary else SX
         xs = np.flatnonzero(np.searchsorted(CY, D, side="right") > 0)
         ys = np.flatnonzero(np.searchsorted(-D, -CY, side="right") > 0)
         ubx = np.full(CX.size, -np.inf)
@@ -262,11 +282,9 @@ class _Search:
             if xs.size == 0:
                 break
             M, row = self._prefix_max(SYs, ny)
-            if self.binary:
-                # the same comparison as the pairs below, so that no pair beats its bound
-                ubx[xs] = (M[row] >= thr - SX[xs]) @ w
-            else:
-                ubx[xs] = np.minimum(1.0, 0.5 * (SX[xs] + M[row])) @ w
+            # (binary: the same comparison as the pairs below, so that no pair beats
+            # its bound)
+            ubx[xs] = self._rows_value(TX, xs, M, row, w)
             if rnd == 0 and self.root_bound is None:
                 self.root_bound = const + float(ubx.max())
             xs = xs[ubx[xs] > bar]
@@ -279,9 +297,9 @@ class _Search:
                 break
             M, row = self._prefix_max(SX[xs], nx)
             if self.binary:
-                uby[ys] = (SY[ys] >= thr - M[row]) @ w
-            else:
-                uby[ys] = np.minimum(1.0, 0.5 * (M[row] + SY[ys])) @ w
+                # SX <= M, so thr - M <= thr - SX: no pair beats this bound either
+                M = thr - M
+            uby[ys] = self._rows_value(M, row, SY, ys, w)
             ys = ys[uby[ys] > bar]
             if xs.size + ys.size > 0.8 * n_before:
                 break
@@ -303,12 +321,12 @@ class _Search:
                 ys, SYa, CYa = ys[keep], SYa[keep], CYa[keep]
                 if ys.size == 0:
                     break
-            nb = max(1, min(64, self.tabulate_elems // (ys.size * n_p)))
+            nb = max(1, min(64, self.pair_elems // (ys.size * n_p)))
             blk = xs[t:t + nb]
             t += nb
             blk = blk[ubx[blk] > bar]
             if self.binary:
-                vals = (SYa[None, :, :] >= (thr - SX[blk])[:, None, :]) @ w
+                vals = (SYa[None, :, :] >= TX[blk][:, None, :]) @ w
             else:
                 vals = np.minimum(1.0, 0.5 * (SX[blk][:, None, :] + SYa[None, :, :])) @ w
             vals[CYa[None, :] > D[blk][:, None]] = -np.inf
