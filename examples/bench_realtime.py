@@ -25,6 +25,7 @@ Run::
     python examples/bench_realtime.py --repeats 3
     python examples/bench_realtime.py --frames 0:100 --solver exhaustive
     python examples/bench_realtime.py --baseline-dfs    # and bnb without meeting in the middle
+    python examples/bench_realtime.py --tune-malloc     # glibc keeps freed memory
 
 The scene is built (and every frame touched) once before the timed run, and a few
 frames are solved untimed to warm the code paths; nothing else is cached between
@@ -46,6 +47,26 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 PARTS = ("build", "presolve", "start", "search", "rest")
+
+
+def tune_malloc() -> bool:
+    """glibc only: keep freed memory in the process (no trimming, no fresh mappings for
+    arrays under 64 MiB), as a real-time process would configure its allocator. Each
+    large numpy temporary otherwise maps fresh pages and faults them in, which costs
+    much more on a loaded machine. True when glibc took the settings."""
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    if name is None:
+        return False
+    try:
+        libc = ctypes.CDLL(name)
+        # M_TRIM_THRESHOLD, M_TOP_PAD, M_MMAP_THRESHOLD
+        return all(libc.mallopt(opt, val) == 1 for opt, val in
+                   ((-1, 256 << 20), (-2, 64 << 20), (-3, 64 << 20)))
+    except (OSError, AttributeError):
+        return False
 
 
 def _load() -> str:
@@ -158,6 +179,8 @@ def main(argv=None) -> int:
     ap.add_argument("--worst", type=int, default=5, help="how many worst frames to show")
     ap.add_argument("--max-ms", type=float, default=33.0)
     ap.add_argument("--p95-ms", type=float, default=20.0)
+    ap.add_argument("--tune-malloc", action="store_true",
+                    help="glibc: keep freed memory in the process (see tune_malloc)")
     ap.add_argument("--baseline-dfs", action="store_true",
                     help="also solve each frame with bnb's depth-first search alone "
                          "(mitm_combos=0) and compare, in the same run")
@@ -169,6 +192,9 @@ def main(argv=None) -> int:
     from problems.table1 import initial_poses
     from solvers.registry import make_solver
 
+    tuned = tune_malloc() if args.tune_malloc else False
+    if args.tune_malloc and not tuned:
+        print("note: the allocator settings were not taken (not glibc?)")
     t0 = time.perf_counter()
     scene = make_scene()
     frames = list(parse_frames(args.frames, scene.n_frames))
@@ -180,7 +206,8 @@ def main(argv=None) -> int:
     baseline = make_solver("bnb", mitm_combos=0) if args.baseline_dfs else None
     run_once(scene, poses, frames[:3], solver, config, baseline)   # warm the code paths
     print(f"{len(frames)} frames of the default scene, Table 1 poses, solver "
-          f"{args.solver}, serial, one thread (scene built and warmed in "
+          f"{args.solver}, serial, one thread{', allocator tuned' if tuned else ''} "
+          f"(scene built and warmed in "
           f"{time.perf_counter() - t0:.1f} s)")
 
     runs, all_rows = [], []
