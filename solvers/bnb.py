@@ -503,10 +503,10 @@ class BranchAndBoundSolver(Solver):
         when its cameras split into two halves of at most this many candidate
         combinations each (0: never).
     mitm_depth : int
-        ... and when at most this many cameras are fixed above it (deeper nodes have
-        tight bounds that the depth-first search uses better: on 12 cameras x 9 x
-        20,000 points, meeting in the middle at six fixed cameras took over twice as
-        long).
+        Nodes are met in the middle only where at most this many cameras are fixed
+        above them (deeper nodes have tight bounds that the depth-first search uses
+        better: on 12 cameras x 9 x 20,000 points, meeting in the middle at six fixed
+        cameras took over twice as long).
 
     Examples
     --------
