@@ -80,7 +80,7 @@ class _Search:
         self.mitm_depth = mitm_depth
         self.mitm_rounds = 3
         self.chunk_elems = 12_000
-        self.pair_elems = 64_000
+        self.pair_elems = 160_000
         self.nodes = 0
         self.pruned = 0
         self.timed_out = False
