@@ -51,6 +51,8 @@ from solvers.presolve import greedy_start, presolve
 
 __all__ = ["BranchAndBoundSolver"]
 
+# the largest table of sums of one half (combinations x points) met in the middle
+_MITM_ELEMS = 4_000_000
 _LAMBDA_STEPS = np.array([0.0, 0.01, 0.03, 0.06, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 3.0])
 
 
@@ -403,7 +405,8 @@ class _Search:
                 and self.n_c - R <= self.mitm_depth:
             n_ok = ok.sum(axis=1)
             halves, prods = self._split(n_ok)
-            if max(prods) <= self.mitm_combos:
+            # (and the tables stay small: at most _MITM_ELEMS sums a half)
+            if max(prods) <= self.mitm_combos and max(prods) * A.shape[2] <= _MITM_ELEMS:
                 self._mitm(rem, A, s, w, const, b_rem, local, ok, cost, halves)
                 return
         if self.binary:
@@ -501,7 +504,8 @@ class BranchAndBoundSolver(Solver):
     mitm_combos : int
         A node with four or more unfixed cameras is solved by meeting in the middle
         when its cameras split into two halves of at most this many candidate
-        combinations each (0: never).
+        combinations each, and a half's table of sums (combinations x live points)
+        has at most 4,000,000 entries (0: never).
     mitm_depth : int
         Nodes are met in the middle only where at most this many cameras are fixed
         above them (deeper nodes have tight bounds that the depth-first search uses
