@@ -31,9 +31,8 @@ from typing import Any
 import numpy as np
 
 from coverage_opt.errors import InfeasibleError, InvalidParameterError
-from coverage_opt.goal import GoalIteration, GoalResult, _resolve_collisions
+from coverage_opt.goal import GoalResult, iterate_goal
 from coverage_opt.model import Instance, evaluate
-from coverage_opt.scoring import motion_terms
 
 __all__ = ["GlobalGoalResult", "find_global_goal", "random_start_poses", "local_search_block",
            "pose_objective", "pair_moves"]
@@ -208,52 +207,13 @@ def pair_moves(inst: Instance, selection, *, time_limit: float = 10.0, top: int 
 
 def _polish(scene, frame, start, poses, budget, slv, config, max_iter, time_limit, seed, log):
     """The local iteration from ``poses`` within the step budget (see the module)."""
-    from problems.instances import build_instance
-
     trans = scene.d_m / 100.0
-    current = np.array(poses, dtype=float)
-    n_c = current.shape[0]
-    stay = np.zeros(n_c, dtype=np.int64)
-    inst = _restricted(build_instance(scene, frame, current, config=config), start, current,
-                       budget, trans, scene.wall)
-    best = (evaluate(inst, stay).objective, current.copy())
-    history: list = []
-    converged = False
-    for it in range(1, max_iter + 1):
-        if not inst.is_feasible:
-            break
-        sol = slv.solve(inst, time_limit=time_limit, seed=seed)
-        if sol.selection is None:
-            break
-        cand = np.array(inst.metadata["candidates"], dtype=float)
-        sel = _resolve_collisions(current, cand, sol.selection.copy(), config.camera.d_col)
-        ev = evaluate(inst, sel)
-        new = cand[np.arange(n_c), sel]
-        dof = [0, 1, 3, 4]
-        moved = [int(i) for i in np.flatnonzero(
-            (sel != 0) & np.any(new[:, dof] != current[:, dof], axis=1))]
-        m1, m2 = motion_terms(current, cand)
-        prev_m1, prev_m2 = m1[np.arange(n_c), sel], m2[np.arange(n_c), sel]
-        rec = GoalIteration(it, float(ev.objective), float(ev.motion_cost),
-                            [int(k) for k in sel], moved, sol.status.value,
-                            float(sol.wall_time_s))
-        history.append(rec)
-        if log is not None:
-            log(f"polish {it:3d}: objective {rec.objective:.6g}, moved "
-                f"{moved if moved else 'none'}")
-        if not moved:
-            converged = True
-            break
-        current = new
-        if rec.objective > best[0] + 1e-12 * max(1.0, abs(best[0])):
-            best = (rec.objective, current.copy())
-        inst = _restricted(build_instance(scene, frame, current, prev_m1=prev_m1,
-                                          prev_m2=prev_m2, config=config),
-                           start, current, budget, trans, scene.wall)
-    final = evaluate(inst, stay).objective
-    if best[0] > final + 1e-12 * max(1.0, abs(final)):
-        return best[1], float(best[0]), history, converged, True
-    return current, float(final), history, converged, False
+    run = iterate_goal(scene, frame, np.array(poses, dtype=float), slv, config,
+                       max_iter=max_iter, time_limit=time_limit, seed=seed, log=log,
+                       restrict=lambda inst, current: _restricted(
+                           inst, start, current, budget, trans, scene.wall),
+                       strict=False, label="polish")
+    return run.poses, run.objective, run.history, run.converged, run.best_kept
 
 
 def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,

@@ -29,7 +29,7 @@ from coverage_opt.errors import InfeasibleError, InvalidParameterError
 from coverage_opt.model import SolveStatus, evaluate
 from coverage_opt.scoring import motion_terms
 
-__all__ = ["GoalIteration", "GoalResult", "find_goal_poses"]
+__all__ = ["GoalIteration", "GoalResult", "GoalRun", "find_goal_poses", "iterate_goal"]
 
 
 @dataclass(frozen=True)
@@ -120,6 +120,144 @@ def _resolve_collisions(current, cand, sel, d_col):
         sel[i] = sel[j] = 0
 
 
+@dataclass
+class GoalRun:
+    """What :func:`iterate_goal` returns: the start (placed on the wall), its
+    objective, the goal poses and their objective, the iterations and how they ended
+    (as in :class:`GoalResult`)."""
+
+    start: np.ndarray
+    objective_start: float
+    poses: np.ndarray
+    objective: float
+    history: list[GoalIteration]
+    converged: bool
+    best_kept: bool
+
+
+def iterate_goal(scene, frame: int, poses, slv, config, *, max_iter: int,
+                 time_limit: float | None = None, seed: int | None = None,
+                 log: Callable[[str], None] | None = None, bar=None,
+                 restrict: Callable | None = None, strict: bool = True,
+                 label: str = "iteration") -> GoalRun:
+    """The solve-and-move loop shared by the local goal and the global goal's polish.
+
+    Parameters
+    ----------
+    scene, frame
+        The scene and a checked frame index.
+    poses : array_like (N_C, 5)
+        Start of the iteration.
+    slv : Solver
+    config : problems.instances.InstanceConfig
+        With ``avoid_collisions`` set (goal poses must stay reachable).
+    max_iter, time_limit, seed, log
+        As in :func:`find_goal_poses`.
+    bar : tqdm, optional
+        Updated once per iteration.
+    restrict : callable, optional
+        ``restrict(instance, current_poses) -> instance`` applied to every instance
+        built (the global polish uses it to keep the steps from the start within the
+        budget).
+    strict : bool
+        True: an instance no selection fits, a solver without a selection, or a
+        collision that cannot be undone within the budget raises
+        :class:`~coverage_opt.errors.InfeasibleError`; False: the loop stops there and
+        keeps the poses met so far.
+    label : str
+        First word of each log line.
+
+    Returns
+    -------
+    GoalRun
+    """
+    from problems.instances import build_instance
+
+    def build(current, **prev):
+        inst = build_instance(scene, frame, current, config=config, **prev)
+        return inst if restrict is None else restrict(inst, current)
+
+    def stuck(message):
+        if strict:
+            raise InfeasibleError(message)
+
+    inst = build(poses)
+    current = np.array(inst.metadata["poses"], dtype=float)
+    start = current.copy()
+    n_c = current.shape[0]
+    stay = np.zeros(n_c, dtype=np.int64)
+    obj_start = evaluate(inst, stay).objective
+    best = (obj_start, current.copy())
+    history: list[GoalIteration] = []
+    converged = False
+    for it in range(1, max_iter + 1):
+        if not inst.is_feasible:
+            stuck(f"goal iteration {it}: no selection keeps the budget "
+                  f"(cheapest costs {inst.min_motion_cost:.6g} > {inst.budget:.6g})")
+            break
+        sol = slv.solve(inst, time_limit=time_limit, seed=seed)
+        if sol.selection is None:
+            stuck(f"goal iteration {it}: solver {slv.name!r} returned no selection "
+                  f"(status {sol.status.value})")
+            break
+        sel = sol.selection.copy()
+        cand = np.array(inst.metadata["candidates"], dtype=float)
+        sel = _resolve_collisions(current, cand, sel, config.camera.d_col)
+        if not np.array_equal(sel, sol.selection):
+            # the reverted selection is another answer: re-evaluated, checked
+            # against the budget, and no longer the solver's (not "optimal")
+            ev = evaluate(inst, sel)
+            if not ev.feasible:
+                # stay can cost more than a move (previous-step terms): all-stay
+                # collides with nobody, else the cheapest selection, if it does not
+                for alt in (stay, inst.cheapest_selection()):
+                    alt = _resolve_collisions(current, cand, alt, config.camera.d_col)
+                    if evaluate(inst, alt).feasible:
+                        sel, ev = alt, evaluate(inst, alt)
+                        break
+                else:
+                    stuck(f"goal iteration {it}: undoing colliding moves breaks the "
+                          f"budget ({ev.motion_cost:.6g} > {inst.budget:.6g})")
+                    break
+            stats = dict(sol.stats, collision_revert=True, solver_status=sol.status.value)
+            sol = type(sol)(sol.solver, SolveStatus.FEASIBLE, sel, ev.objective,
+                            sol.bound, ev.motion_cost, sol.wall_time_s, stats)
+        new = cand[np.arange(n_c), sel]
+        # a candidate past the bounds is a copy of stay: it is no move (z follows the
+        # wall, so only x, y, Q_X, Q_Y are compared)
+        dof = [0, 1, 3, 4]
+        moved = [int(i) for i in np.flatnonzero(
+            (sel != 0) & np.any(new[:, dof] != current[:, dof], axis=1))]
+        m1, m2 = motion_terms(current, cand)
+        prev_m1, prev_m2 = m1[np.arange(n_c), sel], m2[np.arange(n_c), sel]
+        rec = GoalIteration(it, float(sol.objective), float(sol.motion_cost),
+                            [int(k) for k in sel], moved, sol.status.value,
+                            float(sol.wall_time_s))
+        history.append(rec)
+        if log is not None:
+            log(f"{label} {it:3d}: objective {rec.objective:.6g}, motion cost "
+                f"{rec.motion_cost:.4g}, moved {moved if moved else 'none'}")
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(objective=f"{rec.objective:.5g}", moved=len(moved))
+        if not moved:
+            converged = True
+            break
+        current = new
+        if rec.objective > best[0] + 1e-12 * max(1.0, abs(best[0])):
+            best = (rec.objective, current.copy())
+        inst = build(current, prev_m1=prev_m1, prev_m2=prev_m2)
+
+    final_obj = evaluate(inst, stay).objective
+    goal, goal_obj, best_kept = current, final_obj, False
+    if best[0] > final_obj + 1e-12 * max(1.0, abs(final_obj)):
+        goal, goal_obj, best_kept = best[1], best[0], True
+        if log is not None:
+            log(f"final poses score {final_obj:.6g}; keeping the best met, {goal_obj:.6g}")
+    return GoalRun(start, float(obj_start), np.array(goal), float(goal_obj), history,
+                   converged, best_kept)
+
+
 def find_goal_poses(scene, frame: int, start_poses=None, *, solver="hybrid",
                     max_iter: int = 200, config=None, time_limit: float | None = None,
                     seed: int | None = None, progress: bool = False,
@@ -164,7 +302,7 @@ def find_goal_poses(scene, frame: int, start_poses=None, *, solver="hybrid",
     >>> res.objective_goal >= res.objective_start
     True
     """
-    from problems.instances import InstanceConfig, build_instance
+    from problems.instances import InstanceConfig
     from problems.table1 import initial_poses
     from solvers.base import Solver
     from solvers.registry import make_solver
@@ -191,16 +329,6 @@ def find_goal_poses(scene, frame: int, start_poses=None, *, solver="hybrid",
     frame = scene.check_frame(frame)
     poses = initial_poses(scene.wall) if start_poses is None else start_poses
     t0 = time.perf_counter()
-    inst = build_instance(scene, frame, poses, config=config)
-    current = np.array(inst.metadata["poses"], dtype=float)
-    start = current.copy()
-    n_c = current.shape[0]
-    stay = np.zeros(n_c, dtype=np.int64)
-    obj_start = evaluate(inst, stay).objective
-    best = (obj_start, current.copy())
-    history: list[GoalIteration] = []
-    converged = False
-
     bar = None
     if progress:
         from tqdm import tqdm
@@ -208,76 +336,14 @@ def find_goal_poses(scene, frame: int, start_poses=None, *, solver="hybrid",
         bar = tqdm(total=max_iter, desc=f"goal f{frame} {slv.name}", unit="it",
                    file=sys.stderr, leave=False, dynamic_ncols=True)
     try:
-        for it in range(1, max_iter + 1):
-            if not inst.is_feasible:
-                raise InfeasibleError(
-                    f"goal iteration {it}: no selection keeps the budget "
-                    f"(cheapest costs {inst.min_motion_cost:.6g} > {inst.budget:.6g})")
-            sol = slv.solve(inst, time_limit=time_limit, seed=seed)
-            if sol.selection is None:
-                raise InfeasibleError(
-                    f"goal iteration {it}: solver {slv.name!r} returned no selection "
-                    f"(status {sol.status.value})")
-            sel = sol.selection.copy()
-            cand = np.array(inst.metadata["candidates"], dtype=float)
-            sel = _resolve_collisions(current, cand, sel, config.camera.d_col)
-            if not np.array_equal(sel, sol.selection):
-                # the reverted selection is another answer: re-evaluated, checked
-                # against the budget, and no longer the solver's (not "optimal")
-                ev = evaluate(inst, sel)
-                if not ev.feasible:
-                    # stay can cost more than a move (previous-step terms): all-stay
-                    # collides with nobody, else the cheapest selection, if it does not
-                    for alt in (stay, inst.cheapest_selection()):
-                        alt = _resolve_collisions(current, cand, alt, config.camera.d_col)
-                        if evaluate(inst, alt).feasible:
-                            sel, ev = alt, evaluate(inst, alt)
-                            break
-                    else:
-                        raise InfeasibleError(
-                            f"goal iteration {it}: undoing colliding moves breaks the "
-                            f"budget ({ev.motion_cost:.6g} > {inst.budget:.6g})")
-                stats = dict(sol.stats, collision_revert=True,
-                             solver_status=sol.status.value)
-                sol = type(sol)(sol.solver, SolveStatus.FEASIBLE, sel, ev.objective,
-                                sol.bound, ev.motion_cost, sol.wall_time_s, stats)
-            new = cand[np.arange(n_c), sel]
-            # a candidate past the bounds is a copy of stay: it is no move (z follows the
-            # wall, so only x, y, Q_X, Q_Y are compared)
-            dof = [0, 1, 3, 4]
-            moved = [int(i) for i in np.flatnonzero(
-                (sel != 0) & np.any(new[:, dof] != current[:, dof], axis=1))]
-            m1, m2 = motion_terms(current, cand)
-            prev_m1, prev_m2 = m1[np.arange(n_c), sel], m2[np.arange(n_c), sel]
-            rec = GoalIteration(it, float(sol.objective), float(sol.motion_cost),
-                                [int(k) for k in sel], moved, sol.status.value,
-                                float(sol.wall_time_s))
-            history.append(rec)
-            if log is not None:
-                log(f"iteration {it:3d}: objective {rec.objective:.6g}, motion cost "
-                    f"{rec.motion_cost:.4g}, moved {moved if moved else 'none'}")
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(objective=f"{rec.objective:.5g}", moved=len(moved))
-            if not moved:
-                converged = True
-                break
-            current = new
-            if rec.objective > best[0] + 1e-12 * max(1.0, abs(best[0])):
-                best = (rec.objective, current.copy())
-            inst = build_instance(scene, frame, current, prev_m1=prev_m1, prev_m2=prev_m2,
-                                  config=config)
+        run = iterate_goal(scene, frame, poses, slv, config, max_iter=max_iter,
+                           time_limit=time_limit, seed=seed, log=log, bar=bar)
     finally:
         if bar is not None:
             bar.close()
-
-    final_obj = evaluate(inst, stay).objective
-    goal, goal_obj, best_kept = current, final_obj, False
-    if best[0] > final_obj + 1e-12 * max(1.0, abs(final_obj)):
-        goal, goal_obj, best_kept = best[1], best[0], True
-        if log is not None:
-            log(f"final poses score {final_obj:.6g}; keeping the best met, {goal_obj:.6g}")
-    return GoalResult(poses=np.array(goal), start_poses=start, frame=int(frame),
-                      solver=slv.name, objective_start=float(obj_start),
-                      objective_goal=float(goal_obj), history=history, converged=converged,
-                      best_kept=best_kept, wall_time_s=time.perf_counter() - t0)
+    goal, goal_obj = run.poses, run.objective
+    return GoalResult(poses=np.array(goal), start_poses=run.start, frame=int(frame),
+                      solver=slv.name, objective_start=float(run.objective_start),
+                      objective_goal=float(goal_obj), history=run.history,
+                      converged=run.converged, best_kept=run.best_kept,
+                      wall_time_s=time.perf_counter() - t0)
