@@ -176,3 +176,103 @@ def test_bnb_branching_paths_with_conflicts(seed):
             assert sol.selection is None and sol.status == SolveStatus.INFEASIBLE
         else:
             assert sol.objective == pytest.approx(opt.objective, abs=1e-9)
+
+
+# -- adversarial conflict families, against brute force ----------------------------------
+
+def _exact_solvers():
+    from solvers.bnb import BranchAndBoundSolver
+
+    out = [("exhaustive", make_solver("exhaustive")), ("bnb", make_solver("bnb")),
+           ("bnb-untabulated", BranchAndBoundSolver(tabulate_elems=0)),
+           ("milp-highs", make_solver("milp-highs"))]
+    if get_solver_class("cpsat").available()[0]:
+        out.append(("cpsat", make_solver("cpsat")))
+    return out
+
+
+def _check_against_brute(inst):
+    opt = brute(inst)
+    for name, solver in _exact_solvers():
+        sol = solver.solve(inst, seed=0)
+        if opt is None:
+            assert sol.selection is None and sol.status == SolveStatus.INFEASIBLE, name
+            continue
+        assert sol.status == SolveStatus.OPTIMAL, name
+        ev = evaluate(inst, sol.selection)
+        assert ev.feasible and ev.conflicts == 0, name
+        assert ev.objective == pytest.approx(opt, abs=1e-9), name
+        assert sol.objective == pytest.approx(opt, abs=1e-9), name
+
+
+def _random_rows(rng, n_c, n_k, n_rows):
+    rows = []
+    for _ in range(n_rows):
+        i, i2 = rng.choice(n_c, 2, replace=False)
+        rows.append((int(i), int(rng.integers(n_k)), int(i2), int(rng.integers(n_k))))
+    return rows
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_conflicts_with_tied_candidates(seed):
+    # every camera's candidates come in identical pairs (same coverage, same cost), and
+    # the conflicts hit one of each pair: many optima, and the tie-break must not pick
+    # the forbidden twin
+    rng = np.random.default_rng(seed)
+    n_c, half = int(rng.integers(3, 5)), 2
+    base = random_instance(n_c, half, 14, semantics=("binary", "soft")[seed % 2], seed=rng)
+    a = np.repeat(base.coverage, 2, axis=1)
+    m = np.repeat(base.motion_cost, 2, axis=1)
+    rows = [r for r in _random_rows(rng, n_c, 2 * half, 3 * n_c) if r[1] % 2 or r[3] % 2]
+    inst = Instance(a, base.weights, m, budget=base.budget, semantics=base.semantics,
+                    conflicts=rows or None)
+    _check_against_brute(inst)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_conflicts_with_the_budget_met_exactly(seed):
+    # integer costs and a budget equal to the cost of the unconstrained optimum, with
+    # conflicts on the cheaper alternatives: the optimum spends the budget to the unit
+    rng = np.random.default_rng(100 + seed)
+    n_c, n_k = 3, 4
+    base = random_instance(n_c, n_k, 12, seed=rng, budget=None)
+    m = rng.integers(0, 4, (n_c, n_k)).astype(float)
+    m[:, 0] = 0.0
+    free = Instance(base.coverage, base.weights, m)
+    best = max(itertools.product(range(n_k), repeat=n_c),
+               key=lambda s: evaluate(free, s).objective)
+    budget = float(sum(m[i, k] for i, k in enumerate(best)))
+    rows = _random_rows(rng, n_c, n_k, 4)
+    rows = [r for r in rows if not (best[r[0]] == r[1] and best[r[2]] == r[3])]
+    _check_against_brute(Instance(base.coverage, base.weights, m, budget=budget,
+                                  conflicts=rows or None))
+
+
+def test_conflicts_with_a_budget_that_float_sums_just_meet():
+    # 0.1 + 0.2 + 0.3 is 0.6000000000000001: the budget tolerance must accept it in every
+    # solver as in evaluate, and the conflicts leave only that selection worth taking
+    a = np.zeros((3, 2, 3))
+    a[:, 1, :] = 1.0
+    m = np.array([[0.0, 0.1], [0.0, 0.2], [0.0, 0.3]])
+    inst = Instance(a, np.ones(3), m, budget=0.6)
+    assert evaluate(inst, [1, 1, 1]).feasible
+    _check_against_brute(inst)
+    _check_against_brute(with_conflicts(inst, [(0, 1, 1, 0), (1, 1, 2, 0)]))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_conflicts_that_chain_every_best_candidate(seed):
+    # each camera's best candidate conflicts with the next camera's best (a cycle), so
+    # the greedy choice is never feasible; plus one instance where a single selection
+    # is left
+    rng = np.random.default_rng(200 + seed)
+    n_c, n_k = 4, 3
+    base = random_instance(n_c, n_k, 16, seed=rng, budget=None)
+    own = [int(np.argmax(base.coverage[i] @ base.weights)) for i in range(n_c)]
+    rows = [(i, own[i], (i + 1) % n_c, own[(i + 1) % n_c]) for i in range(n_c)]
+    _check_against_brute(with_conflicts(base, rows))
+    only = [(0, k, 1, k2) for k in range(n_k) for k2 in range(n_k) if (k, k2) != (2, 1)]
+    _check_against_brute(with_conflicts(base, only))
+    # every pair forbidden: infeasible
+    _check_against_brute(with_conflicts(base, [(0, k, 1, k2) for k in range(n_k)
+                                               for k2 in range(n_k)]))
