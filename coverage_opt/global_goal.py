@@ -35,7 +35,7 @@ from coverage_opt.goal import GoalResult, iterate_goal
 from coverage_opt.model import Instance, evaluate
 
 __all__ = ["GlobalGoalResult", "find_global_goal", "random_start_poses", "local_search_block",
-           "pose_objective", "pair_moves"]
+           "pose_objective", "pair_moves", "GridMoves"]
 
 
 @dataclass
@@ -140,69 +140,140 @@ def _restricted(inst: Instance, start, current, budget: float, trans: float, wal
                     metadata=meta)
 
 
+class GridMoves:
+    """Moves on a selection of an instance with conflicts and a budget.
+
+    Every move keeps the budget and breaks no conflict, and is taken only when it
+    gains, so a selection never gets worse. :meth:`improve` alternates the best
+    single-camera move (cheap) until none gains with one round of the best move of
+    two cameras at once; :meth:`construct` draws a seeded greedy start.
+    """
+
+    def __init__(self, inst: Instance):
+        self.inst = inst
+        self.a, self.w = inst.coverage, inst.weights
+        self.n_c, self.n_k = inst.n_cameras, inst.n_candidates
+        self.cost = inst.motion_cost
+        self.budget = np.inf if inst.budget is None else inst.budget + 1e-9
+        self.conf = {(i, t): inst.conflict_matrix(i, t) for i in range(self.n_c)
+                     for t in range(self.n_c) if t != i} if inst.has_conflicts else {}
+        self.binary = inst.semantics == "binary"
+
+    def value(self, sums):
+        if self.binary:
+            return (sums >= 2.0 - 1e-9) @ self.w
+        return np.minimum(1.0, 0.5 * sums) @ self.w
+
+    def objective(self, sel) -> float:
+        return float(self.value(self.a[np.arange(self.n_c), sel].sum(axis=0)))
+
+    def allowed(self, sel, i, skip=(), placed=None):
+        """Candidates of ``i`` that conflict with none of the other cameras' choices
+        (``placed``: only those cameras; ``skip``: not those)."""
+        ok = np.ones(self.n_k, dtype=bool)
+        cams = range(self.n_c) if placed is None else placed
+        for t in cams:
+            if t != i and t not in skip and (i, t) in self.conf:
+                ok &= ~self.conf[(i, t)][:, sel[t]]
+        return ok
+
+    def _single(self, sel, cur):
+        """Best single-camera moves until none gains."""
+        while True:
+            sums = self.a[np.arange(self.n_c), sel].sum(axis=0)
+            spent = float(self.cost[np.arange(self.n_c), sel].sum())
+            best = (cur + 1e-12 * max(1.0, abs(cur)), None)
+            for i in range(self.n_c):
+                left = self.budget - (spent - self.cost[i, sel[i]])
+                ok = self.allowed(sel, i) & (self.cost[i] <= left)
+                vals = np.where(ok, self.value(sums - self.a[i, sel[i]] + self.a[i]), -np.inf)
+                k = int(np.argmax(vals))
+                if vals[k] > best[0]:
+                    best = (float(vals[k]), (i, k))
+            if best[1] is None:
+                return sel, cur
+            sel[best[1][0]] = best[1][1]
+            cur = best[0]
+
+    def _pair_round(self, sel, cur, t_end, top):
+        """The best move of two cameras at once (None when none gains)."""
+        a, cost = self.a, self.cost
+        sums = a[np.arange(self.n_c), sel].sum(axis=0)
+        spent = float(cost[np.arange(self.n_c), sel].sum())
+        best = (cur + 1e-12 * max(1.0, abs(cur)), None)
+        for i in range(self.n_c):
+            for i2 in range(i + 1, self.n_c):
+                if time.perf_counter() >= t_end:
+                    return best
+                rest = sums - a[i, sel[i]] - a[i2, sel[i2]]
+                left = self.budget - (spent - cost[i, sel[i]] - cost[i2, sel[i2]])
+                ok1 = self.allowed(sel, i, skip=(i2,)) & (cost[i] <= left)
+                single = np.where(ok1, self.value(rest + a[i2, sel[i2]] + a[i]), -np.inf)
+                for k in np.argsort(-single, kind="stable")[:top]:
+                    if not np.isfinite(single[k]):
+                        break
+                    trial = sel.copy()
+                    trial[i] = k
+                    ok2 = self.allowed(trial, i2) & (cost[i2] <= left - cost[i, k])
+                    if not ok2.any():
+                        continue
+                    vals = np.where(ok2, self.value(rest[None, :] + a[i, k][None, :] + a[i2]),
+                                    -np.inf)
+                    k2 = int(np.argmax(vals))
+                    if vals[k2] > best[0]:
+                        best = (float(vals[k2]), (i, int(k), i2, k2))
+        return best
+
+    def improve(self, selection, *, time_limit: float = 10.0, top: int = 24):
+        """``selection`` improved by single and pair moves until none gains or
+        ``time_limit`` seconds; never worse than ``selection``."""
+        sel = np.array(selection, dtype=np.int64)
+        t_end = time.perf_counter() + time_limit
+        cur = self.objective(sel)
+        while time.perf_counter() < t_end:
+            sel, cur = self._single(sel, cur)
+            gain, move = self._pair_round(sel, cur, t_end, top)
+            if move is None:
+                break
+            i, k, i2, k2 = move
+            sel[i], sel[i2] = k, k2
+            cur = gain
+        return sel
+
+    def construct(self, rng, *, choose_among: int = 5):
+        """A seeded greedy start: cameras in random order, each taking one of its
+        ``choose_among`` best candidates (by the soft value, since one camera alone
+        covers nothing in the binary sense) among those that conflict with none of
+        the cameras placed so far and keep the budget; None if some camera has none."""
+        sel = np.zeros(self.n_c, dtype=np.int64)
+        placed: list = []
+        sums = np.zeros(self.a.shape[2])
+        spent = 0.0
+        for i in rng.permutation(self.n_c):
+            ok = self.allowed(sel, int(i), placed=placed) & (self.cost[i] <= self.budget - spent)
+            if not ok.any():
+                return None
+            vals = np.where(ok, np.minimum(1.0, 0.5 * (sums + self.a[i])) @ self.w, -np.inf)
+            order = np.argsort(-vals, kind="stable")
+            top = order[:min(choose_among, int(ok.sum()))]
+            k = int(rng.choice(top))
+            sel[i] = k
+            placed.append(int(i))
+            sums = sums + self.a[i, k]
+            spent += float(self.cost[i, k])
+        return sel
+
+
 def pair_moves(inst: Instance, selection, *, time_limit: float = 10.0, top: int = 24):
     """Improve a feasible selection of an instance with conflicts by moves of one or two
-    cameras at once (the best move each round) until none gains or ``time_limit``.
+    cameras at once until none gains or ``time_limit`` (:meth:`GridMoves.improve`).
 
     For each pair of cameras, the ``top`` candidates of the first (ranked with the
     second at its current candidate) are tried against every candidate of the
     second; moves that break the budget or a conflict are skipped. The result is
     never worse than ``selection``.
     """
-    sel = np.array(selection, dtype=np.int64)
-    t_end = time.perf_counter() + time_limit
-    a, w = inst.coverage, inst.weights
-    n_c, n_k = inst.n_cameras, inst.n_candidates
-    cost = inst.motion_cost
-    budget = np.inf if inst.budget is None else inst.budget + 1e-9
-    conf = {(i, t): inst.conflict_matrix(i, t) for i in range(n_c) for t in range(n_c)
-            if t != i} if inst.has_conflicts else {}
-
-    def value(sums):
-        return (sums >= 2.0 - 1e-9) @ w if inst.semantics == "binary" \
-            else np.minimum(1.0, 0.5 * sums) @ w
-
-    def allowed(i, sel_, skip=()):
-        ok = np.ones(n_k, dtype=bool)
-        for t in range(n_c):
-            if t != i and t not in skip and (i, t) in conf:
-                ok &= ~conf[(i, t)][:, sel_[t]]
-        return ok
-
-    cur = float(value(a[np.arange(n_c), sel].sum(axis=0)))
-    improved = True
-    while improved and time.perf_counter() < t_end:
-        improved = False
-        sums = a[np.arange(n_c), sel].sum(axis=0)
-        spent = float(cost[np.arange(n_c), sel].sum())
-        best = (cur + 1e-12 * max(1.0, abs(cur)), None)
-        for i in range(n_c):
-            for i2 in range(i + 1, n_c):
-                if time.perf_counter() >= t_end:
-                    break
-                rest = sums - a[i, sel[i]] - a[i2, sel[i2]]
-                left = budget - (spent - cost[i, sel[i]] - cost[i2, sel[i2]])
-                ok1 = allowed(i, sel, skip=(i2,)) & (cost[i] <= left)
-                single = np.where(ok1, value(rest + a[i2, sel[i2]] + a[i]), -np.inf)
-                for k in np.argsort(-single, kind="stable")[:top]:
-                    if not np.isfinite(single[k]):
-                        break
-                    trial = sel.copy()
-                    trial[i] = k
-                    ok2 = allowed(i2, trial) & (cost[i2] <= left - cost[i, k])
-                    if not ok2.any():
-                        continue
-                    vals = np.where(ok2, value(rest[None, :] + a[i, k][None, :] + a[i2]),
-                                    -np.inf)
-                    k2 = int(np.argmax(vals))
-                    if vals[k2] > best[0]:
-                        best = (float(vals[k2]), (i, int(k), i2, k2))
-        if best[1] is not None:
-            i, k, i2, k2 = best[1]
-            sel[i], sel[i2] = k, k2
-            cur = best[0]
-            improved = True
-    return sel
+    return GridMoves(inst).improve(selection, time_limit=time_limit, top=top)
 
 
 def _polish(scene, frame, start, poses, budget, slv, config, max_iter, time_limit, seed, log):
@@ -220,7 +291,8 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
                      global_solver="bnb", global_time_limit: float | None = 60.0,
                      solver="bnb", polish: bool = True, max_iter: int = 200, config=None,
                      time_limit: float | None = None, seed: int | None = None,
-                     pair_time: float = 10.0,
+                     pair_time: float = 10.0, restarts: int = 4, keep: int = 3,
+                     polish_start: bool = True,
                      log: Callable[[str], None] | None = None) -> GlobalGoalResult:
     """Global goal poses for ``frame``: exact on the global instance, then polished.
 
@@ -244,8 +316,17 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     max_iter, config, time_limit, seed
         Of the polish, as in :func:`coverage_opt.goal.find_goal_poses`.
     pair_time : float
-        Seconds of :func:`pair_moves` on the global instance when the exact stage
-        stopped at its time limit (0: none).
+        Seconds of single and pair moves (:class:`GridMoves`) for each grid selection
+        that is not a proven optimum (0: none).
+    restarts : int
+        Seeded greedy starts on the global instance (:meth:`GridMoves.construct`,
+        drawn from ``seed``), each improved by moves, beside the exact stage's
+        selection; unused when the exact stage proves its optimum.
+    keep : int
+        The best distinct grid selections polished (>= 1).
+    polish_start : bool
+        Also polish from the start poses (the local iteration within the budget), so
+        the result is never below the local goal reached from the start.
     log : callable, optional
         One line per stage and polish iteration.
 
@@ -259,7 +340,8 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     >>> from problems.global_instance import GlobalConfig
     >>> scene = make_scene(frames=300, points=300)
     >>> res = find_global_goal(scene, 299, global_config=GlobalConfig(position_step=100),
-    ...                        global_time_limit=2, pair_time=1, solver="greedy")
+    ...                        global_time_limit=2, pair_time=1, restarts=1, keep=1,
+    ...                        solver="greedy")
     >>> res.search["method"], res.objective_goal >= res.global_objective - 1e-9
     ('global', True)
     """
@@ -272,6 +354,11 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) \
             or max_iter < 1:
         raise InvalidParameterError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    for name, val, low in (("restarts", restarts, 0), ("keep", keep, 1)):
+        if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < low:
+            raise InvalidParameterError(f"{name} must be an integer >= {low}, got {val!r}")
+    if not (np.isfinite(pair_time) and pair_time >= 0):
+        raise InvalidParameterError(f"pair_time must be >= 0 s, got {pair_time!r}")
     gcfg = GlobalConfig() if global_config is None else global_config
     gslv = global_solver if isinstance(global_solver, Solver) else make_solver(str(global_solver))
     pslv = solver if isinstance(solver, Solver) else make_solver(str(solver))
@@ -297,32 +384,56 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
             f"global stage: solver {gslv.name!r} found no selection (status {sol.status.value})")
     cand = np.array(inst.metadata["candidates"], dtype=float)
     n_c = cand.shape[0]
-    sel = sol.selection
     exact_obj = float(sol.objective)
     proven = sol.status.value == "optimal"
-    if not proven and pair_time > 0:
-        # an unproven incumbent may still gain from moving two cameras at once
-        sel = pair_moves(inst, sel, time_limit=pair_time)
-        if log is not None:
-            log(f"pair moves on the global instance: {exact_obj:.6g} -> "
-                f"{evaluate(inst, sel).objective:.6g}")
-    gposes = cand[np.arange(n_c), sel]
-    obj_start = pose_objective(scene, frame, start, config)
-    g_obj = pose_objective(scene, frame, gposes, config)
     if log is not None:
         state = "proven optimal" if proven else (
             f"{sol.status.value}, gap {sol.gap:.2%}" if sol.gap is not None else
             sol.status.value)
-        log(f"global stage with {gslv.name}: objective {g_obj:.6g} ({state}, "
+        log(f"global stage with {gslv.name}: objective {exact_obj:.6g} ({state}, "
             f"{sol.wall_time_s:.1f} s)")
+    # the grid selections: the exact stage's, and when it is no proven optimum, seeded
+    # greedy restarts, each improved by single and pair moves
+    t_moves = time.perf_counter()
+    pool = [np.array(sol.selection, dtype=np.int64)]
+    if not proven:
+        moves = GridMoves(inst)
+        rng = np.random.default_rng(seed)
+        pool += [s for s in (moves.construct(rng) for _ in range(restarts)) if s is not None]
+        if pair_time > 0:
+            pool = [moves.improve(s, time_limit=pair_time) for s in pool]
+        if log is not None:
+            log(f"moves on the global instance: {exact_obj:.6g} -> "
+                f"{[round(float(evaluate(inst, s).objective), 4) for s in pool]}")
+    t_moves = time.perf_counter() - t_moves
+    distinct: dict = {}
+    for s in pool:
+        ev = evaluate(inst, s)
+        if ev.feasible:
+            distinct.setdefault(tuple(int(k) for k in s), float(ev.objective))
+    ranked = sorted(distinct.items(), key=lambda kv: -kv[1])[:keep]
+    obj_start = pose_objective(scene, frame, start, config)
     trans = scene.d_m / 100.0
-    history: list = []
-    converged, best_kept = True, False
-    final, final_obj = gposes, g_obj
-    if polish:
-        final, final_obj, history, converged, best_kept = _polish(
-            scene, frame, start, gposes, float(inst.budget), pslv, config, max_iter,
-            time_limit, seed, log)
+    budget = float(inst.budget)
+    # each kept grid selection (and the start) polished; the best polished poses win
+    seeds = [("grid", cand[np.arange(n_c), np.array(k)]) for k, _ in ranked]
+    if polish and polish_start:
+        seeds.append(("start", start))
+    tried = []
+    for kind, p in seeds:
+        g_obj = pose_objective(scene, frame, p, config)
+        if polish:
+            out = _polish(scene, frame, start, p, budget, pslv, config, max_iter,
+                          time_limit, seed, log)
+        else:
+            out = (p, g_obj, [], True, False)
+        tried.append((kind, p, g_obj) + tuple(out))
+        if log is not None:
+            log(f"{kind} seed: {g_obj:.6g} -> polished {out[1]:.6g}")
+    best = max(range(len(tried)), key=lambda t: (tried[t][4], -t))
+    kind, _, _, final, final_obj, history, converged, best_kept = tried[best]
+    # the global stage's result: the best grid selection
+    gposes, g_obj = tried[0][1], tried[0][2]
     steps = unit_steps(start, final[:, None, :], trans)[:, 0]
     search = {
         "method": "global",
@@ -330,7 +441,7 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
         "candidates_per_camera": int(inst.n_candidates),
         "reserve": int(gcfg.reserve),
         "horizon": int(inst.metadata["horizon"]),
-        "budget_steps": float(inst.budget),
+        "budget_steps": budget,
         "solver": gslv.name,
         "polish_solver": pslv.name if polish else None,
         "global_status": sol.status.value,
@@ -339,7 +450,11 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
         "global_gap": sol.gap,
         "global_time_s": float(sol.wall_time_s),
         "build_time_s": float(t_build),
-        "pair_moves_time_s": float(pair_time) if not proven else 0.0,
+        "pair_moves_time_s": float(t_moves),
+        "restarts": int(restarts) if not proven else 0,
+        "kept": [{"seed": t[0], "global": float(t[2]), "polished": float(t[4])}
+                 for t in tried],
+        "chosen": kind,
         "objectives": {"start": float(obj_start), "global_solver": exact_obj,
                        "global": float(g_obj),
                        "polished": float(final_obj) if polish else None},

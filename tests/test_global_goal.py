@@ -8,6 +8,7 @@ import pytest
 from coverage_opt.cli import main
 from coverage_opt.errors import InvalidFileError, InvalidParameterError
 from coverage_opt.global_goal import (
+    GridMoves,
     find_global_goal,
     local_search_block,
     pair_moves,
@@ -16,7 +17,7 @@ from coverage_opt.global_goal import (
 )
 from coverage_opt.goal import find_goal_poses
 from coverage_opt.interpolation.base import Steps, run_interpolation, steps_to_goal
-from coverage_opt.interpolation.registry import make_interpolator
+from coverage_opt.interpolation.registry import interpolator_names, make_interpolator
 from coverage_opt.io import goal_search, load_poses, poses_from_dict, poses_to_dict, read_json
 from coverage_opt.model import Instance, evaluate
 from problems import initial_poses, make_scene
@@ -104,6 +105,13 @@ def test_global_goal_stages_and_search_block(scene, result):
     assert obj["global"] == pytest.approx(pose_objective(scene, frame, result.global_poses))
     assert obj["polished"] == pytest.approx(pose_objective(scene, frame, result.poses))
     assert obj["polished"] >= obj["global"] - 1e-9 and obj["global"] >= obj["start"]
+    # every kept grid selection and the start were polished; the best polished won
+    kept = s["kept"]
+    assert [k["seed"] for k in kept].count("start") == 1 and kept[0]["seed"] == "grid"
+    assert kept[0]["global"] == pytest.approx(obj["global"])
+    assert obj["polished"] == pytest.approx(max(k["polished"] for k in kept))
+    assert s["chosen"] in ("grid", "start")
+    assert all(k["polished"] >= k["global"] - 1e-9 for k in kept)
     # the goal stays reachable: steps within the budget, no two goals collide
     assert s["total_steps"] <= s["budget_steps"]
     assert np.array_equal(unit_steps(result.start_poses, result.poses[:, None], scene.d_m / 100)[:, 0],
@@ -126,24 +134,23 @@ def test_bad_global_options_are_refused(scene):
         find_goal_poses(scene, 10, method="nearest")
     with pytest.raises(InvalidParameterError, match="only to method='global'"):
         find_goal_poses(scene, 10, polish=False)
+    with pytest.raises(InvalidParameterError, match="restarts"):
+        find_global_goal(scene, 10, restarts=-1)
+    with pytest.raises(InvalidParameterError, match="keep"):
+        find_global_goal(scene, 10, keep=0)
     with pytest.raises(InvalidParameterError, match="reserve"):
         GlobalConfig(reserve=-1)
     with pytest.raises(InvalidParameterError, match="exceeds the horizon"):
         build_global_instance(scene, 10, initial_poses(), GlobalConfig(reserve=10_000))
 
 
-@pytest.mark.parametrize("method", ["st", "sd", "sv", "rh", "graph"])
+# every registered interpolator (the learned one is slow to run, so it is in the slow set)
+@pytest.mark.parametrize("method", [pytest.param(n, marks=pytest.mark.slow) if n == "rl"
+                                    else n for n in interpolator_names()])
 def test_every_interpolator_reaches_the_global_goal(scene, result, method):
     run = run_interpolation(make_interpolator(method), scene, result.start_poses, result.poses)
     assert run["summary"]["goal_reached"], method
     assert run["summary"]["goal_frame"] < scene.n_frames
-
-
-@pytest.mark.slow
-def test_rl_reaches_the_global_goal(scene, result):
-    pytest.importorskip("torch")
-    run = run_interpolation(make_interpolator("rl"), scene, result.start_poses, result.poses)
-    assert run["summary"]["goal_reached"]
 
 
 def test_goal_files_carry_the_search_block(result, tmp_path):
@@ -214,3 +221,35 @@ def test_pair_moves_never_lose_and_keep_the_constraints(scene):
     before, after = evaluate(inst, start), evaluate(inst, sel)
     assert after.feasible and after.conflicts == 0
     assert after.objective >= before.objective
+
+
+def test_grid_moves_restarts_are_seeded_feasible_and_never_lose(scene):
+    inst = build_global_instance(scene, scene.n_frames - 1, initial_poses(scene.wall), COARSE)
+    moves = GridMoves(inst)
+    a = moves.construct(np.random.default_rng(3))
+    b = moves.construct(np.random.default_rng(3))
+    assert a is not None and np.array_equal(a, b)
+    ev = evaluate(inst, a)
+    assert ev.feasible and ev.conflicts == 0
+    better = moves.improve(a, time_limit=5.0)
+    after = evaluate(inst, better)
+    assert after.feasible and after.conflicts == 0 and after.objective >= ev.objective
+    assert moves.objective(better) == pytest.approx(after.objective)
+    # a tight budget: every construction keeps it (or there is none)
+    tight = Instance(inst.coverage, inst.weights, inst.motion_cost, budget=30.0,
+                     conflicts=inst.conflicts)
+    for seed in range(3):
+        sel = GridMoves(tight).construct(np.random.default_rng(seed))
+        assert sel is None or evaluate(tight, sel).feasible
+
+
+def test_global_goal_is_seeded(scene):
+    kw = dict(global_config=COARSE, global_time_limit=1.0, solver="greedy", pair_time=2.0,
+              restarts=2, keep=2, polish_start=False, seed=5)
+    one = find_global_goal(scene, scene.n_frames - 1, **kw)
+    # the exact stage may stop at a different node under its clock; the restarts and
+    # moves from the same seed agree whenever it hands back the same selection
+    two = find_global_goal(scene, scene.n_frames - 1, **kw)
+    if one.search["objectives"]["global_solver"] == two.search["objectives"]["global_solver"]:
+        assert np.allclose(one.poses, two.poses)
+    assert [k["seed"] for k in one.search["kept"]] == ["grid"] * len(one.search["kept"])
