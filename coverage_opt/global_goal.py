@@ -32,7 +32,7 @@ import numpy as np
 
 from coverage_opt.errors import InfeasibleError, InvalidParameterError
 from coverage_opt.goal import GoalResult, iterate_goal
-from coverage_opt.model import Instance, evaluate
+from coverage_opt.model import Instance, evaluate, relative_gap
 
 __all__ = ["GlobalGoalResult", "find_global_goal", "random_start_poses", "local_search_block",
            "pose_objective", "pair_moves", "GridMoves"]
@@ -320,8 +320,8 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
         that is not a proven optimum (0: none).
     restarts : int
         Seeded greedy starts on the global instance (:meth:`GridMoves.construct`,
-        drawn from ``seed``), each improved by moves, beside the exact stage's
-        selection; unused when the exact stage proves its optimum.
+        drawn from ``seed``, 0 when None), each improved by moves, beside the exact
+        stage's selection; unused when the exact stage proves its optimum.
     keep : int
         The best distinct grid selections polished (>= 1).
     polish_start : bool
@@ -398,7 +398,7 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     pool = [np.array(sol.selection, dtype=np.int64)]
     if not proven:
         moves = GridMoves(inst)
-        rng = np.random.default_rng(seed)
+        rng = np.random.default_rng(0 if seed is None else seed)
         pool += [s for s in (moves.construct(rng) for _ in range(restarts)) if s is not None]
         if pair_time > 0:
             pool = [moves.improve(s, time_limit=pair_time) for s in pool]
@@ -435,6 +435,15 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     # the global stage's result: the best grid selection
     gposes, g_obj = tried[0][1], tried[0][2]
     steps = unit_steps(start, final[:, None, :], trans)[:, 0]
+    # the gap of the best grid selection; a solver stopped before its first bound
+    # leaves the total weight, which bounds every selection
+    if proven:
+        bound, bound_source = float(sol.bound), "solver"
+    elif sol.bound is not None and float(sol.bound) <= float(inst.weights.sum()):
+        bound, bound_source = float(sol.bound), "solver"
+    else:
+        bound, bound_source = float(inst.weights.sum()), "total weight"
+    gap = relative_gap(bound, ranked[0][1]) if ranked else sol.gap
     search = {
         "method": "global",
         "densities": gcfg.densities(),
@@ -446,8 +455,9 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
         "polish_solver": pslv.name if polish else None,
         "global_status": sol.status.value,
         "proven_optimal": bool(proven),
-        "global_bound": sol.bound,
-        "global_gap": sol.gap,
+        "global_bound": bound,
+        "global_bound_source": bound_source,
+        "global_gap": gap,
         "global_time_s": float(sol.wall_time_s),
         "build_time_s": float(t_build),
         "pair_moves_time_s": float(t_moves),

@@ -33,6 +33,8 @@ def main() -> None:
     ap.add_argument("--symmetry", action="store_true", help="add the exchange conflicts")
     ap.add_argument("--frame", type=int, default=561)
     ap.add_argument("--solvers", default="bnb,milp-highs,cpsat,exhaustive")
+    ap.add_argument("--moves-time", type=float, default=10.0,
+                    help="seconds of moves per start for the heuristic row (0: none)")
     args = ap.parse_args()
 
     scene = make_scene(seed=0)
@@ -69,7 +71,26 @@ def main() -> None:
         if sol.objective is not None and (best is None or sol.objective > best[1]):
             best = (name, sol.objective)
     if best is not None:
-        print(f"best objective: {best[1]:.4f} ({best[0]})")
+        print(f"best objective of the exact solvers: {best[1]:.4f} ({best[0]})")
+    # for scale: the restarts and moves of the global goal's search (a heuristic) and
+    # the total weight, which bounds every selection
+    if args.moves_time > 0:
+        import numpy as np
+
+        from coverage_opt.global_goal import GridMoves
+        from coverage_opt.model import evaluate, relative_gap
+
+        t = time.perf_counter()
+        moves = GridMoves(inst)
+        rng = np.random.default_rng(0)
+        pool = [np.zeros(inst.n_cameras, dtype=np.int64)]
+        pool += [s for s in (moves.construct(rng) for _ in range(4)) if s is not None]
+        objs = [evaluate(inst, moves.improve(s, time_limit=args.moves_time)).objective
+                for s in pool]
+        total = float(inst.weights.sum())
+        print(f"moves from stay and 4 seeded restarts (heuristic): best {max(objs):.4f} "
+              f"({time.perf_counter() - t:.1f} s); total weight {total:.4f}, gap "
+              f"{relative_gap(total, max(objs)):.2%} (load {os.getloadavg()[0]:.2f})")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,8 @@
    paper's Table 1, with the objective at start and at goal.
 4. Derive the global goal of the same frame (every camera chooses among a grid of
    wall poses it can reach within the horizon, solved by ``bnb`` under
-   ``--global-time-limit``, then polished by the local iteration), write it to
+   ``--global-time-limit``; the best grid selections of ``--restarts`` seeded
+   restarts and the start then polished by the local iteration), write it to
    ``out/global_goal_poses.json`` and show it in the table beside the local goal.
 
 Run: ``python examples/demo.py [--out-dir out] [--solver hybrid]`` (well under a
@@ -59,6 +60,10 @@ def main(argv=None) -> int:
     ap.add_argument("--solver", default="hybrid", help="solver of the goal iteration")
     ap.add_argument("--max-iter", type=int, default=200)
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--restarts", type=int, default=2,
+                    help="seeded restarts of the global grid search (default 2)")
+    ap.add_argument("--keep", type=int, default=2,
+                    help="grid selections polished (default 2)")
     ap.add_argument("--global-time-limit", type=float, default=15.0,
                     help="seconds for the exact stage of the global goal (default 15)")
     args = ap.parse_args(argv)
@@ -109,7 +114,8 @@ def main(argv=None) -> int:
     from coverage_opt.global_goal import find_global_goal
 
     glob = find_global_goal(scene, frame, start, global_time_limit=args.global_time_limit,
-                            solver=args.solver, max_iter=args.max_iter)
+                            solver=args.solver, max_iter=args.max_iter,
+                            restarts=args.restarts, keep=args.keep, seed=0)
     gpath = out_dir / "global_goal_poses.json"
     save_poses(glob.poses, gpath, frame=glob.frame, solver=glob.solver,
                objective=glob.objective_goal, extra=glob.summary())
@@ -128,8 +134,9 @@ def main(argv=None) -> int:
     print(f"objective on frame {frame}: start {res.objective_start:.4f}, goal "
           f"{res.objective_goal:.4f} ({gain:+.1%})")
     obj = srch["objectives"]
-    print(f"global goal: exact stage {obj['global']:.4f}, polished {obj['polished']:.4f} "
-          f"({obj['polished'] / res.objective_goal - 1:+.1%} over the local goal)")
+    print(f"global goal: exact stage {obj['global_solver']:.4f}, best grid selection "
+          f"{obj['global']:.4f}, polished {obj['polished']:.4f} (from the {srch['chosen']} "
+          f"seed; {obj['polished'] / res.objective_goal - 1:+.1%} over the local goal)")
     print(f"total {time.perf_counter() - t0:.1f} s")
     return 0
 

@@ -116,7 +116,7 @@ def main() -> None:
                    "polished": final, "vs_given": final / loc["given"] - 1,
                    "vs_best": final / best_local - 1, "proven": s["proven_optimal"],
                    "gap": s["global_gap"], "total_steps": s["total_steps"],
-                   "budget_steps": s["budget_steps"], "time_s": time.perf_counter() - t0,
+                   "budget_steps": s["budget_steps"], "kept": s["kept"], "time_s": time.perf_counter() - t0,
                    "load": os.getloadavg()[0]}
             rows.append(row)
             gap = "-" if row["gap"] is None else f"{row['gap']:.1%}"

@@ -66,6 +66,10 @@ def add_global_args(p) -> None:
                    help="spacing of the orientation offsets (default 0.25 rad)")
     g.add_argument("--reserve", type=nonneg_int, default=60, metavar="FRAMES",
                    help="frames kept back from the horizon for detours (default 60)")
+    g.add_argument("--restarts", type=nonneg_int, default=4, metavar="N",
+                   help="seeded greedy restarts of the grid search (default 4)")
+    g.add_argument("--keep", type=positive_int, default=3, metavar="N",
+                   help="best grid selections polished (default 3)")
     g.add_argument("--no-polish", action="store_true",
                    help="keep the global stage's poses as they are")
 
@@ -123,7 +127,8 @@ def _cmd_global(args, scene, poses, solver, log) -> int:
     res = find_global_goal(scene, args.frame, poses, global_config=gcfg,
                            global_solver=gsolver, global_time_limit=args.global_time_limit,
                            solver=solver, polish=not args.no_polish, max_iter=args.max_iter,
-                           time_limit=args.time_limit, seed=args.seed, log=log)
+                           time_limit=args.time_limit, seed=args.seed,
+                           restarts=args.restarts, keep=args.keep, log=log)
     data = poses_to_dict(res.poses, frame=res.frame, solver=res.solver,
                          objective=res.objective_goal, extra=res.summary())
     emit_json(data, args.output)
