@@ -276,6 +276,23 @@ def pair_moves(inst: Instance, selection, *, time_limit: float = 10.0, top: int 
     return GridMoves(inst).improve(selection, time_limit=time_limit, top=top)
 
 
+def _refine(scene, frame, start, poses, gcfg, levels, move_time):
+    """``poses`` moved by single and pair moves on ever finer instances around them."""
+    from problems.global_instance import refined_instance
+
+    p = np.array(poses, dtype=float)
+    obj = None
+    for lev in range(1, levels + 1):
+        inst = refined_instance(scene, frame, start, p, gcfg.position_step / 2**lev,
+                                gcfg.rot_spacing / 2**lev, gcfg)
+        zero = np.zeros(inst.n_cameras, dtype=np.int64)
+        sel = GridMoves(inst).improve(zero, time_limit=move_time) if move_time > 0 else zero
+        cand = np.array(inst.metadata["candidates"], dtype=float)
+        p = cand[np.arange(inst.n_cameras), sel]
+        obj = float(evaluate(inst, sel).objective)
+    return p, (pose_objective(scene, frame, p) if obj is None else obj)
+
+
 def _polish(scene, frame, start, poses, budget, slv, config, max_iter, time_limit, seed, log):
     """The local iteration from ``poses`` within the step budget (see the module)."""
     trans = scene.d_m / 100.0
@@ -292,7 +309,7 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
                      solver="bnb", polish: bool = True, max_iter: int = 200, config=None,
                      time_limit: float | None = None, seed: int | None = None,
                      pair_time: float = 10.0, restarts: int = 4, keep: int = 3,
-                     polish_start: bool = True,
+                     polish_start: bool = True, refine: int = 2,
                      log: Callable[[str], None] | None = None) -> GlobalGoalResult:
     """Global goal poses for ``frame``: exact on the global instance, then polished.
 
@@ -324,6 +341,12 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
         stage's selection; unused when the exact stage proves its optimum.
     keep : int
         The best distinct grid selections polished (>= 1).
+    refine : int
+        Levels of refinement of each kept grid selection before its polish (0: none):
+        level ``l`` moves the cameras by single and pair moves among the poses
+        ``position_step / 2**l`` mm and ``rot_spacing / 2**l`` rad away
+        (:func:`problems.global_instance.refined_instance`), within the budget and
+        the conflicts.
     polish_start : bool
         Also polish from the start poses (the local iteration within the budget), so
         the result is never below the local goal reached from the start.
@@ -354,7 +377,7 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) \
             or max_iter < 1:
         raise InvalidParameterError(f"max_iter must be an integer >= 1, got {max_iter!r}")
-    for name, val, low in (("restarts", restarts, 0), ("keep", keep, 1)):
+    for name, val, low in (("restarts", restarts, 0), ("keep", keep, 1), ("refine", refine, 0)):
         if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < low:
             raise InvalidParameterError(f"{name} must be an integer >= {low}, got {val!r}")
     if not (np.isfinite(pair_time) and pair_time >= 0):
@@ -422,18 +445,21 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     tried = []
     for kind, p in seeds:
         g_obj = pose_objective(scene, frame, p, config)
+        r_obj = g_obj
+        if kind == "grid" and refine and not proven:
+            p, r_obj = _refine(scene, frame, start, p, gcfg, refine, pair_time)
         if polish:
             out = _polish(scene, frame, start, p, budget, pslv, config, max_iter,
                           time_limit, seed, log)
         else:
             out = (p, g_obj, [], True, False)
-        tried.append((kind, p, g_obj) + tuple(out))
+        tried.append((kind, p, g_obj) + tuple(out) + (r_obj,))
         if log is not None:
-            log(f"{kind} seed: {g_obj:.6g} -> polished {out[1]:.6g}")
+            log(f"{kind} seed: {g_obj:.6g} -> refined {r_obj:.6g} -> polished {out[1]:.6g}")
     best = max(range(len(tried)), key=lambda t: (tried[t][4], -t))
-    kind, _, _, final, final_obj, history, converged, best_kept = tried[best]
+    kind, _, _, final, final_obj, history, converged, best_kept, _ = tried[best]
     # the global stage's result: the best grid selection
-    gposes, g_obj = tried[0][1], tried[0][2]
+    gposes, g_obj = cand[np.arange(n_c), np.array(ranked[0][0])], tried[0][2]
     steps = unit_steps(start, final[:, None, :], trans)[:, 0]
     # the gap of the best grid selection; a solver stopped before its first bound
     # leaves the total weight, which bounds every selection
@@ -462,8 +488,9 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
         "build_time_s": float(t_build),
         "pair_moves_time_s": float(t_moves),
         "restarts": int(restarts) if not proven else 0,
-        "kept": [{"seed": t[0], "global": float(t[2]), "polished": float(t[4])}
-                 for t in tried],
+        "refine_levels": int(refine) if not proven else 0,
+        "kept": [{"seed": t[0], "global": float(t[2]), "refined": float(t[8]),
+                  "polished": float(t[4])} for t in tried],
         "chosen": kind,
         "objectives": {"start": float(obj_start), "global_solver": exact_obj,
                        "global": float(g_obj),

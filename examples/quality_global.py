@@ -78,6 +78,9 @@ def main() -> None:
                     help="seeded restarts of the grid search (default: find_global_goal's)")
     ap.add_argument("--keep", type=int, default=None,
                     help="grid selections polished (default: find_global_goal's)")
+    ap.add_argument("--refine", type=int, default=None,
+                    help="refinement levels of the kept grid selections (default: "
+                         "find_global_goal's)")
     ap.add_argument("--cache", help="JSON file keeping the local goals between runs")
     ap.add_argument("--locals-only", action="store_true", help="only the local goals")
     ap.add_argument("--json", help="write the rows here")
@@ -89,7 +92,8 @@ def main() -> None:
     cache_path = Path(args.cache) if args.cache else None
     cache = json.loads(cache_path.read_text()) if cache_path and cache_path.is_file() else {}
     opts = {k: v for k, v in (("global_time_limit", args.global_time_limit),
-                              ("restarts", args.restarts), ("keep", args.keep))
+                              ("restarts", args.restarts), ("keep", args.keep),
+                              ("refine", args.refine))
             if v is not None}
     rows = []
     print(f"{'scene':<30} {'start':>7} {'local':>7} {'best loc':>8} {'global':>7} "

@@ -39,7 +39,8 @@ from coverage_opt.scoring import coverage_matrix, tool_weights
 from problems.instances import check_poses
 from problems.scene import Scene
 
-__all__ = ["GlobalConfig", "global_candidates", "build_global_instance", "unit_steps",
+__all__ = ["GlobalConfig", "global_candidates", "build_global_instance", "refined_instance",
+           "unit_steps",
            "aim_rotation", "lattice_reachable"]
 
 
@@ -300,3 +301,63 @@ def _conflicts(cand: np.ndarray, d_col: float) -> np.ndarray:
             if k.size:
                 out.append(np.column_stack([np.full(k.size, i), k, np.full(k.size, i2), k2]))
     return np.concatenate(out) if out else np.zeros((0, 4), dtype=np.int64)
+
+
+def refined_instance(scene: Scene, frame: int, start_poses, poses, position_step: float,
+                     rot_step: float, config: GlobalConfig = GlobalConfig()) -> Instance:
+    """A finer instance around ``poses (N_C, 5)``: each camera's candidates are its pose
+    (candidate 0) and the poses ``position_step`` mm and ``rot_step`` rad away in x, y,
+    Q_X and Q_Y (3**4 - 1 offsets), with the motion cost, budget, reachability and
+    conflicts of :func:`build_global_instance` (steps counted from ``start_poses``).
+    Candidates that leave the footprint, that the step lattice cannot reach or that
+    no budget affords are copies of candidate 0.
+
+    Examples
+    --------
+    >>> from problems import make_scene, initial_poses
+    >>> scene = make_scene(frames=100, points=300)
+    >>> start = initial_poses()
+    >>> inst = refined_instance(scene, 99, start, start, 10.0, 0.05,
+    ...                         GlobalConfig(reserve=20))
+    >>> inst.n_candidates, inst.budget
+    (81, 80.0)
+    """
+    t = scene.check_frame(frame)
+    wall = scene.wall
+    off = float(scene.wall_offset[t])
+    start = wall.place(check_poses(start_poses, wall.bound, "start poses"), off)
+    base = wall.place(check_poses(poses, wall.bound, "poses"), off)
+    n_c = start.shape[0]
+    horizon = scene.n_frames if config.horizon is None else int(config.horizon)
+    budget = float(horizon - config.reserve)
+    if budget < 0:
+        raise InvalidParameterError(
+            f"reserve {config.reserve} exceeds the horizon of {horizon} frames")
+    trans = scene.d_m / 100.0
+    steps = np.array([-1.0, 0.0, 1.0])
+    g = np.stack(np.meshgrid(steps, steps, steps, steps, indexing="ij"), -1).reshape(-1, 4)
+    g = g[np.argsort(np.abs(g).sum(axis=1), kind="stable")]        # the pose itself first
+    off4 = g * np.array([position_step, position_step, rot_step, rot_step])
+    cand = np.repeat(base[:, None, :], g.shape[0], axis=1)
+    cand[:, :, [0, 1, 3, 4]] += off4[None]
+    x, y = cand[..., 0], cand[..., 1]
+    inside = (np.abs(x) <= wall.bound) & (np.abs(y) <= wall.bound) & \
+        (x**2 + y**2 < wall.radius**2 - 1.0)
+    cand[~inside] = base[np.nonzero(~inside)[0]]
+    cand = wall.place(cand.reshape(-1, 5), off).reshape(cand.shape)
+    ok = (unit_steps(start, cand, trans) <= budget) & lattice_reachable(start, cand, trans, wall)
+    ok[:, 0] = True
+    cand[~ok] = base[np.nonzero(~ok)[0]]
+    fr = scene.frame(t)
+    flat = cand.reshape(-1, 5)
+    axis = optical_axis(flat[:, 3], flat[:, 4])
+    a = np.clip(coverage_matrix(flat[:, :3], axis, fr["points"], fr["normals"], config.camera),
+                0.0, 1.0).reshape(n_c, g.shape[0], -1)
+    m = unit_steps(start, cand, trans).astype(float)
+    w = tool_weights(fr["points"], fr["tool_tip"], config.eps)
+    meta = {"kind": "global-refined", "scene": scene.name, "frame": int(t),
+            "poses": start.tolist(), "candidates": cand.tolist(), "horizon": horizon,
+            "step_mm": trans, "position_step": float(position_step),
+            "rot_step": float(rot_step)}
+    return Instance(a, w, m, budget=budget, semantics=config.semantics, metadata=meta,
+                    conflicts=_conflicts(cand, config.camera.d_col))

@@ -25,6 +25,7 @@ from problems.global_instance import (
     GlobalConfig,
     build_global_instance,
     lattice_reachable,
+    refined_instance,
     unit_steps,
 )
 from problems.scene import save_scene
@@ -253,3 +254,23 @@ def test_global_goal_is_seeded(scene):
     if one.search["objectives"]["global_solver"] == two.search["objectives"]["global_solver"]:
         assert np.allclose(one.poses, two.poses)
     assert [k["seed"] for k in one.search["kept"]] == ["grid"] * len(one.search["kept"])
+
+
+def test_refined_instance_around_poses(scene, result):
+    frame = scene.n_frames - 1
+    inst = refined_instance(scene, frame, result.start_poses, result.global_poses, 10.0, 0.05,
+                            COARSE)
+    cand = np.array(inst.metadata["candidates"])
+    start = np.array(inst.metadata["poses"])
+    assert inst.n_candidates == 81
+    assert np.allclose(cand[:, 0, [0, 1, 3, 4]], result.global_poses[:, [0, 1, 3, 4]])
+    trans = scene.d_m / 100
+    assert np.array_equal(unit_steps(start, cand, trans), inst.motion_cost)
+    assert lattice_reachable(start, cand, trans, scene.wall).all()
+    assert inst.motion_cost.max() <= inst.budget
+    d = np.linalg.norm(cand[0][:, None, :3] - cand[1][None, :, :3], axis=2)
+    assert np.array_equal(inst.conflict_matrix(0, 1), d < COARSE.camera.d_col)
+    # the poses themselves are a feasible selection with the global poses' objective
+    ev = evaluate(inst, np.zeros(inst.n_cameras, dtype=np.int64))
+    assert ev.feasible
+    assert ev.objective == pytest.approx(pose_objective(scene, frame, result.global_poses))
