@@ -9,13 +9,19 @@ first local optimum around its start. Here, on frame F:
    budget the horizon minus a reserve (one action per frame for all cameras
    together, so their steps share the frames), and candidates closer than ``d_col``
    conflict. An exact solver that handles conflicts (``bnb`` by default) solves it;
-   the result says whether the optimum is proven, or its gap at the time limit; an
-   unproven incumbent is then improved by moves of one or two cameras at once
-   (:func:`pair_moves`, a few seconds);
-2. **polish**: the local iteration at the default lattice from the global poses,
-   with each iteration's candidates restricted so that the steps from the start still
-   fit the budget (a candidate that would take a camera past its share of the slack
-   is replaced by a copy of stay).
+   the result says whether the optimum is proven, or its gap at the time limit;
+2. **grid search** (when the optimum is not proven): seeded greedy restarts beside
+   the solver's selection, each improved by moves of one or two cameras at once
+   (:class:`GridMoves`); the best distinct selections are kept;
+3. **refinement**: each kept selection moves by single and pair moves among poses
+   half, then a quarter of the grid's spacing away
+   (:func:`problems.global_instance.refined_instance`), within the budget and the
+   conflicts;
+4. **polish**: the local iteration at the default lattice from each refined
+   selection and from the start, with each iteration's candidates restricted so
+   that the steps from the start still fit the budget (a candidate that would take
+   a camera past its share of the slack is replaced by a copy of stay); the best
+   polished poses are the goal.
 
 The objective of each stage is that of its poses on frame F (the all-stay objective
 of the instance built there), so the stages compare directly with the local goal.
@@ -342,7 +348,8 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     keep : int
         The best distinct grid selections polished (>= 1).
     refine : int
-        Levels of refinement of each kept grid selection before its polish (0: none):
+        Levels of refinement of each kept grid selection before its polish (0: none;
+        none without the polish):
         level ``l`` moves the cameras by single and pair moves among the poses
         ``position_step / 2**l`` mm and ``rot_spacing / 2**l`` rad away
         (:func:`problems.global_instance.refined_instance`), within the budget and
@@ -446,7 +453,7 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     for kind, p in seeds:
         g_obj = pose_objective(scene, frame, p, config)
         r_obj = g_obj
-        if kind == "grid" and refine and not proven:
+        if kind == "grid" and refine and polish:
             p, r_obj = _refine(scene, frame, start, p, gcfg, refine, pair_time)
         if polish:
             out = _polish(scene, frame, start, p, budget, pslv, config, max_iter,
@@ -488,7 +495,7 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
         "build_time_s": float(t_build),
         "pair_moves_time_s": float(t_moves),
         "restarts": int(restarts) if not proven else 0,
-        "refine_levels": int(refine) if not proven else 0,
+        "refine_levels": int(refine),
         "kept": [{"seed": t[0], "global": float(t[2]), "refined": float(t[8]),
                   "polished": float(t[4])} for t in tried],
         "chosen": kind,
