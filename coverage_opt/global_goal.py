@@ -315,7 +315,7 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
                      solver="bnb", polish: bool = True, max_iter: int = 200, config=None,
                      time_limit: float | None = None, seed: int | None = None,
                      pair_time: float = 10.0, restarts: int = 4, keep: int = 3,
-                     polish_start: bool = True, refine: int = 2,
+                     polish_start: bool = True, refine: int = 3,
                      log: Callable[[str], None] | None = None) -> GlobalGoalResult:
     """Global goal poses for ``frame``: exact on the global instance, then polished.
 

@@ -70,6 +70,8 @@ def add_global_args(p) -> None:
                    help="seeded greedy restarts of the grid search (default 4)")
     g.add_argument("--keep", type=positive_int, default=3, metavar="N",
                    help="best grid selections polished (default 3)")
+    g.add_argument("--refine", type=nonneg_int, default=3, metavar="N",
+                   help="refinement levels of each kept grid selection (default 3)")
     g.add_argument("--no-polish", action="store_true",
                    help="keep the global stage's poses as they are")
 
@@ -128,7 +130,8 @@ def _cmd_global(args, scene, poses, solver, log) -> int:
                            global_solver=gsolver, global_time_limit=args.global_time_limit,
                            solver=solver, polish=not args.no_polish, max_iter=args.max_iter,
                            time_limit=args.time_limit, seed=args.seed,
-                           restarts=args.restarts, keep=args.keep, log=log)
+                           restarts=args.restarts, keep=args.keep, refine=args.refine,
+                           log=log)
     data = poses_to_dict(res.poses, frame=res.frame, solver=res.solver,
                          objective=res.objective_goal, extra=res.summary())
     emit_json(data, args.output)
