@@ -13,8 +13,8 @@
    restarts and the start then polished by the local iteration), write it to
    ``out/global_goal_poses.json`` and show it in the table beside the local goal.
 
-Run: ``python examples/demo.py [--out-dir out] [--solver hybrid]`` (well under a
-minute on 2 cores).
+Run: ``python examples/demo.py [--out-dir out] [--solver hybrid]`` (a few minutes on
+2 cores, most of it the global goal's search).
 """
 
 from __future__ import annotations
