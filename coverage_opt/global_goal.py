@@ -9,13 +9,19 @@ first local optimum around its start. Here, on frame F:
    budget the horizon minus a reserve (one action per frame for all cameras
    together, so their steps share the frames), and candidates closer than ``d_col``
    conflict. An exact solver that handles conflicts (``bnb`` by default) solves it;
-   the result says whether the optimum is proven, or its gap at the time limit; an
-   unproven incumbent is then improved by moves of one or two cameras at once
-   (:func:`pair_moves`, a few seconds);
-2. **polish**: the local iteration at the default lattice from the global poses,
-   with each iteration's candidates restricted so that the steps from the start still
-   fit the budget (a candidate that would take a camera past its share of the slack
-   is replaced by a copy of stay).
+   the result says whether the optimum is proven, or its gap at the time limit;
+2. **grid search** (when the optimum is not proven): seeded greedy restarts beside
+   the solver's selection, each improved by moves of one or two cameras at once
+   (:class:`GridMoves`); the best distinct selections are kept;
+3. **refinement**: each kept selection moves by single and pair moves among poses
+   half, then a quarter of the grid's spacing away
+   (:func:`problems.global_instance.refined_instance`), within the budget and the
+   conflicts;
+4. **polish**: the local iteration at the default lattice from each refined
+   selection and from the start, with each iteration's candidates restricted so
+   that the steps from the start still fit the budget (a candidate that would take
+   a camera past its share of the slack is replaced by a copy of stay); the best
+   polished poses are the goal.
 
 The objective of each stage is that of its poses on frame F (the all-stay objective
 of the instance built there), so the stages compare directly with the local goal.
@@ -31,12 +37,11 @@ from typing import Any
 import numpy as np
 
 from coverage_opt.errors import InfeasibleError, InvalidParameterError
-from coverage_opt.goal import GoalIteration, GoalResult, _resolve_collisions
-from coverage_opt.model import Instance, evaluate
-from coverage_opt.scoring import motion_terms
+from coverage_opt.goal import GoalResult, iterate_goal
+from coverage_opt.model import Instance, evaluate, relative_gap
 
 __all__ = ["GlobalGoalResult", "find_global_goal", "random_start_poses", "local_search_block",
-           "pose_objective", "pair_moves"]
+           "pose_objective", "pair_moves", "GridMoves"]
 
 
 @dataclass
@@ -141,126 +146,176 @@ def _restricted(inst: Instance, start, current, budget: float, trans: float, wal
                     metadata=meta)
 
 
+class GridMoves:
+    """Moves on a selection of an instance with conflicts and a budget.
+
+    Every move keeps the budget and breaks no conflict, and is taken only when it
+    gains, so a selection never gets worse. :meth:`improve` alternates the best
+    single-camera move (cheap) until none gains with one round of the best move of
+    two cameras at once; :meth:`construct` draws a seeded greedy start.
+    """
+
+    def __init__(self, inst: Instance):
+        self.inst = inst
+        self.a, self.w = inst.coverage, inst.weights
+        self.n_c, self.n_k = inst.n_cameras, inst.n_candidates
+        self.cost = inst.motion_cost
+        self.budget = np.inf if inst.budget is None else inst.budget + 1e-9
+        self.conf = {(i, t): inst.conflict_matrix(i, t) for i in range(self.n_c)
+                     for t in range(self.n_c) if t != i} if inst.has_conflicts else {}
+        self.binary = inst.semantics == "binary"
+
+    def value(self, sums):
+        if self.binary:
+            return (sums >= 2.0 - 1e-9) @ self.w
+        return np.minimum(1.0, 0.5 * sums) @ self.w
+
+    def objective(self, sel) -> float:
+        return float(self.value(self.a[np.arange(self.n_c), sel].sum(axis=0)))
+
+    def allowed(self, sel, i, skip=(), placed=None):
+        """Candidates of ``i`` that conflict with none of the other cameras' choices
+        (``placed``: only those cameras; ``skip``: not those)."""
+        ok = np.ones(self.n_k, dtype=bool)
+        cams = range(self.n_c) if placed is None else placed
+        for t in cams:
+            if t != i and t not in skip and (i, t) in self.conf:
+                ok &= ~self.conf[(i, t)][:, sel[t]]
+        return ok
+
+    def _single(self, sel, cur):
+        """Best single-camera moves until none gains."""
+        while True:
+            sums = self.a[np.arange(self.n_c), sel].sum(axis=0)
+            spent = float(self.cost[np.arange(self.n_c), sel].sum())
+            best = (cur + 1e-12 * max(1.0, abs(cur)), None)
+            for i in range(self.n_c):
+                left = self.budget - (spent - self.cost[i, sel[i]])
+                ok = self.allowed(sel, i) & (self.cost[i] <= left)
+                vals = np.where(ok, self.value(sums - self.a[i, sel[i]] + self.a[i]), -np.inf)
+                k = int(np.argmax(vals))
+                if vals[k] > best[0]:
+                    best = (float(vals[k]), (i, k))
+            if best[1] is None:
+                return sel, cur
+            sel[best[1][0]] = best[1][1]
+            cur = best[0]
+
+    def _pair_round(self, sel, cur, t_end, top):
+        """The best move of two cameras at once (None when none gains)."""
+        a, cost = self.a, self.cost
+        sums = a[np.arange(self.n_c), sel].sum(axis=0)
+        spent = float(cost[np.arange(self.n_c), sel].sum())
+        best = (cur + 1e-12 * max(1.0, abs(cur)), None)
+        for i in range(self.n_c):
+            for i2 in range(i + 1, self.n_c):
+                if time.perf_counter() >= t_end:
+                    return best
+                rest = sums - a[i, sel[i]] - a[i2, sel[i2]]
+                left = self.budget - (spent - cost[i, sel[i]] - cost[i2, sel[i2]])
+                ok1 = self.allowed(sel, i, skip=(i2,)) & (cost[i] <= left)
+                single = np.where(ok1, self.value(rest + a[i2, sel[i2]] + a[i]), -np.inf)
+                for k in np.argsort(-single, kind="stable")[:top]:
+                    if not np.isfinite(single[k]):
+                        break
+                    trial = sel.copy()
+                    trial[i] = k
+                    ok2 = self.allowed(trial, i2) & (cost[i2] <= left - cost[i, k])
+                    if not ok2.any():
+                        continue
+                    vals = np.where(ok2, self.value(rest[None, :] + a[i, k][None, :] + a[i2]),
+                                    -np.inf)
+                    k2 = int(np.argmax(vals))
+                    if vals[k2] > best[0]:
+                        best = (float(vals[k2]), (i, int(k), i2, k2))
+        return best
+
+    def improve(self, selection, *, time_limit: float = 10.0, top: int = 24):
+        """``selection`` improved by single and pair moves until none gains or
+        ``time_limit`` seconds; never worse than ``selection``."""
+        sel = np.array(selection, dtype=np.int64)
+        t_end = time.perf_counter() + time_limit
+        cur = self.objective(sel)
+        while time.perf_counter() < t_end:
+            sel, cur = self._single(sel, cur)
+            gain, move = self._pair_round(sel, cur, t_end, top)
+            if move is None:
+                break
+            i, k, i2, k2 = move
+            sel[i], sel[i2] = k, k2
+            cur = gain
+        return sel
+
+    def construct(self, rng, *, choose_among: int = 5):
+        """A seeded greedy start: cameras in random order, each taking one of its
+        ``choose_among`` best candidates (by the soft value, since one camera alone
+        covers nothing in the binary sense) among those that conflict with none of
+        the cameras placed so far and keep the budget; None if some camera has none."""
+        sel = np.zeros(self.n_c, dtype=np.int64)
+        placed: list = []
+        sums = np.zeros(self.a.shape[2])
+        spent = 0.0
+        for i in rng.permutation(self.n_c):
+            ok = self.allowed(sel, int(i), placed=placed) & (self.cost[i] <= self.budget - spent)
+            if not ok.any():
+                return None
+            vals = np.where(ok, np.minimum(1.0, 0.5 * (sums + self.a[i])) @ self.w, -np.inf)
+            order = np.argsort(-vals, kind="stable")
+            top = order[:min(choose_among, int(ok.sum()))]
+            k = int(rng.choice(top))
+            sel[i] = k
+            placed.append(int(i))
+            sums = sums + self.a[i, k]
+            spent += float(self.cost[i, k])
+        return sel
+
+
 def pair_moves(inst: Instance, selection, *, time_limit: float = 10.0, top: int = 24):
     """Improve a feasible selection of an instance with conflicts by moves of one or two
-    cameras at once (the best move each round) until none gains or ``time_limit``.
+    cameras at once until none gains or ``time_limit`` (:meth:`GridMoves.improve`).
 
     For each pair of cameras, the ``top`` candidates of the first (ranked with the
     second at its current candidate) are tried against every candidate of the
     second; moves that break the budget or a conflict are skipped. The result is
     never worse than ``selection``.
     """
-    sel = np.array(selection, dtype=np.int64)
-    t_end = time.perf_counter() + time_limit
-    a, w = inst.coverage, inst.weights
-    n_c, n_k = inst.n_cameras, inst.n_candidates
-    cost = inst.motion_cost
-    budget = np.inf if inst.budget is None else inst.budget + 1e-9
-    conf = {(i, t): inst.conflict_matrix(i, t) for i in range(n_c) for t in range(n_c)
-            if t != i} if inst.has_conflicts else {}
+    return GridMoves(inst).improve(selection, time_limit=time_limit, top=top)
 
-    def value(sums):
-        return (sums >= 2.0 - 1e-9) @ w if inst.semantics == "binary" \
-            else np.minimum(1.0, 0.5 * sums) @ w
 
-    def allowed(i, sel_, skip=()):
-        ok = np.ones(n_k, dtype=bool)
-        for t in range(n_c):
-            if t != i and t not in skip and (i, t) in conf:
-                ok &= ~conf[(i, t)][:, sel_[t]]
-        return ok
+def _refine(scene, frame, start, poses, gcfg, levels, move_time):
+    """``poses`` moved by single and pair moves on ever finer instances around them."""
+    from problems.global_instance import refined_instance
 
-    cur = float(value(a[np.arange(n_c), sel].sum(axis=0)))
-    improved = True
-    while improved and time.perf_counter() < t_end:
-        improved = False
-        sums = a[np.arange(n_c), sel].sum(axis=0)
-        spent = float(cost[np.arange(n_c), sel].sum())
-        best = (cur + 1e-12 * max(1.0, abs(cur)), None)
-        for i in range(n_c):
-            for i2 in range(i + 1, n_c):
-                if time.perf_counter() >= t_end:
-                    break
-                rest = sums - a[i, sel[i]] - a[i2, sel[i2]]
-                left = budget - (spent - cost[i, sel[i]] - cost[i2, sel[i2]])
-                ok1 = allowed(i, sel, skip=(i2,)) & (cost[i] <= left)
-                single = np.where(ok1, value(rest + a[i2, sel[i2]] + a[i]), -np.inf)
-                for k in np.argsort(-single, kind="stable")[:top]:
-                    if not np.isfinite(single[k]):
-                        break
-                    trial = sel.copy()
-                    trial[i] = k
-                    ok2 = allowed(i2, trial) & (cost[i2] <= left - cost[i, k])
-                    if not ok2.any():
-                        continue
-                    vals = np.where(ok2, value(rest[None, :] + a[i, k][None, :] + a[i2]),
-                                    -np.inf)
-                    k2 = int(np.argmax(vals))
-                    if vals[k2] > best[0]:
-                        best = (float(vals[k2]), (i, int(k), i2, k2))
-        if best[1] is not None:
-            i, k, i2, k2 = best[1]
-            sel[i], sel[i2] = k, k2
-            cur = best[0]
-            improved = True
-    return sel
+    p = np.array(poses, dtype=float)
+    obj = None
+    for lev in range(1, levels + 1):
+        inst = refined_instance(scene, frame, start, p, gcfg.position_step / 2**lev,
+                                gcfg.rot_spacing / 2**lev, gcfg)
+        zero = np.zeros(inst.n_cameras, dtype=np.int64)
+        sel = GridMoves(inst).improve(zero, time_limit=move_time) if move_time > 0 else zero
+        cand = np.array(inst.metadata["candidates"], dtype=float)
+        p = cand[np.arange(inst.n_cameras), sel]
+        obj = float(evaluate(inst, sel).objective)
+    return p, (pose_objective(scene, frame, p) if obj is None else obj)
 
 
 def _polish(scene, frame, start, poses, budget, slv, config, max_iter, time_limit, seed, log):
     """The local iteration from ``poses`` within the step budget (see the module)."""
-    from problems.instances import build_instance
-
     trans = scene.d_m / 100.0
-    current = np.array(poses, dtype=float)
-    n_c = current.shape[0]
-    stay = np.zeros(n_c, dtype=np.int64)
-    inst = _restricted(build_instance(scene, frame, current, config=config), start, current,
-                       budget, trans, scene.wall)
-    best = (evaluate(inst, stay).objective, current.copy())
-    history: list = []
-    converged = False
-    for it in range(1, max_iter + 1):
-        if not inst.is_feasible:
-            break
-        sol = slv.solve(inst, time_limit=time_limit, seed=seed)
-        if sol.selection is None:
-            break
-        cand = np.array(inst.metadata["candidates"], dtype=float)
-        sel = _resolve_collisions(current, cand, sol.selection.copy(), config.camera.d_col)
-        ev = evaluate(inst, sel)
-        new = cand[np.arange(n_c), sel]
-        dof = [0, 1, 3, 4]
-        moved = [int(i) for i in np.flatnonzero(
-            (sel != 0) & np.any(new[:, dof] != current[:, dof], axis=1))]
-        m1, m2 = motion_terms(current, cand)
-        prev_m1, prev_m2 = m1[np.arange(n_c), sel], m2[np.arange(n_c), sel]
-        rec = GoalIteration(it, float(ev.objective), float(ev.motion_cost),
-                            [int(k) for k in sel], moved, sol.status.value,
-                            float(sol.wall_time_s))
-        history.append(rec)
-        if log is not None:
-            log(f"polish {it:3d}: objective {rec.objective:.6g}, moved "
-                f"{moved if moved else 'none'}")
-        if not moved:
-            converged = True
-            break
-        current = new
-        if rec.objective > best[0] + 1e-12 * max(1.0, abs(best[0])):
-            best = (rec.objective, current.copy())
-        inst = _restricted(build_instance(scene, frame, current, prev_m1=prev_m1,
-                                          prev_m2=prev_m2, config=config),
-                           start, current, budget, trans, scene.wall)
-    final = evaluate(inst, stay).objective
-    if best[0] > final + 1e-12 * max(1.0, abs(final)):
-        return best[1], float(best[0]), history, converged, True
-    return current, float(final), history, converged, False
+    run = iterate_goal(scene, frame, np.array(poses, dtype=float), slv, config,
+                       max_iter=max_iter, time_limit=time_limit, seed=seed, log=log,
+                       restrict=lambda inst, current: _restricted(
+                           inst, start, current, budget, trans, scene.wall),
+                       strict=False, label="polish")
+    return run.poses, run.objective, run.history, run.converged, run.best_kept
 
 
 def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
                      global_solver="bnb", global_time_limit: float | None = 60.0,
                      solver="bnb", polish: bool = True, max_iter: int = 200, config=None,
                      time_limit: float | None = None, seed: int | None = None,
-                     pair_time: float = 10.0,
+                     pair_time: float = 10.0, restarts: int = 4, keep: int = 3,
+                     polish_start: bool = True, refine: int = 3,
                      log: Callable[[str], None] | None = None) -> GlobalGoalResult:
     """Global goal poses for ``frame``: exact on the global instance, then polished.
 
@@ -284,8 +339,24 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     max_iter, config, time_limit, seed
         Of the polish, as in :func:`coverage_opt.goal.find_goal_poses`.
     pair_time : float
-        Seconds of :func:`pair_moves` on the global instance when the exact stage
-        stopped at its time limit (0: none).
+        Seconds of single and pair moves (:class:`GridMoves`) for each grid selection
+        that is not a proven optimum (0: none).
+    restarts : int
+        Seeded greedy starts on the global instance (:meth:`GridMoves.construct`,
+        drawn from ``seed``, 0 when None), each improved by moves, beside the exact
+        stage's selection; unused when the exact stage proves its optimum.
+    keep : int
+        The best distinct grid selections polished (>= 1).
+    refine : int
+        Levels of refinement of each kept grid selection before its polish (0: none;
+        none without the polish):
+        level ``l`` moves the cameras by single and pair moves among the poses
+        ``position_step / 2**l`` mm and ``rot_spacing / 2**l`` rad away
+        (:func:`problems.global_instance.refined_instance`), within the budget and
+        the conflicts.
+    polish_start : bool
+        Also polish from the start poses (the local iteration within the budget), so
+        the result is never below the local goal reached from the start.
     log : callable, optional
         One line per stage and polish iteration.
 
@@ -299,7 +370,8 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     >>> from problems.global_instance import GlobalConfig
     >>> scene = make_scene(frames=300, points=300)
     >>> res = find_global_goal(scene, 299, global_config=GlobalConfig(position_step=100),
-    ...                        global_time_limit=2, pair_time=1, solver="greedy")
+    ...                        global_time_limit=2, pair_time=1, restarts=1, keep=1,
+    ...                        solver="greedy")
     >>> res.search["method"], res.objective_goal >= res.global_objective - 1e-9
     ('global', True)
     """
@@ -312,6 +384,11 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) \
             or max_iter < 1:
         raise InvalidParameterError(f"max_iter must be an integer >= 1, got {max_iter!r}")
+    for name, val, low in (("restarts", restarts, 0), ("keep", keep, 1), ("refine", refine, 0)):
+        if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < low:
+            raise InvalidParameterError(f"{name} must be an integer >= {low}, got {val!r}")
+    if not (np.isfinite(pair_time) and pair_time >= 0):
+        raise InvalidParameterError(f"pair_time must be >= 0 s, got {pair_time!r}")
     gcfg = GlobalConfig() if global_config is None else global_config
     gslv = global_solver if isinstance(global_solver, Solver) else make_solver(str(global_solver))
     pslv = solver if isinstance(solver, Solver) else make_solver(str(solver))
@@ -337,49 +414,91 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
             f"global stage: solver {gslv.name!r} found no selection (status {sol.status.value})")
     cand = np.array(inst.metadata["candidates"], dtype=float)
     n_c = cand.shape[0]
-    sel = sol.selection
     exact_obj = float(sol.objective)
     proven = sol.status.value == "optimal"
-    if not proven and pair_time > 0:
-        # an unproven incumbent may still gain from moving two cameras at once
-        sel = pair_moves(inst, sel, time_limit=pair_time)
-        if log is not None:
-            log(f"pair moves on the global instance: {exact_obj:.6g} -> "
-                f"{evaluate(inst, sel).objective:.6g}")
-    gposes = cand[np.arange(n_c), sel]
-    obj_start = pose_objective(scene, frame, start, config)
-    g_obj = pose_objective(scene, frame, gposes, config)
     if log is not None:
         state = "proven optimal" if proven else (
             f"{sol.status.value}, gap {sol.gap:.2%}" if sol.gap is not None else
             sol.status.value)
-        log(f"global stage with {gslv.name}: objective {g_obj:.6g} ({state}, "
+        log(f"global stage with {gslv.name}: objective {exact_obj:.6g} ({state}, "
             f"{sol.wall_time_s:.1f} s)")
+    # the grid selections: the exact stage's, and when it is no proven optimum, seeded
+    # greedy restarts, each improved by single and pair moves
+    t_moves = time.perf_counter()
+    pool = [np.array(sol.selection, dtype=np.int64)]
+    if not proven:
+        moves = GridMoves(inst)
+        rng = np.random.default_rng(0 if seed is None else seed)
+        pool += [s for s in (moves.construct(rng) for _ in range(restarts)) if s is not None]
+        if pair_time > 0:
+            pool = [moves.improve(s, time_limit=pair_time) for s in pool]
+        if log is not None:
+            log(f"moves on the global instance: {exact_obj:.6g} -> "
+                f"{[round(float(evaluate(inst, s).objective), 4) for s in pool]}")
+    t_moves = time.perf_counter() - t_moves
+    distinct: dict = {}
+    for s in pool:
+        ev = evaluate(inst, s)
+        if ev.feasible:
+            distinct.setdefault(tuple(int(k) for k in s), float(ev.objective))
+    ranked = sorted(distinct.items(), key=lambda kv: -kv[1])[:keep]
+    obj_start = pose_objective(scene, frame, start, config)
     trans = scene.d_m / 100.0
-    history: list = []
-    converged, best_kept = True, False
-    final, final_obj = gposes, g_obj
-    if polish:
-        final, final_obj, history, converged, best_kept = _polish(
-            scene, frame, start, gposes, float(inst.budget), pslv, config, max_iter,
-            time_limit, seed, log)
+    budget = float(inst.budget)
+    # each kept grid selection (and the start) polished; the best polished poses win
+    seeds = [("grid", cand[np.arange(n_c), np.array(k)]) for k, _ in ranked]
+    if polish and polish_start:
+        seeds.append(("start", start))
+    tried = []
+    for kind, p in seeds:
+        g_obj = pose_objective(scene, frame, p, config)
+        r_obj = g_obj
+        if kind == "grid" and refine and polish:
+            p, r_obj = _refine(scene, frame, start, p, gcfg, refine, pair_time)
+        if polish:
+            out = _polish(scene, frame, start, p, budget, pslv, config, max_iter,
+                          time_limit, seed, log)
+        else:
+            out = (p, g_obj, [], True, False)
+        tried.append((kind, p, g_obj) + tuple(out) + (r_obj,))
+        if log is not None:
+            log(f"{kind} seed: {g_obj:.6g} -> refined {r_obj:.6g} -> polished {out[1]:.6g}")
+    best = max(range(len(tried)), key=lambda t: (tried[t][4], -t))
+    kind, _, _, final, final_obj, history, converged, best_kept, _ = tried[best]
+    # the global stage's result: the best grid selection
+    gposes, g_obj = cand[np.arange(n_c), np.array(ranked[0][0])], tried[0][2]
     steps = unit_steps(start, final[:, None, :], trans)[:, 0]
+    # the gap of the best grid selection; a solver stopped before its first bound
+    # leaves the total weight, which bounds every selection
+    if proven:
+        bound, bound_source = float(sol.bound), "solver"
+    elif sol.bound is not None and float(sol.bound) <= float(inst.weights.sum()):
+        bound, bound_source = float(sol.bound), "solver"
+    else:
+        bound, bound_source = float(inst.weights.sum()), "total weight"
+    gap = relative_gap(bound, ranked[0][1]) if ranked else sol.gap
     search = {
         "method": "global",
         "densities": gcfg.densities(),
         "candidates_per_camera": int(inst.n_candidates),
         "reserve": int(gcfg.reserve),
         "horizon": int(inst.metadata["horizon"]),
-        "budget_steps": float(inst.budget),
+        "budget_steps": budget,
         "solver": gslv.name,
         "polish_solver": pslv.name if polish else None,
         "global_status": sol.status.value,
         "proven_optimal": bool(proven),
-        "global_bound": sol.bound,
-        "global_gap": sol.gap,
+        "global_bound": bound,
+        "global_bound_source": bound_source,
+        "global_gap": gap,
         "global_time_s": float(sol.wall_time_s),
         "build_time_s": float(t_build),
-        "pair_moves_time_s": float(pair_time) if not proven else 0.0,
+        "pair_moves_time_s": float(t_moves),
+        "restarts": int(restarts) if not proven else 0,
+        "refine_levels": int(refine),
+        "kept": [{"seed": t[0], "global": float(t[2]), "refined": float(t[8]),
+                  "polished": float(t[4])} for t in tried],
+        "chosen": kind,
         "objectives": {"start": float(obj_start), "global_solver": exact_obj,
                        "global": float(g_obj),
                        "polished": float(final_obj) if polish else None},
