@@ -20,7 +20,10 @@ less ``margin`` frames kept for detours, as in ``rh``; once they no longer do, t
 cameras head for the final goal (best step toward it by eq. 3), and when every
 step toward it is blocked by another camera, ``sv`` takes over from the poses
 reached (it can sidestep), so the run ends at the final goal within the horizon.
-When the current goal is reached, or no step toward it is legal, the cameras stay.
+When the current goal is reached before the next re-plan, or no step toward it is
+legal, the free move of best eq. 3 is taken if it beats staying (when a re-plan
+chose stay for every camera, none does: the solve compared every single move with
+stay), else the cameras stay.
 
 The run is deterministic: the solver is called with the seed given at reset, and
 every choice breaks ties by a fixed order.
@@ -242,6 +245,12 @@ class Replan(Interpolator):
         sums = base[None, :] - a[cam, 0, :] + rows
         return point_values(inst, sums) @ w, sums @ w
 
+    @staticmethod
+    def _stay_values(inst):
+        from coverage_opt.model import point_values
+
+        return point_values(inst, np.asarray(inst.coverage)[:, 0, :].sum(axis=0))
+
     def _toward(self, poses, goal):
         r = steps_to_goal(poses, goal, self.ctx.steps)[self._cam, self._dof]
         return (r != 0) & (np.sign(r) == self._sign)
@@ -287,8 +296,15 @@ class Replan(Interpolator):
             ok = free & self._toward(poses, self.goal_now)
             if ok.any():
                 return self._best(inst, frame, poses, ok)
+            if free.any():
+                # at the current goal before the next re-plan (or blocked): the free move
+                # of best eq. 3, when it beats staying
+                a = self._best(inst, frame, poses, free)
+                if (not stay_ok or self._scores(inst, frame, poses, np.array([a]))[0][0]
+                        > float(np.asarray(inst.weights) @ self._stay_values(inst)) + 1e-9):
+                    return a
             if stay_ok:
-                return -1  # at the current goal, or every step toward it is blocked
+                return -1
         # the reserve is reached: only steps toward the final goal; sv when all are blocked
         ok = legal & to_final
         if not ok.any():
