@@ -16,7 +16,7 @@ from coverage_opt.interpolation import (
     make_interpolator,
     run_interpolation,
 )
-from coverage_opt.interpolation.replan import Replan
+from coverage_opt.interpolation.replan import DEFAULT_PERIOD, Replan
 from problems.scene import make_scene
 from problems.table1 import initial_poses
 
@@ -57,7 +57,8 @@ class Recorder(Replan):
 def test_registered():
     assert "replan" in interpolator_names()
     interp = make_interpolator("replan")
-    assert isinstance(interp, Replan) and interp.name == "replan" and interp.period == 1
+    assert isinstance(interp, Replan) and interp.name == "replan"
+    assert interp.period == DEFAULT_PERIOD >= 1
     assert interp.solver.name == "bnb" and interp.solver.exact
     row = next(r for r in interpolator_info() if r["name"] == "replan")
     assert row["available"] and "re-solve" in row["description"]
@@ -68,9 +69,10 @@ def test_registered():
     ({0: (4, 0, 0, 0), 1: (0, -3, 0, 0), 2: (0, 0, 2, -1)}, 30),  # room for detours
     ({0: (9, 0, 0, 0), 3: (0, 8, 0, 0), 5: (0, 0, -6, 0)}, 25),    # no slack past the margin
 ])
-def test_reaches_goal_within_horizon_and_stays_legal(scene, shifts, frames):
+@pytest.mark.parametrize("period", [1, 3])
+def test_reaches_goal_within_horizon_and_stays_legal(scene, shifts, frames, period):
     start, goal = _goal(scene, shifts)
-    interp = Recorder(margin=2)
+    interp = Recorder(period=period, margin=2)
     run = run_interpolation(interp, scene, start, goal, n_frames=frames, seed=0)
     s = run["summary"]
     assert s["goal_reached"] and s["goal_frame"] <= frames - 1
@@ -86,7 +88,7 @@ def test_leaves_the_straight_line_when_there_is_room(scene):
     # with frames to spare, the re-planned goals pull the cameras off the straight
     # line (the run differs from st's) and they still end at the final goal
     start, goal = _goal(scene, {0: (2, 0, 0, 0)})
-    run = run_interpolation(Replan(margin=2), scene, start, goal, seed=0)
+    run = run_interpolation(Replan(period=1, margin=2), scene, start, goal, seed=0)
     st = run_interpolation(make_interpolator("st"), scene, start, goal)
     assert run["actions"] != st["actions"]
     assert run["summary"]["goal_reached"]

@@ -47,10 +47,13 @@ from coverage_opt.interpolation.base import (
 
 __all__ = ["Replan", "DEFAULT_PERIOD"]
 
-#: Re-plan every frame: the build and exact solve of a paper-scale frame takes a
-#: median of a few milliseconds of CPU time and well under one 30 Hz frame period at
-#: worst (``examples/bench_replan.py`` measures it on the validation scenarios).
-DEFAULT_PERIOD = 1
+#: Re-plan every third frame: on the validation scenarios (scene seed 100, both
+#: families; ``examples/bench_replan.py``) the build and exact solve (``bnb``) of a
+#: re-plan took a median of 19 ms but up to 85 ms of CPU time (one thread), more than
+#: one 30 Hz frame period (33.3 ms) and within three (100 ms), where the solve is
+#: spread over the frames until the next one. Where the worst re-plan fits in one
+#: frame period, ``period=1``.
+DEFAULT_PERIOD = 3
 FRAME_PERIOD_S = 1.0 / 30.0  # the cameras' frame rate
 
 
