@@ -1,7 +1,11 @@
 """Write the coverage MILP as ``.mps`` or ``.lp`` that every common reader gets right.
 
-The model is the strengthened one of :mod:`solvers.milp_highs` after the shared
-presolve (``strengthen=False``: the plain model of the project's conventions).
+The model is the one ``milp-highs`` solves: the strengthened formulation of
+:mod:`solvers.milp_model` (shifted per-point hull rows, shared contribution columns,
+continuous point values where the rows fix them, budget cuts) after the shared
+presolve and the canonical coverage levels (``strengthen=False``: the plain model
+of the project's conventions; ``formulation="hull"``: the model of the earlier
+releases, for comparison).
 Readers disagree on the corners of both formats (the objective sense, an objective
 constant, integrality markers, LP section names), so the files use only what HiGHS,
 SCIP, CBC and PuLP all read the same way:
@@ -175,7 +179,8 @@ def _write_lp(model, fh) -> None:
     w("End\n")
 
 
-def export_model(instance: Instance, path, *, strengthen: bool = True) -> Path:
+def export_model(instance: Instance, path, *, strengthen: bool = True,
+                 formulation: str = "strong", max_subset: int = 2) -> Path:
     """Write the MILP of ``instance`` to ``path`` (format from the suffix).
 
     The file minimises the negated objective: a solver reading it reports
@@ -187,7 +192,11 @@ def export_model(instance: Instance, path, *, strengthen: bool = True) -> Path:
     path : str or Path
         Ending in ``.mps`` or ``.lp``.
     strengthen : bool
-        Include the hull inequalities (False: the plain model).
+        Strengthen the model (False: the plain model).
+    formulation : {"strong", "hull"}
+        Which strengthening (:data:`solvers.milp_model.FORMULATIONS`).
+    max_subset : int
+        Largest camera set of the hull rows (:func:`solvers.milp_model.build_milp`).
 
     Returns
     -------
@@ -202,17 +211,25 @@ def export_model(instance: Instance, path, *, strengthen: bool = True) -> Path:
     >>> out.suffix, out.read_text().splitlines()[0]
     ('.mps', 'NAME coverage')
     """
-    from solvers.milp_highs import build_milp
+    from solvers.milp_model import FORMULATIONS, build_milp
+    from solvers.presolve import canonical_levels, presolve
 
     if not isinstance(instance, Instance):
         raise InvalidParameterError(
             f"export_model() needs an Instance, got {type(instance).__name__}")
+    if formulation not in FORMULATIONS:
+        raise InvalidParameterError(
+            f"formulation must be one of {', '.join(FORMULATIONS)}, got {formulation!r}")
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in FORMATS:
         raise InvalidFileError(path, f"unknown model format {path.suffix!r}; use .mps or .lp")
     instance.check_feasible()
-    model = build_milp(instance, strengthen=strengthen)
+    pre = presolve(instance)
+    if strengthen:
+        pre = canonical_levels(pre)
+    model = build_milp(pre, strengthen=strengthen, max_subset=max_subset,
+                       **FORMULATIONS[formulation])
     if CONSTANT_COLUMN in model.col_names:  # pragma: no cover - names are C_, v_, y_
         raise InvalidParameterError(f"a column is already called {CONSTANT_COLUMN!r}")
     atomic_write(path, lambda fh: (_write_mps if suffix == ".mps" else _write_lp)(model, fh))

@@ -1,251 +1,36 @@
-"""``milp-highs``: the MILP of the project's conventions (docs/conventions.rst, The coverage problem), strengthened, built directly in highspy.
+"""``milp-highs``: the strengthened coverage MILP (:mod:`solvers.milp_model`) solved
+by HiGHS, called directly through highspy.
 
-The plain model (``v_j <= 0.5 sum_ik a_ikj C_ik``) has a weak LP relaxation: one
-camera seeing a point fully already lets ``v_j = 1/2``. Here, after the shared
-presolve (:mod:`solvers.presolve`), the binary semantics gets the convex hull of
-each point's threshold in the space of the per-camera contributions
-``y_ij = sum_k a_ikj C_ik`` with ``0 <= y_ij <= u_ij = max_k a_ikj``: ``v_j = 1``
-needs ``sum_i y_ij >= 2``, so for every set ``T`` of cameras with
-``sum_{i in T} u_ij < 2``,
-
-    (2 - sum_{i in T} u_ij) v_j <= sum_{i not in T} y_ij
-
-(``T`` empty is the plain row; ``T = {i}`` says that some other camera must see the
-point). Together they describe ``conv{(y, v)}`` exactly for each point on its own.
-Before that, coverage values are lowered to their canonical levels
-(:func:`solvers.presolve.canonical_levels`), which shrinks ``u`` and tightens the
-relaxation further. What is left of the gap comes from interactions between points
-(and the budget), which only the search closes.
+The model is built after the shared presolve (:mod:`solvers.presolve`) and the
+canonical coverage levels (:func:`solvers.presolve.canonical_levels`); its rows and
+their proofs of validity live in :mod:`solvers.milp_model` (re-exported here:
+``build_milp``, ``MilpModel``, ``BuildExpired``, ``scaled_model``). HiGHS starts from
+the shared greedy selection (improved by single-camera swaps), which is usually
+already optimal, so its work is to prove the bound.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from coverage_opt import tolerance
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.model import SolveStatus, evaluate
 from solvers.base import Deadline, Solver, module_available
-from solvers.conflicts import add_conflict_rows, conflict_free_start
+from solvers.conflicts import conflict_free_start
+from solvers.milp_model import (
+    FORMULATIONS,
+    BuildExpired,
+    MilpModel,
+    build_milp,
+    check_max_subset,
+    scaled_model,
+)
 from solvers.presolve import Presolved, canonical_levels, greedy_start, presolve
 
-__all__ = ["HighsMilpSolver", "MilpModel", "build_milp", "BuildExpired"]
-
-
-class BuildExpired(Exception):
-    """The deadline passed while a model was being built."""
-
-
-@dataclass
-class MilpModel:
-    """A maximisation MILP ``max c x + offset`` s.t. ``row_lo <= A x <= row_hi``.
-
-    Columns ``0 .. n_c - 1`` are the candidate binaries ``C`` (``col_cam``,
-    ``col_pos`` give each one's camera and position in ``pre.candidates``), then one
-    column per kept point ``v_j``.
-    """
-
-    pre: Presolved
-    c: np.ndarray
-    offset: float
-    A: sp.csc_matrix
-    row_lo: np.ndarray
-    row_hi: np.ndarray
-    col_lo: np.ndarray
-    col_hi: np.ndarray
-    integer: np.ndarray
-    col_cam: np.ndarray
-    col_pos: np.ndarray
-    col_names: list
-    row_names: list
-    #: ``y = Y @ C``: the contribution columns after the point columns (may be empty)
-    Y: sp.csr_matrix | None = None
-    #: index of the budget row (None without a budget)
-    budget_row: int | None = None
-
-    @property
-    def n_choice(self) -> int:
-        return int(self.col_cam.shape[0])
-
-    def selection(self, x: np.ndarray) -> np.ndarray:
-        """Original candidate indices from a column vector (largest C per camera)."""
-        local = []
-        for i in range(self.pre.n_cameras):
-            cols = np.flatnonzero(self.col_cam == i)
-            local.append(int(self.col_pos[cols[np.argmax(x[cols])]]))
-        return self.pre.to_original(local)
-
-    def start_vector(self, local) -> np.ndarray:
-        """Column values of a selection given as positions in ``pre.candidates``."""
-        x = np.zeros(self.c.shape[0])
-        for col in range(self.n_choice):
-            if local[self.col_cam[col]] == self.col_pos[col]:
-                x[col] = 1.0
-        sums = sum(self.pre.a[i][local[i]] for i in range(self.pre.n_cameras)) \
-            if self.pre.n_points else np.zeros(0)
-        n_v = self.pre.n_points
-        x[self.n_choice:self.n_choice + n_v] = self.pre.values(sums)
-        if self.Y is not None and self.Y.shape[0]:
-            x[self.n_choice + n_v:] = self.Y @ x[:self.n_choice]
-        return x
-
-
-def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
-               presolved: bool = True, names: bool = True, deadline=None) -> MilpModel:
-    """Build the coverage MILP (the project's conventions (docs/conventions.rst, The coverage problem)) as sparse arrays.
-
-    Parameters
-    ----------
-    instance_or_pre : Instance or Presolved
-    strengthen : bool
-        Binary semantics: state the threshold through contribution columns ``y_ij``
-        with the hull inequalities of the module docstring (False: the plain rows
-        ``2 v_j <= sum a C`` of the project's conventions (docs/conventions.rst, The coverage problem)).
-    max_subset : {1, 2}
-        Largest camera set ``T`` enumerated for the hull inequalities (sets of two
-        matter only where coverage values are fractional).
-    presolved : bool
-        When given an Instance, presolve it first (otherwise only the identity map).
-    names : bool
-        Name rows and columns (for model files); without, ``row_names`` and
-        ``col_names`` are empty lists, which saves time on large models.
-    deadline : solvers.base.Deadline, optional
-        Checked between the blocks of rows: past it, :class:`BuildExpired` is raised.
-
-    Examples
-    --------
-    >>> from solvers.testing import random_instance
-    >>> m = build_milp(random_instance(3, 4, 20, seed=0))
-    >>> m.A.shape[1] == m.c.shape[0]
-    True
-    """
-    if max_subset not in (1, 2):
-        raise InvalidParameterError(f"max_subset must be 1 or 2, got {max_subset!r}")
-    if isinstance(instance_or_pre, Presolved):
-        pre = instance_or_pre
-    else:
-        pre = presolve(instance_or_pre) if presolved else presolve(
-            instance_or_pre, dominance=False, points=False)
-    n_c, n_p = pre.n_cameras, pre.n_points
-    binary = pre.semantics == "binary"
-    # the binary threshold with its tolerance (coverage_opt.tolerance): the model
-    # counts a point exactly when evaluate does
-    thr = tolerance.THRESHOLD
-    col_cam = np.concatenate([np.full(len(c), i) for i, c in enumerate(pre.candidates)])
-    col_pos = np.concatenate([np.arange(len(c)) for c in pre.candidates])
-    n_x = col_cam.shape[0]
-    a_cols = np.concatenate(pre.a, axis=0) if n_p else np.zeros((n_x, 0))  # (n_x, P)
-    with_names = bool(names)
-    rows, cols, vals, lo, hi, names = [], [], [], [], [], []
-    budget_row = None
-    n_rows = [0]
-
-    def add_rows(count, low, high, label):
-        """Reserve ``count`` rows; returns the index of the first."""
-        first = n_rows[0]
-        n_rows[0] += count
-        lo.append(np.full(count, low, dtype=float))
-        hi.append(np.full(count, high, dtype=float))
-        if with_names:
-            names.extend(label(t) for t in range(count))
-        if deadline is not None and deadline.expired():
-            raise BuildExpired("deadline reached while building the MILP")
-        return first
-
-    def add_entries(r, c, v):
-        rows.append(np.asarray(r, dtype=np.int64).ravel())
-        cols.append(np.asarray(c, dtype=np.int64).ravel())
-        vals.append(np.broadcast_to(np.asarray(v, dtype=float), np.shape(r)).ravel())
-
-    r0 = add_rows(n_c, 1.0, 1.0, lambda t: f"one_{t}")
-    add_entries(r0 + col_cam, np.arange(n_x), 1.0)
-    if pre.budget is not None:
-        r0 = add_rows(1, -np.inf, pre.budget_limit, lambda t: "budget")
-        budget_row = r0
-        add_entries(np.full(n_x, r0), np.arange(n_x), np.concatenate(pre.cost))
-    if pre.instance.has_conflicts:
-        add_conflict_rows(pre, col_cam, col_pos, add_rows, add_entries)
-    v_col = n_x + np.arange(n_p)
-    n_col = n_x + n_p
-    extra_lo = np.zeros(0)
-    extra_hi = np.zeros(0)
-    extra_names: list = []
-    Y = None
-    if binary and strengthen and n_p:
-        u = np.array([pre.a[i].max(axis=0) for i in range(n_c)])        # (n_c, P)
-        # coefficient tightening: a value that cannot reach the threshold even with
-        # every other camera at its best never matters
-        others = u.sum(axis=0)[None, :] - u
-        a_cols = np.where(tolerance.covered(a_cols + others[col_cam]), a_cols, 0.0)
-        u = np.array([a_cols[col_cam == i].max(axis=0) for i in range(n_c)])
-        sees = u > 0
-        # y_ij: camera i's contribution to point j, a column of its own so that the
-        # threshold rows stay short
-        pair_i, pair_j = np.nonzero(sees)
-        n_y = pair_i.size
-        y_of = np.full((n_c, n_p), -1, dtype=np.int64)
-        y_of[pair_i, pair_j] = n_col + np.arange(n_y)
-        extra_lo, extra_hi = np.zeros(n_y), u[pair_i, pair_j]
-        extra_names = [f"y_{i}_{j}" for i, j in zip(pair_i, pair_j, strict=True)] \
-            if with_names else []
-        r0 = add_rows(n_y, 0.0, 0.0, lambda t: f"y_{pair_i[t]}_{pair_j[t]}")
-        row_of = np.full((n_c, n_p), -1, dtype=np.int64)
-        row_of[pair_i, pair_j] = r0 + np.arange(n_y)
-        x_idx, j_idx = np.nonzero(a_cols)
-        add_entries(row_of[col_cam[x_idx], j_idx], x_idx, -a_cols[x_idx, j_idx])
-        add_entries(r0 + np.arange(n_y), n_col + np.arange(n_y), 1.0)
-        Y = sp.csr_matrix((a_cols[x_idx, j_idx],
-                           (row_of[col_cam[x_idx], j_idx] - r0, x_idx)), shape=(n_y, n_x))
-        # the threshold itself: 2 v_j <= sum_i y_ij (2 less the coverage tolerance)
-        r0 = add_rows(n_p, -np.inf, 0.0, lambda t: f"p{t}")
-        add_entries(r0 + np.arange(n_p), v_col, thr)
-        add_entries(r0 + pair_j, y_of[pair_i, pair_j], -1.0)
-        # T = {i}: (2 - u_ij) v_j <= sum_{i' != i} y_i'j
-        ci, cj = np.nonzero(sees)
-        r0 = add_rows(ci.size, -np.inf, 0.0, lambda t: f"p{cj[t]}_{ci[t]}")
-        rid = r0 + np.arange(ci.size)
-        add_entries(rid, v_col[cj], thr - u[ci, cj])
-        for other in range(n_c):
-            m = (ci != other) & sees[other, cj]
-            add_entries(rid[m], y_of[other, cj[m]], -1.0)
-        if max_subset >= 2:
-            for i1 in range(n_c):
-                for i2 in range(i1 + 1, n_c):
-                    rhs = thr - u[i1] - u[i2]
-                    m = sees[i1] & sees[i2] & (rhs > 1e-9) & (sees.sum(axis=0) > 2)
-                    js = np.flatnonzero(m)
-                    if not js.size:
-                        continue
-                    r0 = add_rows(js.size, -np.inf, 0.0,
-                                  lambda t, js=js, i1=i1, i2=i2: f"p{js[t]}_{i1}_{i2}")
-                    rid = r0 + np.arange(js.size)
-                    add_entries(rid, v_col[js], rhs[js])
-                    for other in range(n_c):
-                        if other in (i1, i2):
-                            continue
-                        mm = sees[other, js]
-                        add_entries(rid[mm], y_of[other, js[mm]], -1.0)
-    elif n_p:
-        # plain rows: 2 v_j <= sum a C (binary), v_j <= 0.5 sum a C (soft)
-        r0 = add_rows(n_p, -np.inf, 0.0, lambda t: f"p{t}")
-        add_entries(r0 + np.arange(n_p), v_col, thr if binary else 1.0)
-        x_idx, j_idx = np.nonzero(a_cols)
-        add_entries(r0 + j_idx, x_idx, -(1.0 if binary else 0.5) * a_cols[x_idx, j_idx])
-    n_extra = extra_lo.shape[0]
-    A = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(n_rows[0], n_col + n_extra))
-    c = np.concatenate([np.zeros(n_x), pre.weights, np.zeros(n_extra)])
-    col_names = ([f"C_{col_cam[t]}_{pre.candidates[col_cam[t]][col_pos[t]]}"
-                  for t in range(n_x)] + [f"v_{j}" for j in range(n_p)] + extra_names
-                 if with_names else [])
-    return MilpModel(pre, c, pre.constant, A, np.concatenate(lo), np.concatenate(hi),
-                     np.concatenate([np.zeros(n_col), extra_lo]),
-                     np.concatenate([np.ones(n_col), extra_hi]),
-                     np.array([True] * n_x + [binary] * n_p + [False] * n_extra, dtype=bool),
-                     col_cam, col_pos, col_names, names, Y, budget_row)
+__all__ = ["HighsMilpSolver", "MilpModel", "build_milp", "BuildExpired", "scaled_model"]
 
 
 _BANNER_SHOWN = [False]
@@ -353,22 +138,24 @@ class HighsMilpSolver(Solver):
     threads : int
         HiGHS threads.
     strengthen : bool
-        Add the hull inequalities (False: the plain model of the project's conventions (docs/conventions.rst, The coverage problem)).
+        Strengthen the model (:mod:`solvers.milp_model`; False: the plain model of
+        the conventions, docs/conventions.rst, The coverage problem).
     presolve : bool
         Use the shared presolve (False: the plain model on all points).
     warm_start : bool
-        Hand HiGHS a greedy selection as its first incumbent.
+        Hand HiGHS the greedy selection (improved by swaps) as its first incumbent.
     levels : bool
         Binary semantics: lower coverage values to their canonical levels first
         (:func:`solvers.presolve.canonical_levels`), which tightens the relaxation.
-    max_subset : {1, 2}
-        Largest camera set of the hull inequalities (:func:`build_milp`). The rows
-        for pairs tighten the root a little but cost more per LP than they save in
-        nodes on the paper-scale instances, so they are off by default.
+    max_subset : int
+        Largest camera set of the hull inequalities (:func:`build_milp`).
     tuned : bool
         HiGHS options for this model (:data:`TUNED_OPTIONS`): the greedy start is
         usually already optimal, so primal heuristics and root restarts only cost
         time; the search is left to prove the bound.
+    formulation : {"strong", "hull"}
+        Which strengthening (:data:`solvers.milp_model.FORMULATIONS`): ``"hull"`` is
+        the model of the earlier releases, kept for comparison.
 
     Examples
     --------
@@ -384,40 +171,73 @@ class HighsMilpSolver(Solver):
 
     def __init__(self, mip_gap: float = 0.0, threads: int = 1, strengthen: bool = True,
                  presolve: bool = True, warm_start: bool = True, levels: bool = True,
-                 max_subset: int = 1, tuned: bool = True):
+                 max_subset: int = 1, tuned: bool = True, formulation: str = "strong"):
         self.mip_gap, self.threads = check_mip_params(mip_gap, threads)
         self.strengthen = bool(strengthen)
         self.presolve = bool(presolve)
         self.warm_start = bool(warm_start)
         self.levels = bool(levels)
-        if max_subset not in (1, 2):
-            raise InvalidParameterError(f"max_subset must be 1 or 2, got {max_subset!r}")
-        self.max_subset = max_subset
+        self.max_subset = check_max_subset(max_subset)
         self.tuned = bool(tuned)
+        if formulation not in FORMULATIONS:
+            raise InvalidParameterError(
+                f"formulation must be one of {', '.join(FORMULATIONS)}, got {formulation!r}")
+        self.formulation = formulation
 
     @classmethod
     def available(cls):
         return module_available("highspy")
 
     def _solve(self, instance, deadline: Deadline, seed):
-        if self.presolve:
-            pre = presolve(instance, deadline=deadline)
-        else:
-            pre = presolve(instance, dominance=False, points=False)
-        # the warm start first: it is the answer if the deadline comes early
-        start = _warm_start(pre, deadline)
-        if self.presolve and self.levels and self.strengthen:
-            pre = canonical_levels(pre, deadline=_share(deadline, 0.25))
-        try:
-            model = build_milp(pre, strengthen=self.strengthen, max_subset=self.max_subset,
-                               names=False, deadline=deadline)
-        except BuildExpired:
-            return (None if start is None else pre.to_original(start), SolveStatus.TIME_LIMIT,
-                    None,
-                    dict(pre.stats, model_status="deadline while building the model"))
-        return solve_highs(model, deadline, mip_gap=self.mip_gap, threads=self.threads,
-                           seed=seed, warm_start=self.warm_start,
-                           options=TUNED_OPTIONS if self.tuned else None, start=start)
+        prepared = prepare(instance, deadline, presolved=self.presolve, levels=self.levels,
+                           strengthen=self.strengthen, max_subset=self.max_subset,
+                           formulation=self.formulation)
+        return solve_prepared(prepared, deadline, mip_gap=self.mip_gap, threads=self.threads,
+                              seed=seed, warm_start=self.warm_start,
+                              options=TUNED_OPTIONS if self.tuned else None)
+
+
+@dataclass
+class Prepared:
+    """What :func:`prepare` hands the back-end: the presolved instance, the warm
+    start (positions in ``pre.candidates``, or None) and the model (None when the
+    deadline passed while it was being built)."""
+
+    pre: Presolved
+    start: np.ndarray | None
+    model: MilpModel | None
+
+
+def prepare(instance, deadline: Deadline, *, presolved: bool = True, levels: bool = True,
+            strengthen: bool = True, max_subset: int = 1,
+            formulation: str = "strong") -> Prepared:
+    """Presolve, warm start, canonical levels and the model of ``milp-highs``.
+
+    The warm start comes first: it is the answer if the deadline comes early.
+    """
+    if presolved:
+        pre = presolve(instance, deadline=deadline)
+    else:
+        pre = presolve(instance, dominance=False, points=False)
+    start = _warm_start(pre, deadline)
+    if presolved and levels and strengthen:
+        pre = canonical_levels(pre, deadline=_share(deadline, 0.25))
+    try:
+        model = build_milp(pre, strengthen=strengthen, max_subset=max_subset, names=False,
+                           deadline=deadline, **FORMULATIONS[formulation])
+    except BuildExpired:
+        model = None
+    return Prepared(pre, start, model)
+
+
+def solve_prepared(prepared: Prepared, deadline: Deadline, **kwargs):
+    """:func:`solve_highs` on a :class:`Prepared` (the warm start as the fallback when
+    no model was built); returns the ``_solve`` tuple."""
+    pre, start = prepared.pre, prepared.start
+    if prepared.model is None:
+        return (None if start is None else pre.to_original(start), SolveStatus.TIME_LIMIT,
+                None, dict(pre.stats, model_status="deadline while building the model"))
+    return solve_highs(prepared.model, deadline, start=start, **kwargs)
 
 
 def _share(deadline: Deadline, fraction: float) -> Deadline:
@@ -461,23 +281,6 @@ TUNED_OPTIONS = {
     "mip_allow_restart": False,
     "mip_pscost_minreliable": 0,
 }
-
-
-def scaled_model(model: MilpModel, obj_scale: float, cost_scale: float) -> MilpModel:
-    """``model`` with the objective divided by ``obj_scale`` and the budget row by
-    ``cost_scale`` (the same model: back-ends with absolute tolerances then see
-    numbers near 1 whatever the units of the instance)."""
-    c, offset, A, hi = model.c, model.offset, model.A, model.row_hi
-    if obj_scale > 0.0:
-        c, offset = c / obj_scale, offset / obj_scale
-    if cost_scale > 0.0 and model.budget_row is not None:
-        r = model.budget_row
-        d = np.ones(A.shape[0])
-        d[r] = 1.0 / cost_scale
-        A = sp.csc_matrix(sp.diags(d) @ A)
-        hi = hi.copy()
-        hi[r] = hi[r] / cost_scale
-    return replace(model, c=c, offset=offset, A=A, row_hi=hi)
 
 
 def mip_abs_gap(mip_gap: float) -> float:
