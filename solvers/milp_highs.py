@@ -148,7 +148,10 @@ class HighsMilpSolver(Solver):
         Binary semantics: lower coverage values to their canonical levels first
         (:func:`solvers.presolve.canonical_levels`), which tightens the relaxation.
     max_subset : int
-        Largest camera set of the hull inequalities (:func:`build_milp`).
+        Largest camera set of the hull inequalities (:func:`build_milp`). Pairs
+        (the default) roughly quarter the nodes on the hard instances of
+        ``examples/bench_exact.py``; triples tighten the root a little more but
+        cost more per LP than they save.
     tuned : bool
         HiGHS options for this model (:data:`TUNED_OPTIONS`): the greedy start is
         usually already optimal, so primal heuristics and root restarts only cost
@@ -171,7 +174,7 @@ class HighsMilpSolver(Solver):
 
     def __init__(self, mip_gap: float = 0.0, threads: int = 1, strengthen: bool = True,
                  presolve: bool = True, warm_start: bool = True, levels: bool = True,
-                 max_subset: int = 1, tuned: bool = True, formulation: str = "strong"):
+                 max_subset: int = 2, tuned: bool = True, formulation: str = "strong"):
         self.mip_gap, self.threads = check_mip_params(mip_gap, threads)
         self.strengthen = bool(strengthen)
         self.presolve = bool(presolve)
@@ -209,7 +212,7 @@ class Prepared:
 
 
 def prepare(instance, deadline: Deadline, *, presolved: bool = True, levels: bool = True,
-            strengthen: bool = True, max_subset: int = 1,
+            strengthen: bool = True, max_subset: int = 2,
             formulation: str = "strong") -> Prepared:
     """Presolve, warm start, canonical levels and the model of ``milp-highs``.
 

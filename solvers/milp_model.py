@@ -42,6 +42,20 @@ neither branches nor probes on it. Every point with 0/1 coverage qualifies.
 its defining row (this merges far more than the presolve's merging of points with
 identical columns for *all* cameras).
 
+**Budget-aware coefficient tightening (binary semantics).** A value ``a_ikj``
+that cannot reach the threshold even with the other cameras at their best within
+the budget that candidate ``k`` leaves them (:func:`tighten` gives the bound and its
+proof) never takes part in covering ``j`` in a feasible selection, so it is lowered
+to the camera's least value ``l_ij``: ``u`` shrinks, ``l`` stays. On the hard
+instances this closes more of the root gap than any row family here.
+
+**Reach rows (optional, ``reach=True``).** With ``U_ikj`` that bound, point ``j``
+is coverable with camera ``i`` at ``k`` only if ``a_ikj + U_ikj >= thr``; so
+``v_j + sum_{k not coverable} C_ik <= 1`` for every camera ``i``. *Proof.* In a
+feasible selection with ``v_j = 1``, camera ``i``'s candidate is coverable (the
+others' actual contribution is at most ``U``), so the sum is 0; with ``v_j = 0``
+the row is the one-hot row.
+
 **Budget cuts (both semantics).** For any integer function ``g_ik >= 0`` of the
 candidates, ``sum_ik g_ik C_ik <= R(g)`` with
 ``R(g) = max {sum_i g_{i k_i} : sum_i M_{i k_i} <= budget}`` holds for every feasible
@@ -82,8 +96,10 @@ __all__ = ["MilpModel", "build_milp", "BuildExpired", "scaled_model", "budget_cu
 #: rows alone, unshifted, one ``y`` column per camera and point, binary point values:
 #: the model of the earlier releases, kept for comparison).
 FORMULATIONS = {
-    "strong": {"cuts": True, "continuous": True, "shift": True, "share": True},
-    "hull": {"cuts": False, "continuous": False, "shift": False, "share": False},
+    "strong": {"cuts": True, "continuous": True, "shift": True, "share": True,
+               "reach": False},
+    "hull": {"cuts": False, "continuous": False, "shift": False, "share": False,
+             "reach": False},
 }
 
 
@@ -249,7 +265,7 @@ def _exact_points(m: np.ndarray, d: np.ndarray, r: np.ndarray, var: np.ndarray,
 def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
                presolved: bool = True, names: bool = True, deadline=None,
                cuts: bool = True, continuous: bool = True, shift: bool = True,
-               share: bool = True) -> MilpModel:
+               share: bool = True, reach: bool = True) -> MilpModel:
     """Build the coverage MILP (docs/conventions.rst, The coverage problem) as sparse arrays.
 
     Parameters
@@ -279,8 +295,13 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
         With ``strengthen``: shift the hull rows by the least contributions ``l``
         (False: ``l = 0``, a ``y`` column for every camera that sees a point), and
         share the ``y`` columns of equal coverage columns (False: one per camera and
-        point). All four options off give the model of the earlier releases
+        point). All options off give the model of the earlier releases
         (:data:`FORMULATIONS` ``"hull"``).
+    reach : bool
+        With ``strengthen`` and ``shift``, binary semantics with a budget: the reach
+        rows of the module docstring (off in ``"strong"``: on the hard instances of
+        ``examples/bench_exact.py`` they close 3 % more of the root gap for 29 %
+        more rows, and HiGHS needed more nodes and time with them).
 
     Examples
     --------
@@ -351,7 +372,7 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
     if binary and strengthen and n_p:
         Y, extra_lo, extra_hi, extra_names, v_int = _hull_rows(
             pre, a_cols, col_cam, n_col, v_col, thr, max_subset, continuous, with_names,
-            add_rows, add_entries, shift, share)
+            add_rows, add_entries, shift, share, reach)
     elif n_p:
         # plain rows: 2 v_j <= sum a C (binary), v_j <= 0.5 sum a C (soft)
         r0 = add_rows(n_p, -np.inf, 0.0, lambda t: f"p{t}")
@@ -379,7 +400,7 @@ _LAMBDAS = (0.0, 0.25, 0.5, 1.0, 2.0)
 
 
 def tighten(pre: Presolved, a_cols: np.ndarray, col_cam: np.ndarray, low: np.ndarray, *,
-            rounds: int = 3) -> np.ndarray:
+            rounds: int = 3) -> tuple[np.ndarray, np.ndarray]:
     """Budget-aware coefficient tightening (binary semantics; module docstring).
 
     ``a_cols (n_x, P)`` are the coverage values of the candidate columns, ``low
@@ -433,11 +454,12 @@ def tighten(pre: Presolved, a_cols: np.ndarray, col_cam: np.ndarray, low: np.nda
         if np.array_equal(new, a_cols):
             break
         a_cols = new
-    return a_cols
+    # the last bounds were taken on values at least as high: still bounds
+    return a_cols, others
 
 
 def _hull_rows(pre, a_cols, col_cam, n_col, v_col, thr, max_subset, continuous,
-               with_names, add_rows, add_entries, shift=True, share=True):
+               with_names, add_rows, add_entries, shift=True, share=True, reach=True):
     """The shared contribution columns and the shifted hull rows (module docstring).
 
     Returns ``(Y, y_lo, y_hi, y_names, v_integer)``.
@@ -446,7 +468,7 @@ def _hull_rows(pre, a_cols, col_cam, n_col, v_col, thr, max_subset, continuous,
     n_x = a_cols.shape[0]
     if shift:
         low = np.array([a_cols[col_cam == i].min(axis=0) for i in range(n_c)])
-        a_cols = tighten(pre, a_cols, col_cam, low)
+        a_cols, bound = tighten(pre, a_cols, col_cam, low)
     else:
         # the earlier releases' tightening: against every other camera at its best,
         # lowered to 0
@@ -522,6 +544,20 @@ def _hull_rows(pre, a_cols, col_cam, n_col, v_col, thr, max_subset, continuous,
         for other in np.flatnonzero(rest):
             mm = var[other, js]
             add_entries(rid[mm], y_of[other, js[mm]], -1.0)
+    if shift and reach and pre.budget is not None:
+        # reach rows: v_j + sum_{k: j not coverable with camera i at k} C_ik <= 1
+        dead = ~tolerance.covered(a_cols + bound)          # (n_x, P)
+        for i in range(n_c):
+            xs = np.flatnonzero(col_cam == i)
+            hit = dead[xs]
+            js = np.flatnonzero(hit.any(axis=0) & ~hit.all(axis=0))
+            if not js.size:
+                continue
+            r0 = add_rows(js.size, -np.inf, 1.0,
+                          lambda t, js=js, i=i: f"reach_{js[t]}_{i}")
+            add_entries(r0 + np.arange(js.size), v_col[js], 1.0)
+            kk, jj = np.nonzero(hit[:, js])
+            add_entries(r0 + jj, xs[kk], 1.0)
     v_int = np.ones(n_p, dtype=bool)
     if continuous:
         v_int = ~_exact_points(m, d, r, var, max_subset)

@@ -75,8 +75,9 @@ def _local(pre, sel):
 
 def _models(inst):
     pre = canonical_levels(presolve(inst))
-    for ms in (1, 2):
-        for name, opts in FORMULATIONS.items():
+    variants = dict(FORMULATIONS, reach=dict(FORMULATIONS["strong"], reach=True))
+    for ms in (1, 2, 3):
+        for name, opts in variants.items():
             yield f"{name}/{ms}", build_milp(pre, max_subset=ms, names=False, **opts)
 
 
@@ -128,8 +129,8 @@ def test_continuous_values_are_exact_at_integer_selections(inst):
     scale = max(1.0, float(inst.weights.sum()))
     rng = np.random.default_rng(0)
     sels = list(_selections(inst))
-    for ms in (1, 2):
-        model = build_milp(pre, names=False, max_subset=ms)
+    for ms in (1, 2, 3):
+        model = build_milp(pre, names=False, max_subset=ms, reach=ms == 3)
         for t in rng.permutation(len(sels))[:6]:
             sel, obj = sels[t]
             local = _local(pre, sel)
