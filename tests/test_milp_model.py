@@ -190,7 +190,8 @@ def test_budget_cuts_tighten_the_relaxation_on_a_class_budget():
     assert budget_cuts(pre)
     bounds = {}
     for cuts in (False, True):
-        h = highs_model(build_milp(pre, names=False, cuts=cuts), relax=True)
+        # without the budget-aware tightening (which also sees the budget)
+        h = highs_model(build_milp(pre, names=False, cuts=cuts, shift=False), relax=True)
         h.run()
         bounds[cuts] = -h.getInfo().objective_function_value
     best = max(obj for _, obj in _selections(inst))
