@@ -4,7 +4,7 @@ From one run, per instance: the time of ``milp-highs`` on the earlier formulatio
 (``formulation="hull"``, :data:`solvers.milp_model.FORMULATIONS`) and on the
 strengthened one (the default), the registered ``cpsat`` (shared presolve and
 greedy hint), the ratio ``milp-highs / cpsat``, the LP-relaxation bound of both
-models (the bound ``lp-relax`` reports, before its back-end slack), and SCIP
+models (``lp-relax`` bounds the same model without the canonical levels), and SCIP
 (pyscipopt, if installed) on the file ``export-model`` writes for each formulation.
 The load average is printed beside every instance.
 
@@ -63,7 +63,8 @@ def hard_instance(seed: int, frame: int = 0):
 
 
 def lp_bound(inst, formulation: str, max_subset: int) -> float:
-    """The LP relaxation of the model of ``formulation`` (what ``lp-relax`` bounds)."""
+    """The LP relaxation of the model ``milp-highs`` solves with ``formulation``
+    (``lp-relax`` solves the same model without the canonical levels)."""
     from solvers.milp_highs import highs_model
     from solvers.milp_model import FORMULATIONS, build_milp
     from solvers.presolve import canonical_levels, presolve
@@ -157,7 +158,7 @@ def main(argv=None) -> None:
               f"new {_fmt(ratio['milp-new'])}; optima agree: {agree}")
         b_old, b_new = lp_bound(inst, "hull", 2), lp_bound(inst, "strong", 2)
         best = opt[0] if opt else float("nan")
-        print(f"  LP bound (lp-relax's model): old {b_old:.6f}, new {b_new:.6f}, optimum "
+        print(f"  LP bound (milp-highs's model): old {b_old:.6f}, new {b_new:.6f}, optimum "
               f"{best:.6f}; gap closed {_pct(b_old, b_new, best)}")
         scip = {}
         if not args.no_scip:
