@@ -299,9 +299,11 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
         (:data:`FORMULATIONS` ``"hull"``).
     reach : bool
         With ``strengthen`` and ``shift``, binary semantics with a budget: the reach
-        rows of the module docstring (off in ``"strong"``: on the hard instances of
-        ``examples/bench_exact.py`` they close 3 % more of the root gap for 29 %
-        more rows, and HiGHS needed more nodes and time with them).
+        rows of the module docstring. On by default here, so that the defaults give
+        the tightest relaxation (what ``lp-relax`` bounds); off in ``"strong"``,
+        what ``milp-highs`` solves and ``export-model`` writes: on the hard
+        instances of ``examples/bench_exact.py`` they close 3 % more of the root gap
+        for 29 % more rows, and HiGHS needed more nodes and time with them.
 
     Examples
     --------
