@@ -1,0 +1,412 @@
+"""Visibility V, reconstructability R, weights W, the coverage kernel and the metrics.
+
+Everything here follows the conventions of the documentation (visibility, metrics;
+paper eq. 1 to 3). The angle tests are done on cosines (``gamma <= fov`` iff
+``cos gamma >= cos fov``), which is exact and avoids ``arccos`` on the hot path.
+
+Two formulations of the same definitions live here, and only two:
+
+- :func:`visibility_terms` evaluates V and R pair by pair (the definition, written
+  out); :func:`frame_metrics` measures runs with it, since the metrics need V and R
+  apart.
+- :func:`coverage_rows` is *the* coverage kernel ``A = R * V`` as matrix products over
+  a point set's :class:`PointFactors`, in float64 or float32. Instance building
+  (:func:`coverage_matrix`, :func:`coverage_tensor`), the per-frame scorer of the
+  interpolators (:class:`coverage_opt.interpolation.fastscore.FrameScorer`), the RL
+  features and the RL environment all call it.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from coverage_opt.errors import InvalidParameterError
+from coverage_opt.geometry import CameraModel, optical_axis
+
+__all__ = [
+    "COVER_TOL",
+    "PointFactors",
+    "point_factors",
+    "coverage_rows",
+    "visibility_terms",
+    "coverage_matrix",
+    "coverage_tensor",
+    "tool_weights",
+    "frame_metrics",
+    "occlusion_mask",
+]
+
+_COS_01 = float(np.cos(0.1))
+_COS_1 = float(np.cos(1.0))
+#: A point counts as reconstructed when its summed coverage reaches ``2 - COVER_TOL``.
+COVER_TOL = 1e-9
+# Rows of the (camera-pose x point) problem handled per block: bounds peak memory at
+# about a dozen float64 arrays of _BLOCK_ELEMS elements.
+_BLOCK_ELEMS = 4_000_000
+_DEFAULT_CAMERA = CameraModel()  # frozen, so sharing it is safe
+
+
+def _as_points(points, normals):
+    p = np.ascontiguousarray(points, dtype=float)
+    n = np.ascontiguousarray(normals, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or n.shape != p.shape:
+        raise InvalidParameterError(
+            f"points and normals must both have shape (N_P, 3), got {p.shape} and {n.shape}"
+        )
+    return p, n
+
+
+def visibility_terms(cam_pos, cam_axis, points, normals, camera: CameraModel = _DEFAULT_CAMERA):
+    """V and R of every (camera pose, point) pair.
+
+    Parameters
+    ----------
+    cam_pos, cam_axis : array_like, shape (M, 3)
+        Camera positions and unit optical axes.
+    points, normals : array_like, shape (N_P, 3)
+    camera : CameraModel
+
+    Returns
+    -------
+    V : ndarray of bool, shape (M, N_P)
+    R : ndarray of float, shape (M, N_P)
+        The reconstructability score, computed regardless of V.
+
+    Examples
+    --------
+    A camera 280 mm above the origin looking straight down; a point right below it
+    (seen, but in the glare: R = 0), one 100 mm to the side (seen well) and one that
+    faces away:
+
+    >>> pts = [[0, 0, 0], [100, 0, 0], [0, 0, 0]]
+    >>> nrm = [[0, 0, 1], [0, 0, 1], [0, 0, -1]]
+    >>> V, R = visibility_terms([[0, 0, 280]], [[0, 0, -1]], pts, nrm)
+    >>> V.tolist(), R.tolist()
+    ([[True, True, False]], [[0.0, 1.0, -1.0]])
+    """
+    c = np.atleast_2d(np.asarray(cam_pos, dtype=float))
+    d = np.atleast_2d(np.asarray(cam_axis, dtype=float))
+    p, n = _as_points(points, normals)
+    diff = p[None, :, :] - c[:, None, :]
+    dist = np.sqrt(np.einsum("mpk,mpk->mp", diff, diff))
+    safe = np.where(dist > 0, dist, 1.0)
+    cos_g = np.einsum("mpk,mk->mp", diff, d) / safe
+    cos_b = -np.einsum("mpk,pk->mp", diff, n) / safe
+    V = (
+        (cos_g >= np.cos(camera.fov_half))
+        & (cos_b > 0.0)
+        & (dist >= camera.near)
+        & (dist <= camera.far)
+    )
+    R = _r_score(cos_g, cos_b)
+    return V, R
+
+
+def _r_score(cos_g, cos_b):
+    # R = 0 if beta < 0.1; else min(cos b, cos g) if beta > 1 or gamma > 1; else 1
+    out = np.where((cos_b < _COS_1) | (cos_g < _COS_1), np.minimum(cos_b, cos_g), 1.0)
+    out[cos_b > _COS_01] = 0.0
+    return out
+
+
+@dataclass(frozen=True)
+class PointFactors:
+    """A point set's side of the coverage kernel (:func:`point_factors`).
+
+    Attributes
+    ----------
+    dist : ndarray, shape (5, N_P)
+        Rows ``-2 p``, ``|p|^2``, 1: ``[c, 1, |c|^2] . dist = |p - c|^2``.
+    axis : ndarray, shape (4, N_P)
+        Rows ``p``, 1: ``[d, -c . d] . axis = (p - c) . d``.
+    norm : ndarray, shape (4, N_P)
+        Rows ``n``, ``p . n``: ``[c, -1] . norm = (c - p) . n``.
+    lo, hi : ndarray, shape (3,)
+        The points' bounding box (float64).
+
+    Examples
+    --------
+    >>> pf = point_factors([[0.0, 0, 0], [100, 0, 0]], [[0.0, 0, 1], [0, 0, 1]])
+    >>> pf.dist.shape, pf.n_points, pf.dist.dtype
+    ((5, 2), 2, dtype('float64'))
+    """
+
+    dist: np.ndarray
+    axis: np.ndarray
+    norm: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+    @property
+    def n_points(self) -> int:
+        return int(self.dist.shape[1])
+
+    @property
+    def dtype(self):
+        return self.dist.dtype
+
+
+def point_factors(points, normals, dtype=np.float64) -> PointFactors:
+    """The factors of a point set for :func:`coverage_rows`, in ``dtype``.
+
+    Computed in float64 and then cast, once per point set (the interpolators' scorer
+    caches them per frame).
+
+    Examples
+    --------
+    >>> pf = point_factors([[0.0, 0, 0]], [[0.0, 0, 1]], dtype=np.float32)
+    >>> pf.dtype, pf.norm[:, 0].tolist()
+    (dtype('float32'), [0.0, 0.0, 1.0, 0.0])
+    """
+    p, n = _as_points(points, normals)
+    ones = np.ones((p.shape[0], 1))
+    dist = np.hstack([-2.0 * p, np.einsum("pk,pk->p", p, p)[:, None], ones]).T
+    axis = np.hstack([p, ones]).T
+    norm = np.hstack([n, np.einsum("pk,pk->p", p, n)[:, None]]).T
+    empty = p.shape[0] == 0
+    lo = np.zeros(3) if empty else p.min(axis=0)
+    hi = np.zeros(3) if empty else p.max(axis=0)
+    return PointFactors(np.ascontiguousarray(dist, dtype=dtype),
+                        np.ascontiguousarray(axis, dtype=dtype),
+                        np.ascontiguousarray(norm, dtype=dtype), lo, hi)
+
+
+def coverage_rows(cam_pos, cam_axis, factors: PointFactors,
+                  camera: CameraModel = _DEFAULT_CAMERA, *, out=None) -> np.ndarray:
+    """The coverage kernel: ``A = R * V`` of M cameras on a point set, shape (M, N_P).
+
+    Each of ``|p - c|^2``, ``(p - c) . d`` and ``(c - p) . n`` is one matrix product
+    of a camera factor (built here) and a point factor (``factors``, see
+    :func:`point_factors`); the result has the factors' dtype. The depth test is
+    skipped for the cameras whose whole distance range to the points' bounding box
+    lies inside ``[near, far]`` (the usual case); it could not fail for them.
+
+    Parameters
+    ----------
+    cam_pos, cam_axis : array_like, shape (M, 3)
+        Camera positions and unit optical axes.
+    factors : PointFactors
+    camera : CameraModel
+    out : ndarray, shape (M, N_P), optional
+        Where to write the result.
+
+    Examples
+    --------
+    A camera 280 mm above the origin looking straight down: the point right below it
+    is in the glare (R = 0), the one 100 mm to the side is seen well:
+
+    >>> pf = point_factors([[0.0, 0, 0], [100, 0, 0]], [[0.0, 0, 1], [0, 0, 1]])
+    >>> coverage_rows([[0.0, 0, 280]], [[0.0, 0, -1]], pf).tolist()
+    [[0.0, 1.0]]
+    """
+    c = np.atleast_2d(np.asarray(cam_pos, dtype=float))
+    d = np.atleast_2d(np.asarray(cam_axis, dtype=float))
+    ft = factors.dtype.type
+    m = c.shape[0]
+    if out is None:
+        out = np.empty((m, factors.n_points), dtype=factors.dtype)
+    lo, hi = factors.lo, factors.hi
+    d_min = np.linalg.norm(np.maximum(np.maximum(lo - c, c - hi), 0.0), axis=1)
+    d_max = np.linalg.norm(np.maximum(np.abs(c - lo), np.abs(c - hi)), axis=1)
+    range_ok = bool(np.all((d_min >= camera.near) & (d_max <= camera.far)))
+    # the camera side of the three products, [c, 1, |c|^2], [d, -c.d] and [c, -1],
+    # computed in the factors' dtype
+    c, d = c.astype(factors.dtype, copy=False), d.astype(factors.dtype, copy=False)
+    one = np.ones((m, 1), dtype=factors.dtype)
+    c_dist = np.hstack([c, one, np.einsum("mk,mk->m", c, c)[:, None]])
+    c_axis = np.hstack([d, -np.einsum("mk,mk->m", c, d)[:, None]])
+    c_norm = np.hstack([c, -one])
+    dist2 = c_dist @ factors.dist
+    np.maximum(dist2, ft(0.0), out=dist2)
+    inv = np.sqrt(dist2)
+    np.divide(ft(1.0), inv, out=inv, where=inv > 0)
+    cos_g = c_axis @ factors.axis
+    cos_g *= inv
+    cos_b = c_norm @ factors.norm
+    cos_b *= inv
+    # keep = V and not specular (beta >= 0.1); R's middle case is 1
+    keep = cos_g >= ft(np.cos(camera.fov_half))
+    keep &= cos_b > ft(0.0)
+    keep &= cos_b <= ft(_COS_01)
+    if not range_ok:
+        keep &= dist2 >= ft(camera.near**2)
+        keep &= dist2 <= ft(camera.far**2)
+    np.minimum(cos_b, cos_g, out=out)
+    np.copyto(out, ft(1.0), where=(cos_b >= ft(_COS_1)) & (cos_g >= ft(_COS_1)))
+    out *= keep
+    return out
+
+
+def coverage_matrix(
+    cam_pos,
+    cam_axis,
+    points,
+    normals,
+    camera: CameraModel = _DEFAULT_CAMERA,
+    *,
+    occluded=None,
+    threads: int | None = None,
+) -> np.ndarray:
+    """Coverage values ``a = R * V`` of M camera poses for N_P points, shape (M, N_P).
+
+    :func:`coverage_rows` in blocks of rows, so large problems stay within a bounded
+    amount of memory, the blocks in parallel threads.
+
+    Parameters
+    ----------
+    cam_pos, cam_axis : array_like, shape (M, 3)
+    points, normals : array_like, shape (N_P, 3)
+    camera : CameraModel
+    occluded : ndarray of bool, shape (M, N_P), optional
+        Pairs hidden behind other points (see :func:`occlusion_mask`); they get 0.
+    threads : int, optional
+        Threads for large problems (default: up to 2, the cores of the target machine).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a = coverage_matrix([[0, 0, 280]], [[0, 0, -1]], [[0, 0, 0]], [[0, 0, 1]])
+    >>> a.shape
+    (1, 1)
+    """
+    c = np.atleast_2d(np.asarray(cam_pos, dtype=float))
+    d = np.atleast_2d(np.asarray(cam_axis, dtype=float))
+    factors = point_factors(points, normals)
+    m, n_p = c.shape[0], factors.n_points
+    out = np.empty((m, n_p))
+    threads = min(2, os.cpu_count() or 1) if threads is None else int(threads)
+    rows = max(1, _BLOCK_ELEMS // max(n_p, 1))
+
+    def block(s: int) -> None:
+        sl = slice(s, s + rows)
+        coverage_rows(c[sl], d[sl], factors, camera, out=out[sl])
+
+    starts = range(0, m, rows)
+    if len(starts) > 1 and threads > 1:
+        # numpy releases the GIL in these kernels: blocks run in parallel threads
+        from concurrent.futures import ThreadPoolExecutor
+
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            list(pool.map(block, starts))
+    else:
+        for s in starts:
+            block(s)
+    if occluded is not None:
+        out[np.asarray(occluded, dtype=bool)] = 0.0
+    return out
+
+
+def coverage_tensor(
+    candidates,
+    points,
+    normals,
+    camera: CameraModel = _DEFAULT_CAMERA,
+    *,
+    occlusion: bool = False,
+) -> np.ndarray:
+    """Coverage tensor ``a[i, k, j]`` of candidate poses ``(N_C, N_K, 5)``; shape (N_C, N_K, N_P).
+
+    ``occlusion=True`` also zeroes pairs hidden behind other scene points
+    (:func:`occlusion_mask`).
+
+    Examples
+    --------
+    >>> from problems import initial_poses, make_scene
+    >>> frame = make_scene(frames=1, points=300).frame(0)
+    >>> a = coverage_tensor(candidate_poses(initial_poses()), frame["points"], frame["normals"])
+    >>> a.shape, bool(a.min() >= 0.0 and a.max() <= 1.0)
+    ((6, 9, 300), True)
+    """
+    cand = np.asarray(candidates, dtype=float)
+    if cand.ndim != 3 or cand.shape[-1] != 5:
+        raise InvalidParameterError(f"candidates must have shape (N_C, N_K, 5), got {cand.shape}")
+    n_c, n_k = cand.shape[:2]
+    flat = cand.reshape(-1, 5)
+    pos = flat[:, :3]
+    axis = optical_axis(flat[:, 3], flat[:, 4])
+    occ = occlusion_mask(pos, points, camera) if occlusion else None
+    a = coverage_matrix(pos, axis, points, normals, camera, occluded=occ)
+    return a.reshape(n_c, n_k, -1)
+
+
+def occlusion_mask(cam_pos, points, camera: CameraModel = _DEFAULT_CAMERA, *, pixel_rad=0.01,
+                   depth_tol=2.0) -> np.ndarray:
+    """Depth-buffer occlusion test: True where a point is hidden from a camera.
+
+    Each camera projects all points onto a spherical grid of angular cells of size
+    ``pixel_rad`` (direction from the camera); in each cell, a point farther than the
+    nearest one by more than ``depth_tol`` mm is hidden. Returns bool (M, N_P).
+
+    Examples
+    --------
+    Seen from straight above, a floor point right below a raised one is hidden:
+
+    >>> occlusion_mask([[0, 0, 280]], [[0, 0, 0], [0, 0, 100], [100, 0, 0]]).tolist()
+    [[True, False, False]]
+    """
+    c = np.atleast_2d(np.asarray(cam_pos, dtype=float))
+    p = np.asarray(points, dtype=float)
+    hidden = np.zeros((c.shape[0], p.shape[0]), dtype=bool)
+    for m in range(c.shape[0]):
+        diff = p - c[m]
+        dist = np.linalg.norm(diff, axis=1)
+        safe = np.where(dist > 0, dist, 1.0)
+        theta = np.arccos(np.clip(-diff[:, 2] / safe, -1, 1))  # angle from straight down
+        phi = np.arctan2(diff[:, 1], diff[:, 0])
+        cell = (np.floor(theta / pixel_rad).astype(np.int64) * 100_000
+                + np.floor((phi + np.pi) / pixel_rad).astype(np.int64))
+        _, inverse = np.unique(cell, return_inverse=True)
+        nearest = np.full(inverse.max() + 1, np.inf)
+        np.minimum.at(nearest, inverse, dist)
+        hidden[m] = dist > nearest[inverse] + depth_tol
+    return hidden
+
+
+def tool_weights(points, tool_tip, eps: float = 10.0) -> np.ndarray:
+    """Point weights ``W(p) = 1 / max(|p - q|, eps)`` (eq. 2).
+
+    Examples
+    --------
+    >>> tool_weights([[0, 0, 0], [0, 0, 5], [0, 0, 100]], tool_tip=[0, 0, 0]).tolist()
+    [0.1, 0.1, 0.01]
+    """
+    if eps <= 0:
+        raise InvalidParameterError(f"eps must be > 0, got {eps!r}")
+    p = np.asarray(points, dtype=float)
+    q = np.asarray(tool_tip, dtype=float).reshape(1, 3)
+    return 1.0 / np.maximum(np.linalg.norm(p - q, axis=1), eps)
+
+
+def frame_metrics(poses, points, normals, tool_tip, d_m: float,
+                  camera: CameraModel = _DEFAULT_CAMERA, eps: float = 10.0) -> dict:
+    """The per-frame metrics of a run at the current poses ``(N_C, 5)``.
+
+    Returns a dict with ``vr``, ``v``, ``r``, ``w`` (normalised scores) and
+    ``reconstructed`` (points with ``sum_i A[i, j] >= 2``).
+
+    Examples
+    --------
+    >>> from problems import initial_poses, make_scene
+    >>> scene = make_scene(frames=1, points=300)
+    >>> f = scene.frame(0)
+    >>> m = frame_metrics(initial_poses(), f["points"], f["normals"], f["tool_tip"], scene.d_m)
+    >>> sorted(m), m["reconstructed"], round(m["vr"], 4)
+    (['r', 'reconstructed', 'v', 'vr', 'w'], 207, 0.6093)
+    """
+    poses = np.asarray(poses, dtype=float)
+    axis = optical_axis(poses[:, 3], poses[:, 4])
+    V, R = visibility_terms(poses[:, :3], axis, points, normals, camera)
+    A = R * V
+    n_c, n_p = A.shape
+    o_vr = A.sum(axis=0)
+    w = tool_weights(points, tool_tip, eps)
+    return {
+        "vr": float(o_vr.sum() / (n_p * n_c)),
+        "v": float(V.sum() / (n_p * n_c)),
+        "r": float(R.sum() / (n_p * n_c)),
+        "w": float(w.sum() / d_m),
+        "reconstructed": int(np.count_nonzero(o_vr >= 2.0 - COVER_TOL)),
+    }
