@@ -22,7 +22,7 @@ from coverage_opt.interpolation import (
     run_interpolation,
 )
 from coverage_opt.interpolation.fastscore import FrameScorer
-from coverage_opt.interpolation.slerp import plan_moves, planned_move, planned_move_list
+from coverage_opt.interpolation.plans import plan_moves, planned_move, planned_move_list
 from coverage_opt.io import RUN_SCHEMA, read_json
 from coverage_opt.scoring import coverage_matrix, frame_metrics, optical_axis
 from problems.scene import make_scene
@@ -108,7 +108,8 @@ def test_fastscore_matches_scoring():
     ref = coverage_matrix(poses[:, :3], optical_axis(poses[:, 3], poses[:, 4]),
                           scene.points[1], scene.normals[1])
     got = FrameScorer(scene).coverage(1, poses)
-    np.testing.assert_allclose(got, ref, atol=1e-12)
+    # one kernel: the scorer's rows are the instance builder's, bit for bit
+    np.testing.assert_array_equal(got, ref)
 
 
 # -- small scenarios --------------------------------------------------------------------
@@ -279,3 +280,45 @@ def test_cli_warns_about_colliding_goal_poses(tmp_path, capsys):
                  "--frames", "3", "-o", str(tmp_path / "run.json")]) == 0
     err = capsys.readouterr().err  # the file, and the cameras by their ids in it
     assert f"goal poses ({tmp_path / 'goal.json'}): cameras 1 and 2 are 1." in err
+
+
+
+# -- the stepping core ------------------------------------------------------------------
+
+def test_move_checker_agrees_with_legal_mask_and_apply_action():
+    from coverage_opt.interpolation.core import MoveChecker
+
+    scene = make_scene(frames=3, points=50)
+    steps = Steps(trans=7.5)
+    checker = MoveChecker(scene, steps, 15.0)
+    rng = np.random.default_rng(0)
+    seen = 0
+    for _ in range(60):
+        poses = np.zeros((4, 5))
+        poses[:, :2] = rng.uniform(-196, 196, (4, 2)) * rng.choice([0.1, 1.0])
+        poses[:, 3:] = rng.normal(0, 0.3, (4, 2))
+        if np.any(poses[:, 0] ** 2 + poses[:, 1] ** 2 > scene.wall.radius**2):
+            continue
+        f = int(rng.integers(3))
+        off = float(scene.wall_offset[f])
+        poses = scene.wall.place(poses, off)
+        mask = legal_mask(poses, steps, scene.wall, off)
+        for a in range(32):
+            _, legal = apply_action(poses, a, steps, scene.wall, off)
+            assert legal == mask[a] == checker.legal(f, poses.tolist(), a // 8, a % 8)
+        seen += int((~mask).sum())
+    assert seen > 0  # some moves were illegal
+
+
+def test_stepper_is_the_run_loop():
+    from coverage_opt.interpolation.core import Stepper
+    from coverage_opt.interpolation.registry import make_interpolator
+
+    scene = make_scene(frames=12, points=100)
+    run = run_interpolation(make_interpolator("sd"), scene, initial_poses(), goal_poses())
+    core = Stepper(scene, initial_poses(), goal_poses())
+    for f, a in enumerate(run["actions"]):
+        res = core.step(a)
+        assert res.frame == f and res.legal
+        np.testing.assert_array_equal(res.poses, np.asarray(run["poses"][f]))
+    assert core.frame == 12

@@ -30,10 +30,10 @@ from problems.table1 import goal_poses, initial_poses
 torch = pytest.importorskip("torch")
 gym = pytest.importorskip("gymnasium")
 
+from coverage_opt.interpolation.fastscore import FrameScorer  # noqa: E402
 from coverage_opt.rl import dqn  # noqa: E402
 from coverage_opt.rl.env import (  # noqa: E402
     ENV_ID,
-    FrameScorer,
     ViewpointInterpEnv,
     random_pose_pair,
 )
@@ -148,7 +148,7 @@ def test_cached_scoring_matches_fresh_rows(tiny_scene, rng):
         poses = initial_poses() + rng.normal(0, [8, 8, 0, 0.05, 0.05], (6, 5))
         poses = tiny_scene.wall.place(poses, float(tiny_scene.wall_offset[f]))
         for _ in range(2):  # second call is served from the cache
-            gw, gvr = scorer.terms(poses, f)
+            gw, gvr = scorer.camera_terms(f, poses)
             a = coverage_matrix(poses[:, :3], optical_axis(poses[:, 3], poses[:, 4]),
                                 tiny_scene.points[f], tiny_scene.normals[f])
             w = scoring_tool_weights(tiny_scene.points[f], tiny_scene.tool_tip[f])

@@ -1,17 +1,17 @@
-"""Fast scoring of candidate steps by eq. 3 (binary semantics), frame by frame.
+"""The per-frame scorer of candidate camera poses (eq. 3, binary semantics).
 
-The step-choosing interpolators (``sv``, ``rh``, ``graph``) score a handful of
-candidate poses on every frame: for each candidate, the objective
-``sum_j w_j v_j`` of the whole camera set after that one camera moved, with
-``v_j = 1`` iff ``sum_i A[i, j] >= 2``. Only the moved camera's row of ``A``
+The step-choosing interpolators (``sv``, ``rh``, ``graph``, ``rl``) and the RL
+environment score a handful of candidate poses on every frame: for each candidate,
+the objective ``sum_j w_j v_j`` of the whole camera set after that one camera moved,
+with ``v_j = 1`` iff ``sum_i A[i, j] >= 2``. Only the moved camera's row of ``A``
 changes, so a frame needs the rows of the current poses once and one row per
-candidate; everything that depends on the points alone (``|p|^2``, ``p . n``,
-the transposed arrays and the weights) is computed once per frame and cached.
-
-The coverage values follow the visibility conventions exactly as
-:func:`coverage_opt.scoring.coverage_matrix` does (same cosine tests and
-thresholds); they drive decisions only. The metrics written to run files are
-computed by :func:`coverage_opt.scoring.frame_metrics`.
+candidate. :class:`FrameScorer` caches what depends on the points alone (the
+:class:`~coverage_opt.scoring.PointFactors` of the coverage kernel and the weights)
+per frame, and computes rows with the one coverage kernel,
+:func:`coverage_opt.scoring.coverage_rows`, so its values are those of
+:func:`coverage_opt.scoring.coverage_matrix` (in float64; float32 on request, as
+the RL features use it). The metrics written to run files are measured by
+:func:`coverage_opt.scoring.frame_metrics`.
 """
 
 from __future__ import annotations
@@ -19,56 +19,13 @@ from __future__ import annotations
 import numpy as np
 
 from coverage_opt.geometry import CameraModel, optical_axis
-from coverage_opt.scoring import tool_weights
+from coverage_opt.interpolation.core import action_poses
+from coverage_opt.interpolation.moves import N_MOVES
+from coverage_opt.scoring import COVER_TOL, coverage_rows, point_factors, tool_weights
 
-__all__ = ["FrameScorer", "COVER_TOL", "coverage_rows"]
+__all__ = ["FrameScorer", "COVER_TOL"]
 
-_COS_01 = float(np.cos(0.1))
-_COS_1 = float(np.cos(1.0))
-#: A point counts as reconstructed when its summed coverage reaches 2 - COVER_TOL.
-COVER_TOL = 1e-9
 _DEFAULT_CAMERA = CameraModel()  # frozen, so sharing it is safe
-
-
-def coverage_rows(c, d, pt, nt, pp, pn, near2, far2, cos_fov) -> np.ndarray:
-    """Coverage values ``A = R * V`` of M cameras on a frame's points, shape (M, N_P).
-
-    Cameras at ``c (M, 3)`` with axes ``d (M, 3)``; the points given as ``pt`` (P
-    transposed), ``nt`` (N transposed), ``pp`` (squared norms) and ``pn`` (dot products
-    of points and normals). Computed in the dtype of the arrays (float64 for the step
-    scorer, float32 for the RL features), with the thresholds of
-    :func:`coverage_opt.scoring.coverage_matrix`.
-
-    Examples
-    --------
-    >>> p = np.array([[0.0, 0.0, 0.0]]); n = np.array([[0.0, 0.0, 1.0]])
-    >>> c = np.array([[0.0, 0.0, 100.0]]); d = np.array([[0.0, 0.0, -1.0]])
-    >>> coverage_rows(c, d, p.T, n.T, (p * p).sum(1), (p * n).sum(1), 100.0, 360000.0,
-    ...               np.cos(0.6)).tolist()  # straight down on a point facing up: glare
-    [[0.0]]
-    """
-    f = pt.dtype.type
-    cos_01, cos_1 = f(_COS_01), f(_COS_1)
-    dist2 = c @ pt
-    dist2 *= -2.0
-    dist2 += pp
-    dist2 += np.einsum("mk,mk->m", c, c)[:, None]
-    np.maximum(dist2, 0.0, out=dist2)
-    inv = np.sqrt(dist2)
-    vis = (dist2 >= near2) & (dist2 <= far2)
-    np.divide(1.0, inv, out=inv, where=inv > 0)
-    cos_g = d @ pt
-    cos_g -= np.einsum("mk,mk->m", c, d)[:, None]
-    cos_g *= inv
-    cos_b = c @ nt
-    cos_b -= pn
-    cos_b *= inv
-    vis &= cos_g >= cos_fov
-    vis &= cos_b > 0.0
-    # R = 0 if beta < 0.1; min(cos b, cos g) if beta > 1 or gamma > 1; else 1
-    out = np.where((cos_b < cos_1) | (cos_g < cos_1), np.minimum(cos_b, cos_g), f(1.0))
-    out[(cos_b > cos_01) | ~vis] = 0.0
-    return out
 
 
 class FrameScorer:
@@ -77,6 +34,7 @@ class FrameScorer:
     Parameters
     ----------
     scene : problems.scene.Scene
+        Anything with per-frame ``points``, ``normals`` and ``tool_tip``.
     camera : CameraModel
     eps : float
         Weight cap distance of ``W`` (mm).
@@ -85,7 +43,11 @@ class FrameScorer:
         so a small number suffices).
     stride : int
         Score on every ``stride``-th point only (1: all points; larger values are
-        for coarse planning).
+        for coarse planning and the RL features).
+    dtype : numpy dtype
+        Float width of the coverage rows (float64, or float32 for the RL features).
+    max_terms : int
+        Entries kept by the per-pose cache of :meth:`camera_terms`.
 
     Examples
     --------
@@ -100,26 +62,30 @@ class FrameScorer:
     """
 
     def __init__(self, scene, camera: CameraModel = _DEFAULT_CAMERA, eps: float = 10.0,
-                 cache_frames: int = 4, stride: int = 1):
+                 cache_frames: int = 4, stride: int = 1, dtype=np.float64,
+                 max_terms: int = 400_000):
         self.scene = scene
         self.camera = camera
         self.eps = float(eps)
-        self._cos_fov = float(np.cos(camera.fov_half))
-        self._near2 = camera.near**2
-        self._far2 = camera.far**2
+        self.stride = max(1, int(stride))
+        self.dtype = np.dtype(dtype)
         self._cache: dict[int, tuple] = {}
         self._cache_frames = max(1, int(cache_frames))
-        self.stride = max(1, int(stride))
+        self._terms: dict[tuple, tuple[float, float]] = {}
+        self.max_terms = int(max_terms)
+        #: Poses scored by :meth:`camera_terms` that were not in its cache.
+        self.misses = 0
 
     def frame_data(self, frame: int):
-        """``(P^T, N^T, |p|^2, p . n, w)`` of a frame, cached."""
+        """``(factors, w, w / sum(w))`` of a frame, cached: the points'
+        :class:`~coverage_opt.scoring.PointFactors`, the weights (float64) and the
+        weights normalised to sum 1 (in the scorer's dtype)."""
         got = self._cache.get(frame)
         if got is None:
             p = np.asarray(self.scene.points[frame][:: self.stride], dtype=float)
             n = np.asarray(self.scene.normals[frame][:: self.stride], dtype=float)
-            got = (np.ascontiguousarray(p.T), np.ascontiguousarray(n.T),
-                   np.einsum("pk,pk->p", p, p), np.einsum("pk,pk->p", p, n),
-                   tool_weights(p, self.scene.tool_tip[frame], self.eps))
+            w = tool_weights(p, self.scene.tool_tip[frame], self.eps)
+            got = (point_factors(p, n, self.dtype), w, (w / w.sum()).astype(self.dtype))
             if len(self._cache) >= self._cache_frames:
                 self._cache.pop(next(iter(self._cache)))
             self._cache[frame] = got
@@ -127,15 +93,17 @@ class FrameScorer:
 
     def weights(self, frame: int) -> np.ndarray:
         """Point weights ``W`` of a frame."""
-        return self.frame_data(frame)[4]
+        return self.frame_data(frame)[1]
+
+    def unit_weights(self, frame: int) -> np.ndarray:
+        """Point weights of a frame divided by their sum, in the scorer's dtype."""
+        return self.frame_data(frame)[2]
 
     def coverage(self, frame: int, poses) -> np.ndarray:
         """Coverage values ``A = R * V`` of poses ``(M, 5)`` on a frame, shape (M, N_P)."""
-        pt, nt, pp, pn, _ = self.frame_data(frame)
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        c = poses[:, :3]
-        d = optical_axis(poses[:, 3], poses[:, 4])
-        return coverage_rows(c, d, pt, nt, pp, pn, self._near2, self._far2, self._cos_fov)
+        return coverage_rows(poses[:, :3], optical_axis(poses[:, 3], poses[:, 4]),
+                             self.frame_data(frame)[0], self.camera)
 
     def objective(self, frame: int, A) -> float:
         """Eq. 3 with binary semantics for the coverage rows ``A`` (N_C, N_P)."""
@@ -170,3 +138,68 @@ class FrameScorer:
         binary = (o >= 2.0 - COVER_TOL) @ w
         soft = o @ w
         return binary, soft
+
+    def camera_terms(self, frame: int, poses) -> tuple[np.ndarray, np.ndarray]:
+        """Per camera: ``a_i . w / sum(w)`` and ``sum_j a_i[j] / N_P`` on a frame.
+
+        ``a_i`` is camera i's coverage row at its pose; the two terms are its shares
+        of the RL reward ``Gamma_r`` and of the VR score (times N_C). Each (frame,
+        pose) is scored once and cached, so within an episode only poses not seen
+        before on a frame cost a coverage row.
+
+        Examples
+        --------
+        >>> from problems.scene import make_scene
+        >>> from problems.table1 import initial_poses
+        >>> scene = make_scene(frames=2, points=200)
+        >>> scorer = FrameScorer(scene)
+        >>> gw, gvr = scorer.camera_terms(0, scene.wall.place(initial_poses(), 0.0))
+        >>> gw.shape, scorer.misses, bool(gvr.min() >= 0)
+        ((6,), 6, True)
+        """
+        poses = np.asarray(poses, dtype=float)
+        keys = [(frame,) + tuple(np.rint(p[[0, 1, 3, 4]] * 1e5).astype(np.int64).tolist())
+                for p in poses]
+        out = [self._terms.get(k) for k in keys]
+        missing = [i for i, v in enumerate(out) if v is None]
+        if missing:
+            self.misses += len(missing)
+            a = self.coverage(frame, poses[missing])
+            gw = a @ self.unit_weights(frame)
+            gvr = a.sum(axis=1) / a.shape[1]
+            if len(self._terms) + len(missing) > self.max_terms:
+                self._terms.clear()
+            for r, i in enumerate(missing):
+                out[i] = (float(gw[r]), float(gvr[r]))
+                self._terms[keys[i]] = out[i]
+        arr = np.array(out)
+        return arr[:, 0], arr[:, 1]
+
+    def best_action(self, frame: int, poses, steps, acts, tiebreak) -> int:
+        """The action of ``acts`` with the best eq. 3 after it on ``frame``.
+
+        Ties go to the larger soft coverage ``sum_j w_j O_VR[j]``, then to the larger
+        ``tiebreak[camera]`` of the moved camera, then to the earlier action in
+        ``acts`` (the tie rules of ``sv``).
+
+        Examples
+        --------
+        >>> from problems.scene import make_scene
+        >>> from problems.table1 import initial_poses
+        >>> from coverage_opt.interpolation.moves import Steps
+        >>> scene = make_scene(frames=2, points=200)
+        >>> poses = scene.wall.place(initial_poses(), float(scene.wall_offset[0]))
+        >>> a = FrameScorer(scene).best_action(0, poses, Steps.for_scene(scene), [0, 9, 17],
+        ...                                    np.zeros(6))
+        >>> a in (0, 9, 17)
+        True
+        """
+        sc = self.scene
+        new, _ = action_poses(poses, steps, sc.wall, float(sc.wall_offset[frame]))
+        acts = np.asarray(acts, dtype=np.int64)
+        cams = acts // N_MOVES
+        A = self.coverage(frame, poses)
+        binary, soft = self.swap_scores(frame, A, cams, self.coverage(frame, new[acts]))
+        # lexsort: last key is primary; negate for descending, keep list order last
+        order = np.lexsort((np.arange(len(acts)), -np.asarray(tiebreak)[cams], -soft, -binary))
+        return int(acts[order[0]])

@@ -25,15 +25,17 @@ import itertools
 import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
-from coverage_opt.interpolation.base import N_MOVES, move_index
-from coverage_opt.interpolation.slerp import _SlerpBase, choose_best, plan_moves
+from coverage_opt.interpolation.core import on_wall
+from coverage_opt.interpolation.fastscore import COVER_TOL, FrameScorer
+from coverage_opt.interpolation.moves import N_MOVES, move_index
+from coverage_opt.interpolation.plans import PlanFollower, plan_moves
 
 __all__ = ["GraphPlanner"]
 
 _LAM_MIN = 1e-3  # breaks ties among shortest routes by reward without lengthening them
 
 
-class GraphPlanner(_SlerpBase):
+class GraphPlanner(PlanFollower):
     """Per-camera reward-weighted shortest routes on a pose lattice (networkx).
 
     Parameters
@@ -84,8 +86,6 @@ class GraphPlanner(_SlerpBase):
     def reset(self, ctx, seed=None):
         import networkx as nx  # noqa: F401  (fail here, not mid-run, when it is missing)
 
-        from coverage_opt.interpolation.fastscore import FrameScorer
-
         super().reset(ctx, seed)
         self.scorer = FrameScorer(ctx.scene, ctx.camera, ctx.eps)
         self._start = np.asarray(ctx.start, dtype=float)
@@ -126,9 +126,7 @@ class GraphPlanner(_SlerpBase):
         pose = np.repeat(self._start[cam][None, :], len(nodes), axis=0)
         pose[:, [0, 1, 3, 4]] += nodes * size
         wall = ctx.scene.wall
-        inside = ((np.abs(pose[:, 0]) <= wall.bound + 1e-9)
-                  & (np.abs(pose[:, 1]) <= wall.bound + 1e-9)
-                  & (pose[:, 0] ** 2 + pose[:, 1] ** 2 <= wall.radius**2))
+        inside = on_wall(pose[:, 0], pose[:, 1], wall)
         nodes, prog, pose = nodes[inside], prog[inside], pose[inside]
         frac = prog / max(len(states) - 1, 1)
         reward = self._node_reward(cam, pose, frac)
@@ -143,8 +141,6 @@ class GraphPlanner(_SlerpBase):
 
     def _node_reward(self, cam, pose, frac):
         """Marginal eq. 3 value of each lattice pose, normalised to [0, 1]."""
-        from coverage_opt.interpolation.fastscore import FrameScorer
-
         ctx = self.ctx
         sc = ctx.scene
         n_f = ctx.n_frames
@@ -162,7 +158,7 @@ class GraphPlanner(_SlerpBase):
             sel = bins == b
             p = sc.wall.place(pose[sel], off)
             rows = scorer.coverage(frame, p)
-            gain = ((o[None, :] + rows >= 2.0 - 1e-9) & (o[None, :] < 2.0 - 1e-9)) @ w
+            gain = ((o[None, :] + rows >= 2.0 - COVER_TOL) & (o[None, :] < 2.0 - COVER_TOL)) @ w
             out[sel] = gain
         top = out.max() if out.size else 0.0
         return out / top if top > 0 else out
@@ -197,7 +193,7 @@ class GraphPlanner(_SlerpBase):
     # -- execution --------------------------------------------------------------
 
     def _node(self, plist, cam):
-        size = self._size
+        size = self.step_sizes
         p, s = plist[cam], self._start[cam]
         return (round((p[0] - s[0]) / size[0]), round((p[1] - s[1]) / size[1]),
                 round((p[3] - s[3]) / size[2]), round((p[4] - s[4]) / size[3]))
@@ -218,9 +214,9 @@ class GraphPlanner(_SlerpBase):
 
     def act(self, frame, poses):
         plist = poses.tolist()
-        rem = self._remaining(plist)
-        if self._hold:
-            self._release_holds(frame, rem)
+        rem = self.remaining(plist)
+        if self.holds:
+            self.release_holds(frame, rem)
         n_c = len(plist)
         nodes = [self._node(plist, c) for c in range(n_c)]
         pos = []
@@ -249,12 +245,12 @@ class GraphPlanner(_SlerpBase):
                 d = next(i for i in range(4) if diff[i])
                 m = move_index(d, diff[d])
             else:  # route exhausted off the lattice: straight toward the goal
-                m = self._next_move(c, rem)
-            if m is not None and self._ok(frame, plist, c, m):
+                m = self.next_move(c, rem)
+            if m is not None and self.allowed(frame, plist, c, m):
                 acts.append(c * N_MOVES + m)
         if not acts:
-            return self._unblock(frame, plist, rem, range(n_c))
+            return self.unblock(frame, plist, rem, range(n_c))
         if len(acts) == 1:
             return acts[0]
-        return choose_best(self.scorer, frame, poses, self.ctx, acts, np.asarray(left_steps))
+        return self.scorer.best_action(frame, poses, self.ctx.steps, acts, np.asarray(left_steps))
 

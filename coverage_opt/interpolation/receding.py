@@ -1,7 +1,7 @@
 """``rh``: receding-horizon greedy interpolation (beyond the paper).
 
 Each frame, every legal move of any camera (not only the planned steps of the
-slerp baselines), and staying put, is scored by eq. 3 (binary semantics) at the
+straight-line baselines), and staying put, is scored by eq. 3 (binary semantics) at the
 new poses on that frame; the best one is taken among those after which the steps
 still needed to reach every goal (``sum |steps_to_goal|``) fit in the frames left,
 less a small ``margin`` kept for detours around other cameras. When the budget is
@@ -20,15 +20,11 @@ from __future__ import annotations
 import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
-from coverage_opt.interpolation.base import (
-    _MOVE_COL,
-    _MOVE_SIGN,
-    N_MOVES,
-    Interpolator,
-    action_poses,
-    legal_mask,
-    steps_to_goal,
-)
+from coverage_opt.interpolation.base import Interpolator
+from coverage_opt.interpolation.baselines import GreedyVisibility
+from coverage_opt.interpolation.core import action_poses, legal_mask
+from coverage_opt.interpolation.fastscore import COVER_TOL, FrameScorer
+from coverage_opt.interpolation.moves import MOVE_DOFS, MOVE_SIGNS, N_MOVES, steps_to_goal
 
 __all__ = ["RecedingHorizon"]
 
@@ -63,22 +59,17 @@ class RecedingHorizon(Interpolator):
         self.allow_stay = bool(allow_stay)
 
     def reset(self, ctx, seed=None):
-        from coverage_opt.interpolation.fastscore import FrameScorer
-
         super().reset(ctx, seed)
         self.scorer = FrameScorer(ctx.scene, ctx.camera, ctx.eps)
         n_c = ctx.start.shape[0]
         # free-coordinate index (x, y, Q_X, Q_Y) and sign of every action
-        dof = np.searchsorted(np.array([0, 1, 3, 4]), _MOVE_COL)
-        self._dof = np.tile(dof, n_c)
-        self._sign = np.tile(_MOVE_SIGN, n_c).astype(np.int64)
+        self._dof = np.tile(MOVE_DOFS, n_c)
+        self._sign = np.tile(MOVE_SIGNS, n_c).astype(np.int64)
         self._cam = np.repeat(np.arange(n_c), N_MOVES)
         self._endgame = None
 
     def _finish(self, frame, poses):
         """Hand over to ``sv`` from the current poses (see the module notes)."""
-        from coverage_opt.interpolation.slerp import GreedyVisibility
-
         if self._endgame is None:
             self._endgame = GreedyVisibility()
             self._endgame.reset(self.ctx)
@@ -116,7 +107,7 @@ class RecedingHorizon(Interpolator):
         if stay_ok:
             o = A.sum(axis=0)
             w = self.scorer.weights(frame)
-            binary = np.append(binary, float(w @ (o >= 2.0 - 1e-9)))
+            binary = np.append(binary, float(w @ (o >= 2.0 - COVER_TOL)))
             soft = np.append(soft, float(o @ w))
             prog = np.append(prog, 0.5)  # between a step toward and one away
             rank = np.append(rank, -1.0)

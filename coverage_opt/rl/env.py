@@ -53,150 +53,22 @@ import numpy as np
 from gymnasium import spaces
 
 from coverage_opt.errors import InvalidParameterError
-from coverage_opt.geometry import CameraModel, optical_axis
-from coverage_opt.interpolation.base import (
-    N_MOVES,
-    Steps,
-    apply_action,
-    at_goal,
-    steps_to_goal,
-)
-from coverage_opt.rl.policy import (
-    RESERVE,
-    Endgame,
-    MaskTracker,
-    build_observation,
-    n_actions,
-    state_size,
-)
-from coverage_opt.scoring import MotionParams, coverage_matrix, tool_weights
+from coverage_opt.geometry import CameraModel
+from coverage_opt.interpolation.base import InterpolationContext
+from coverage_opt.interpolation.core import Stepper
+from coverage_opt.interpolation.fastscore import FrameScorer
+from coverage_opt.interpolation.moves import Steps, steps_to_goal
+from coverage_opt.rl.mask import RESERVE, Endgame, MaskTracker, final_mask
+from coverage_opt.rl.observation import build_observation, n_actions, state_size
+from coverage_opt.rl.poses import quaternion_dot_scalar, random_pose_pair
+from coverage_opt.scoring import MotionParams
 
-__all__ = ["ENV_ID", "ViewpointInterpEnv", "register_envs", "random_pose_pair", "FrameScorer",
-           "OBSERVATIONS", "REWARDS"]
+__all__ = ["ENV_ID", "ViewpointInterpEnv", "register_envs", "random_pose_pair", "OBSERVATIONS",
+           "REWARDS"]
 
 ENV_ID = "coverage_opt/ViewpointInterp-v0"
 OBSERVATIONS = ("paper-time", "paper", "features")
 REWARDS = ("paper", "coverage")
-
-
-def _qdot(qx1, qy1, qx2, qy2) -> float:
-    """``|Q1 . Q2|`` of two poses' quaternions (geometry.quaternion, written out for
-    scalars: the hot path of ``step`` calls it with one camera at a time)."""
-    a = []
-    for qx, qy in ((qx1, qy1), (qx2, qy2)):
-        cy, sy = math.cos(qy / 2), math.sin(-qy / 2)
-        cx, sx = math.cos(qx / 2), math.sin(qx / 2)
-        a.append((cy * cx, sy * cx, cy * sx, sy * sx))
-    dot = sum(u * v for u, v in zip(a[0], a[1], strict=True))
-    return min(1.0, abs(dot))
-
-
-class FrameScorer:
-    """Per-camera coverage terms of a scene, cached by (frame, pose).
-
-    ``terms(poses, f)`` returns ``(g_w, g_vr)``: per camera, ``a_i . w / sum(w)`` (its
-    share of ``Gamma_r``) and ``sum_j a_i[j] / N_P`` (its share of the VR score times
-    N_C), where ``a_i`` is camera i's coverage row at its pose on frame f.
-    """
-
-    def __init__(self, scene, camera: CameraModel | None = None, eps: float = 10.0,
-                 max_entries: int = 400_000):
-        self.scene, self.eps = scene, eps
-        self.camera = CameraModel() if camera is None else camera
-        self.max_entries = int(max_entries)
-        self._w: dict[int, np.ndarray] = {}
-        self._cache: dict[tuple, tuple[float, float]] = {}
-        self.misses = 0
-
-    def _weights(self, f: int) -> np.ndarray:
-        w = self._w.get(f)
-        if w is None:
-            w = tool_weights(self.scene.points[f], self.scene.tool_tip[f], self.eps)
-            w = w / w.sum()
-            self._w[f] = w
-        return w
-
-    def terms(self, poses, f: int) -> tuple[np.ndarray, np.ndarray]:
-        poses = np.asarray(poses, dtype=float)
-        keys = [(f,) + tuple(np.rint(p[[0, 1, 3, 4]] * 1e5).astype(np.int64).tolist())
-                for p in poses]
-        out = [self._cache.get(k) for k in keys]
-        missing = [i for i, v in enumerate(out) if v is None]
-        if missing:
-            self.misses += len(missing)
-            sub = poses[missing]
-            a = coverage_matrix(sub[:, :3], optical_axis(sub[:, 3], sub[:, 4]),
-                                self.scene.points[f], self.scene.normals[f], self.camera)
-            gw = a @ self._weights(f)
-            gvr = a.sum(axis=1) / a.shape[1]
-            if len(self._cache) + len(missing) > self.max_entries:
-                self._cache.clear()
-            for r, i in enumerate(missing):
-                out[i] = (float(gw[r]), float(gvr[r]))
-                self._cache[keys[i]] = out[i]
-        arr = np.array(out)
-        return arr[:, 0], arr[:, 1]
-
-
-def _look_at_angles(pos, target):
-    """(Q_X, Q_Y) whose optical axis points from ``pos`` to ``target``."""
-    d = target - pos
-    d = d / np.linalg.norm(d, axis=-1, keepdims=True)
-    qx = np.arcsin(np.clip(-d[..., 0], -1, 1))
-    qy = np.arctan2(-d[..., 1], -d[..., 2])
-    return qx, qy
-
-
-def random_pose_pair(rng: np.random.Generator, n_cameras: int, scene, horizon: int, *,
-                     steps: Steps | None = None, fill=(0.55, 0.85), d_col: float = 15.0,
-                     max_tries: int = 200) -> tuple[np.ndarray, np.ndarray]:
-    """A random start and goal pose set like Table 1's, drawn from ``rng``.
-
-    Starts cluster near the middle of the wall, goals spread out; both look at points
-    of the scene (with noise). The goal is pulled toward the start until the unit steps
-    between them fill a random fraction in ``fill`` of the horizon, and cameras stay
-    at least ``2 d_col`` apart at both ends.
-    """
-    steps = Steps.for_scene(scene) if steps is None else steps
-    wall = scene.wall
-    off = float(scene.wall_offset[0])
-
-    def spread(lo, hi):
-        for _ in range(50 * max_tries):
-            xy = rng.uniform(lo, hi, (n_cameras, 2))
-            if n_cameras < 2:
-                return xy
-            d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + np.eye(n_cameras) * 1e9
-            if d.min() >= 2 * d_col:
-                return xy
-        raise InvalidParameterError("could not draw separated camera positions")
-
-    def poses_at(xy, spread_target):
-        p = np.zeros((n_cameras, 5))
-        p[:, :2] = xy
-        p = wall.place(p, off)
-        target = np.column_stack([rng.uniform(-spread_target, spread_target, (n_cameras, 2)),
-                                  rng.uniform(20, 80, n_cameras)])
-        p[:, 3], p[:, 4] = _look_at_angles(p[:, :3], target)
-        return p
-
-    for _ in range(max_tries):
-        start = poses_at(spread(-70, 70), 40)
-        goal = poses_at(spread(-180, 180), 100)
-        total = np.abs(steps_to_goal(start, goal, steps)).sum()
-        want = rng.uniform(*fill) * horizon
-        if total > want:
-            lam = want / total
-            goal[:, [0, 1, 3, 4]] = start[:, [0, 1, 3, 4]] + lam * (
-                goal[:, [0, 1, 3, 4]] - start[:, [0, 1, 3, 4]])
-            goal = wall.place(goal, off)
-        if n_cameras > 1:
-            d = np.linalg.norm(goal[:, None, :2] - goal[None, :, :2], axis=-1)
-            if (d + np.eye(n_cameras) * 1e9).min() < 2 * d_col:
-                continue
-        if np.abs(steps_to_goal(start, goal, steps)).sum() <= horizon - 1:
-            return start, goal
-    raise InvalidParameterError("could not draw a start and goal pose pair")
 
 
 class ViewpointInterpEnv(gym.Env):
@@ -329,16 +201,24 @@ class ViewpointInterpEnv(gym.Env):
         else:
             shape = (state_size(self.n_cameras, observation == "paper-time"),)
         self.observation_space = spaces.Box(-1e4, 1e4, shape, dtype=np.float32)
-        self._frame = 0
-        self._poses = None
+        self._core = None
 
     # -- helpers ---------------------------------------------------------------------
+    @property
+    def _frame(self) -> int:
+        return 0 if self._core is None else self._core.frame
+
+    @property
+    def _poses(self):
+        """The poses, z on the current frame's wall (the stepping core's)."""
+        return None if self._core is None else self._core.poses
+
     def _o_g(self, pose, k: int, offset: float) -> float:
         """``O_G`` (eq. 26) of camera k at ``pose`` (z at ``offset``), as pose_error."""
         g = self.goal[k]
         gz = float(self.scene.wall.height(g[0], g[1], offset))
         d = math.sqrt((pose[0] - g[0]) ** 2 + (pose[1] - g[1]) ** 2 + (pose[2] - gz) ** 2)
-        return d / self.d_m + abs(_qdot(pose[3], pose[4], g[3], g[4]) - 1.0)
+        return d / self.d_m + abs(quaternion_dot_scalar(pose[3], pose[4], g[3], g[4]) - 1.0)
 
     def alpha_at(self, tau: int) -> float:
         """The attenuation ``alpha[tau]`` of ``Gamma_g``."""
@@ -381,42 +261,24 @@ class ViewpointInterpEnv(gym.Env):
         return build_observation(self._poses, self.goal, self.scene, f, ttg)
 
     def _final_mask(self) -> np.ndarray:
-        """After the last step: the no-op, or (without one) the legal moves."""
-        m = np.zeros(self.action_space.n, dtype=bool)
-        if self.noop:
-            m[-1] = True
-            return m
-        from coverage_opt.interpolation.base import legal_mask
-
-        f = min(self._frame, self.scene.n_frames - 1)
-        lg = legal_mask(self._poses, self.steps, self.scene.wall, self._offset(f),
-                        self.camera.d_col)
-        return lg if lg.any() else np.ones_like(m)
+        return final_mask(self.action_space.n, self.noop, self._poses, self.steps,
+                          self.scene.wall, self._offset(self._frame), self.camera.d_col)
 
     def _mask(self) -> np.ndarray:
         if self._frame >= self.horizon:
             return self._final_mask()
-        m = None
         if not self._endgame.active:
             m = self._tracker.mask(self._poses, self.goal, self.steps,
                                    self.horizon - self._frame, wall=self.scene.wall,
                                    offset=self._offset(self._frame), d_col=self.camera.d_col)
-        if self._endgame.active or self._tracker.tight:
-            # the reserve is reached: the one action of the sv endgame (as rh and the
-            # rl interpolator do), so training sees what inference does
-            from coverage_opt.interpolation.base import InterpolationContext
-
-            ctx = InterpolationContext(self.scene, self._poses, self.goal, self.steps,
-                                       self.camera, self.horizon, self.eps)
-            a = self._endgame.act(ctx, self._frame, self._poses)
-            m = np.zeros(self.action_space.n, dtype=bool)
-            if a >= 0:
-                m[a] = True
-            elif self.noop:
-                m[-1] = True
-            else:
-                m = self._final_mask()
-        return m
+            if not self._tracker.tight:
+                return m
+        # the reserve is reached: the one action of the sv endgame (as rh and the rl
+        # interpolator do), so training sees what inference does
+        ctx = InterpolationContext(self.scene, self._poses, self.goal, self.steps,
+                                   self.camera, self.horizon, self.eps)
+        return self._endgame.mask(ctx, self._frame, self._poses, self.action_space.n,
+                                  self.noop, self._final_mask)
 
     def _info(self, **extra) -> dict:
         self._last_mask = self._mask()
@@ -456,14 +318,13 @@ class ViewpointInterpEnv(gym.Env):
         self.steps = Steps.for_scene(self.scene)
         self.d_m = self._d_m[id(self.scene)]
         self._scorer = self._scorers[id(self.scene)]
-        self._frame = 0
         self.goal = goal.copy()
-        self._poses = self.scene.wall.place(start, self._offset(0))
+        self._core = Stepper(self.scene, start, self.goal, self.steps, self.camera)
         self._prev_m1 = np.zeros((self.n_cameras, 3))
         self._prev_m2 = np.ones(self.n_cameras)
         self._tracker = MaskTracker(self.n_cameras, noop=self.noop, reserve=self.reserve)
         self._endgame = Endgame()
-        gw, gvr = self._scorer.terms(self._poses, 0)
+        gw, gvr = self._scorer.camera_terms(0, self._poses)
         obs = self._obs()
         level = float(gw.sum())
         if self.reward_kind == "coverage":
@@ -472,7 +333,7 @@ class ViewpointInterpEnv(gym.Env):
                                level=level)
 
     def step(self, action):
-        if self._poses is None:
+        if self._core is None:
             raise InvalidParameterError("call reset() before step()")
         if self._frame >= self.horizon:
             raise InvalidParameterError("the episode is over; call reset()")
@@ -481,19 +342,10 @@ class ViewpointInterpEnv(gym.Env):
             raise InvalidParameterError(f"action {a} out of range [0, {self.action_space.n - 1}]")
         f = self._frame
         off = self._offset(f)
-        cur = self._poses
-        moved, legal = None, True
-        if a == self.noop_action:
-            new = cur.copy()
-        else:
-            try:
-                new, legal = apply_action(cur, a, self.steps, self.scene.wall, off,
-                                          self.camera.d_col)
-            except InvalidParameterError:  # off the wall sphere's footprint
-                new, legal = cur.copy(), False
-            if legal:
-                moved = a // N_MOVES
-        done = bool(np.all(at_goal(new, self.goal, self.steps)))
+        # the stepping core applies the action (the no-op is no action) as
+        # run_interpolation does, and moves on to the next frame's wall
+        res = self._core.step(-1 if a == self.noop_action else a)
+        cur, new, legal, moved, done = res.before, res.poses, res.legal, res.moved, res.at_goal
 
         m1_now = np.zeros((self.n_cameras, 3))
         m2_now = np.ones(self.n_cameras)
@@ -501,7 +353,7 @@ class ViewpointInterpEnv(gym.Env):
         if moved is not None:
             i = moved
             m1 = cur[i, :3] - new[i, :3]
-            m2 = _qdot(cur[i, 3], cur[i, 4], new[i, 3], new[i, 4])
+            m2 = quaternion_dot_scalar(cur[i, 3], cur[i, 4], new[i, 3], new[i, 4])
             p = self.motion
             motion = (np.linalg.norm(m1) + p.a1 * abs(m2 - 1.0)
                       + p.a2 * np.linalg.norm(m1 - self._prev_m1[i])
@@ -513,7 +365,7 @@ class ViewpointInterpEnv(gym.Env):
             g_a = 10.0
         else:
             g_a = -motion / self.d_m
-        gw, gvr = self._scorer.terms(new, f)
+        gw, gvr = self._scorer.camera_terms(f, new)
         g_r = float(gw.sum())
         progress = 0.0
         if moved is not None:  # O_G changes only for the moved camera
@@ -534,8 +386,6 @@ class ViewpointInterpEnv(gym.Env):
 
         self._prev_m1, self._prev_m2 = m1_now, m2_now
         self._tracker.update(a)
-        self._frame = f + 1
-        self._poses = self.scene.wall.place(new, self._offset(self._frame))
         terminated = done and self.terminate_at_goal
         truncated = (not terminated) and self._frame >= self.horizon
         obs = self._obs()

@@ -29,8 +29,8 @@ Columns of :func:`action_features` (``N_FEATURES`` per action; the no-op last):
 ====  ===============================================================
 
 Scores are taken on every ``stride``-th point of the cloud (default 4) and in
-single precision (the coverage formulas of ``rh``'s scorer, written once more for
-float32), which keeps a decision near a millisecond on the default scene; the run's
+single precision (the one coverage kernel, :func:`coverage_opt.scoring.coverage_rows`,
+in float32), which keeps a decision near a millisecond on the default scene; the run's
 metrics are measured on all points in double precision by
 :func:`coverage_opt.interpolation.base.run_interpolation` as usual.
 """
@@ -39,15 +39,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from coverage_opt.geometry import optical_axis
-from coverage_opt.interpolation.base import (
-    _MOVE_COL,
-    _MOVE_SIGN,
-    N_MOVES,
-    action_poses,
-)
-from coverage_opt.interpolation.fastscore import COVER_TOL, coverage_rows
-from coverage_opt.scoring import tool_weights
+from coverage_opt.interpolation.core import action_poses
+from coverage_opt.interpolation.fastscore import COVER_TOL, FrameScorer
+from coverage_opt.interpolation.moves import MOVE_DOFS, MOVE_SIGNS, N_MOVES
 
 __all__ = ["N_FEATURES", "FEATURE_NAMES", "ActionFeaturizer", "DEFAULT_STRIDE"]
 
@@ -55,43 +49,6 @@ FEATURE_NAMES = ("d_vr", "d_recon", "d_eq3", "toward", "away", "noop", "cam_left
                  "slack", "time_to_go", "vr", "recon", "eq3", "need")
 N_FEATURES = len(FEATURE_NAMES)
 DEFAULT_STRIDE = 4
-_DOF = np.searchsorted(np.array([0, 1, 3, 4]), _MOVE_COL)
-
-
-class _Scorer32:
-    """Coverage rows ``A = R * V`` of candidate poses on a frame's strided points, in
-    float32 (as :class:`coverage_opt.interpolation.fastscore.FrameScorer` does in
-    float64); the last few frames' point arrays are cached."""
-
-    def __init__(self, scene, camera, eps, stride):
-        self.scene, self.camera, self.eps = scene, camera, float(eps)
-        self.stride = max(1, int(stride))
-        self._cos_fov = np.float32(np.cos(camera.fov_half))
-        self._near2, self._far2 = np.float32(camera.near**2), np.float32(camera.far**2)
-        self._cache: dict = {}
-
-    def frame_data(self, frame):
-        got = self._cache.get(frame)
-        if got is None:
-            p = np.asarray(self.scene.points[frame][:: self.stride], dtype=float)
-            n = np.asarray(self.scene.normals[frame][:: self.stride], dtype=float)
-            w = tool_weights(p, self.scene.tool_tip[frame], self.eps)
-            got = (np.ascontiguousarray(p.T, dtype=np.float32),
-                   np.ascontiguousarray(n.T, dtype=np.float32),
-                   np.einsum("pk,pk->p", p, p).astype(np.float32),
-                   np.einsum("pk,pk->p", p, n).astype(np.float32),
-                   (w / w.sum()).astype(np.float32))
-            if len(self._cache) >= 3:
-                self._cache.pop(next(iter(self._cache)))
-            self._cache[frame] = got
-        return got
-
-    def coverage(self, frame, poses):
-        pt, nt, pp, pn, _ = self.frame_data(frame)
-        poses = np.asarray(poses, dtype=float)
-        c = poses[:, :3].astype(np.float32)
-        d = optical_axis(poses[:, 3], poses[:, 4]).astype(np.float32)
-        return coverage_rows(c, d, pt, nt, pp, pn, self._near2, self._far2, self._cos_fov)
 
 
 class ActionFeaturizer:
@@ -123,7 +80,9 @@ class ActionFeaturizer:
 
         self.scene = scene
         self.camera = CameraModel() if camera is None else camera
-        self.scorer = _Scorer32(scene, self.camera, eps, stride)
+        # float32 rows on the strided points; the last few frames cached
+        self.scorer = FrameScorer(scene, self.camera, eps, cache_frames=3, stride=stride,
+                                  dtype=np.float32)
 
     def features(self, frame: int, poses, goal, steps, actions_left: int, horizon: int):
         """Feature rows ``(8 N_C + 1, N_FEATURES)`` float32 for every action (no-op last)
@@ -136,7 +95,7 @@ class ActionFeaturizer:
         new, _ = action_poses(poses, steps, sc.wall, off)
         both = self.scorer.coverage(frame, np.concatenate([poses, new]))
         A, rows = both[:n_c], both[n_c:]
-        w = self.scorer.frame_data(frame)[4]
+        w = self.scorer.unit_weights(frame)
         n_p = A.shape[1]
         base = A.sum(axis=0)
         cam = np.repeat(np.arange(n_c), N_MOVES)
@@ -153,8 +112,8 @@ class ActionFeaturizer:
         s = np.rint((np.asarray(goal)[:, [0, 1, 3, 4]] - poses[:, [0, 1, 3, 4]]) / per_dof)
         need = float(np.abs(s).sum())
         cam_need = np.abs(s).sum(axis=1)
-        r = s[cam, np.tile(_DOF, n_c)]
-        sign = np.tile(_MOVE_SIGN, n_c)
+        r = s[cam, np.tile(MOVE_DOFS, n_c)]
+        sign = np.tile(MOVE_SIGNS, n_c)
         toward = (r != 0) & (np.sign(r) == sign)
         delta = np.where(toward, -1.0, 1.0)
         left_after = actions_left - 1

@@ -1,0 +1,96 @@
+"""Random start and goal pose pairs for training, and a scalar quaternion product.
+
+:func:`random_pose_pair` draws Table 1-like start and goal sets (the env's
+``randomize=True``); everything it draws comes from the generator it is given.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from coverage_opt.errors import InvalidParameterError
+from coverage_opt.interpolation.moves import Steps, steps_to_goal
+
+__all__ = ["random_pose_pair", "quaternion_dot_scalar"]
+
+
+def quaternion_dot_scalar(qx1, qy1, qx2, qy2) -> float:
+    """``|Q1 . Q2|`` of two poses' quaternions (:func:`coverage_opt.geometry.quaternion`
+    and :func:`~coverage_opt.geometry.quaternion_dot` written out for scalars: the
+    env's ``step`` calls it with one camera at a time).
+
+    Examples
+    --------
+    >>> quaternion_dot_scalar(0.1, -0.2, 0.1, -0.2)
+    1.0
+    """
+    a = []
+    for qx, qy in ((qx1, qy1), (qx2, qy2)):
+        cy, sy = math.cos(qy / 2), math.sin(-qy / 2)
+        cx, sx = math.cos(qx / 2), math.sin(qx / 2)
+        a.append((cy * cx, sy * cx, cy * sx, sy * sx))
+    dot = sum(u * v for u, v in zip(a[0], a[1], strict=True))
+    return min(1.0, abs(dot))
+
+
+def _look_at_angles(pos, target):
+    """(Q_X, Q_Y) whose optical axis points from ``pos`` to ``target``."""
+    d = target - pos
+    d = d / np.linalg.norm(d, axis=-1, keepdims=True)
+    qx = np.arcsin(np.clip(-d[..., 0], -1, 1))
+    qy = np.arctan2(-d[..., 1], -d[..., 2])
+    return qx, qy
+
+
+def random_pose_pair(rng: np.random.Generator, n_cameras: int, scene, horizon: int, *,
+                     steps: Steps | None = None, fill=(0.55, 0.85), d_col: float = 15.0,
+                     max_tries: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """A random start and goal pose set like Table 1's, drawn from ``rng``.
+
+    Starts cluster near the middle of the wall, goals spread out; both look at points
+    of the scene (with noise). The goal is pulled toward the start until the unit steps
+    between them fill a random fraction in ``fill`` of the horizon, and cameras stay
+    at least ``2 d_col`` apart at both ends.
+    """
+    steps = Steps.for_scene(scene) if steps is None else steps
+    wall = scene.wall
+    off = float(scene.wall_offset[0])
+
+    def spread(lo, hi):
+        for _ in range(50 * max_tries):
+            xy = rng.uniform(lo, hi, (n_cameras, 2))
+            if n_cameras < 2:
+                return xy
+            d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + np.eye(n_cameras) * 1e9
+            if d.min() >= 2 * d_col:
+                return xy
+        raise InvalidParameterError("could not draw separated camera positions")
+
+    def poses_at(xy, spread_target):
+        p = np.zeros((n_cameras, 5))
+        p[:, :2] = xy
+        p = wall.place(p, off)
+        target = np.column_stack([rng.uniform(-spread_target, spread_target, (n_cameras, 2)),
+                                  rng.uniform(20, 80, n_cameras)])
+        p[:, 3], p[:, 4] = _look_at_angles(p[:, :3], target)
+        return p
+
+    for _ in range(max_tries):
+        start = poses_at(spread(-70, 70), 40)
+        goal = poses_at(spread(-180, 180), 100)
+        total = np.abs(steps_to_goal(start, goal, steps)).sum()
+        want = rng.uniform(*fill) * horizon
+        if total > want:
+            lam = want / total
+            goal[:, [0, 1, 3, 4]] = start[:, [0, 1, 3, 4]] + lam * (
+                goal[:, [0, 1, 3, 4]] - start[:, [0, 1, 3, 4]])
+            goal = wall.place(goal, off)
+        if n_cameras > 1:
+            d = np.linalg.norm(goal[:, None, :2] - goal[None, :, :2], axis=-1)
+            if (d + np.eye(n_cameras) * 1e9).min() < 2 * d_col:
+                continue
+        if np.abs(steps_to_goal(start, goal, steps)).sum() <= horizon - 1:
+            return start, goal
+    raise InvalidParameterError("could not draw a start and goal pose pair")
