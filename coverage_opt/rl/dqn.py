@@ -18,6 +18,11 @@ the online network every ``target_sync_every`` steps, a greedy evaluation episod
 every ``eval_every`` steps (the best evaluated network is what ``train`` returns), a
 JSON-lines metrics log, policy checkpoints and a tqdm progress bar. The result is a
 numpy :class:`coverage_opt.rl.policy.Policy`, saved as a plain ``.npz``.
+
+The network, the replay buffer and the two targets are in
+:mod:`coverage_opt.rl.networks`, behaviour cloning (:func:`imitate`) in
+:mod:`coverage_opt.rl.imitation`, the greedy evaluation episode in
+:mod:`coverage_opt.rl.evaluation`; their names are importable from here as well.
 """
 
 from __future__ import annotations
@@ -32,7 +37,19 @@ import torch
 from torch import nn
 
 from coverage_opt.errors import InvalidParameterError
-from coverage_opt.rl.policy import Policy, load_policy, observation_scaling
+from coverage_opt.rl.evaluation import episode_vr, evaluate_policy
+from coverage_opt.rl.imitation import imitate
+from coverage_opt.rl.networks import (
+    QNetwork,
+    ReplayBuffer,
+    double_dqn_target,
+    make_network,
+    network_from_policy,
+    policy_meta,
+    to_policy,
+    vanilla_dqn_target,
+)
+from coverage_opt.rl.policy import Policy, load_policy
 
 __all__ = [
     "DQNConfig",
@@ -164,144 +181,6 @@ class DQNConfig:
         frac = min(1.0, step / max(1.0, self.eps_fraction * self.total_steps))
         return self.eps_start + frac * (self.eps_end - self.eps_start)
 
-
-class QNetwork(nn.Module):
-    """Fully connected Q-network; the input is normalised inside (fixed buffers).
-
-    With ``n_features`` the network is shared across actions: an observation of
-    ``n_out * n_features`` values is read as one row per action, each row mapped to
-    that action's Q-value (``kind="action-features"`` policies).
-    """
-
-    def __init__(self, n_in: int, n_out: int, hidden=(512, 128, 64), obs_shift=None,
-                 obs_scale=None, n_features: int | None = None):
-        super().__init__()
-        self.n_features = n_features
-        self.n_out = n_out
-        width_in = n_features if n_features else n_in
-        widths = [width_in, *hidden]
-        layers: list[nn.Module] = []
-        for a, b in zip(widths[:-1], widths[1:], strict=True):
-            layers += [nn.Linear(a, b), nn.ReLU()]
-        layers.append(nn.Linear(widths[-1], 1 if n_features else n_out))
-        self.net = nn.Sequential(*layers)
-        shift = torch.zeros(width_in) if obs_shift is None else torch.as_tensor(obs_shift)
-        scale = torch.ones(width_in) if obs_scale is None else torch.as_tensor(obs_scale)
-        self.register_buffer("obs_shift", shift.float())
-        self.register_buffer("obs_scale", scale.float())
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        if self.n_features:
-            x = obs.reshape(obs.shape[0], self.n_out, self.n_features)
-            return self.net((x - self.obs_shift) / self.obs_scale).squeeze(-1)
-        return self.net((obs - self.obs_shift) / self.obs_scale)
-
-
-def double_dqn_target(q_online_next: torch.Tensor, q_target_next: torch.Tensor,
-                      rewards: torch.Tensor, dones: torch.Tensor, gamma: float,
-                      next_mask: torch.Tensor | None = None) -> torch.Tensor:
-    """Double DQN target ``r + gamma (1 - done) Q_target(s', argmax_a Q_online(s', a))``.
-
-    Parameters
-    ----------
-    q_online_next, q_target_next : Tensor (B, A)
-        Q-values of the next states by the online and by the target network.
-    rewards, dones : Tensor (B,)
-        ``dones`` is 1.0 where the episode terminated (no bootstrap).
-    gamma : float
-    next_mask : Tensor of bool (B, A), optional
-        Actions allowed in the next states; the argmax runs over them. A row with
-        none allowed (which the env never produces) bootstraps nothing.
-
-    Examples
-    --------
-    >>> import torch
-    >>> qo = torch.tensor([[1.0, 2.0]]); qt = torch.tensor([[5.0, 3.0]])
-    >>> double_dqn_target(qo, qt, torch.tensor([1.0]), torch.tensor([0.0]), 0.5)
-    tensor([2.5000])
-    """
-    q_sel = q_online_next
-    live = torch.ones_like(dones)
-    if next_mask is not None:
-        none = ~next_mask.any(dim=1)
-        q_sel = q_online_next.masked_fill(~next_mask, float("-inf"))
-        q_sel = torch.where(none[:, None], torch.zeros_like(q_sel), q_sel)
-        live = (~none).to(dones.dtype)
-    best = q_sel.argmax(dim=1, keepdim=True)
-    value = q_target_next.gather(1, best).squeeze(1)
-    return rewards + gamma * (1.0 - dones) * live * value
-
-
-def vanilla_dqn_target(q_target_next: torch.Tensor, rewards: torch.Tensor,
-                       dones: torch.Tensor, gamma: float) -> torch.Tensor:
-    """Vanilla DQN target ``r + gamma (1 - done) max_a Q_target(s', a)`` (for comparison)."""
-    return rewards + gamma * (1.0 - dones) * q_target_next.max(dim=1).values
-
-
-class ReplayBuffer:
-    """Uniform experience replay over preallocated numpy arrays."""
-
-    def __init__(self, size: int, n_obs: int, n_actions: int):
-        self.size = int(size)
-        self.obs = np.zeros((self.size, n_obs), dtype=np.float32)
-        self.next_obs = np.zeros((self.size, n_obs), dtype=np.float32)
-        self.actions = np.zeros(self.size, dtype=np.int64)
-        self.rewards = np.zeros(self.size, dtype=np.float32)
-        self.dones = np.zeros(self.size, dtype=np.float32)
-        self.next_masks = np.zeros((self.size, n_actions), dtype=bool)
-        self.pos = 0
-        self.full = False
-
-    def __len__(self) -> int:
-        return self.size if self.full else self.pos
-
-    def add(self, obs, action, reward, next_obs, done, next_mask) -> None:
-        i = self.pos
-        self.obs[i], self.next_obs[i] = obs, next_obs
-        self.actions[i], self.rewards[i], self.dones[i] = action, reward, float(done)
-        self.next_masks[i] = next_mask
-        self.pos = (i + 1) % self.size
-        self.full = self.full or self.pos == 0
-
-    def sample(self, batch_size: int, rng: np.random.Generator) -> dict[str, torch.Tensor]:
-        idx = rng.integers(0, len(self), batch_size)
-        return {
-            "obs": torch.from_numpy(self.obs[idx]),
-            "actions": torch.from_numpy(self.actions[idx]),
-            "rewards": torch.from_numpy(self.rewards[idx]),
-            "next_obs": torch.from_numpy(self.next_obs[idx]),
-            "dones": torch.from_numpy(self.dones[idx]),
-            "next_masks": torch.from_numpy(self.next_masks[idx]),
-        }
-
-
-def to_policy(net: QNetwork, meta: dict) -> Policy:
-    """The numpy policy of a Q-network (weights copied, transposed to ``x @ W``).
-
-    A shared network (``n_features``) gives a policy of kind ``action-features``."""
-    if net.n_features:
-        meta = {**meta, "kind": "action-features"}
-    linears = [m for m in net.net if isinstance(m, nn.Linear)]
-    layers = [(m.weight.detach().cpu().numpy().T.copy(), m.bias.detach().cpu().numpy().copy())
-              for m in linears]
-    return Policy(layers, net.obs_shift.cpu().numpy(), net.obs_scale.cpu().numpy(), meta)
-
-
-def network_from_policy(policy: Policy) -> QNetwork:
-    """A torch Q-network holding a numpy policy's weights (e.g. to train further)."""
-    hidden = tuple(w.shape[1] for w, _ in policy.layers[:-1])
-    feats = policy.n_inputs if policy.kind == "action-features" else None
-    n_in = policy.n_actions * feats if feats else policy.n_inputs
-    net = QNetwork(n_in, policy.n_actions, hidden, policy.obs_shift, policy.obs_scale,
-                   n_features=feats)
-    linears = [m for m in net.net if isinstance(m, nn.Linear)]
-    with torch.no_grad():
-        for m, (w, b) in zip(linears, policy.layers, strict=True):
-            m.weight.copy_(torch.from_numpy(w.T.copy()))
-            m.bias.copy_(torch.from_numpy(b))
-    return net
-
-
 def save(policy: Policy, path) -> None:
     """Save a policy as a plain ``.npz`` (see :mod:`coverage_opt.rl.policy`)."""
     policy.save(path)
@@ -310,120 +189,6 @@ def save(policy: Policy, path) -> None:
 def load(path) -> Policy:
     """Load a policy ``.npz`` (weights only; nothing in the file is executed)."""
     return load_policy(path)
-
-
-def _episode_vr(vrs: list[float], horizon: int) -> float:
-    # Frames after an early termination stay at the final poses: count them at the
-    # last measured VR, as the interpolation run would (up to the cloud's changes).
-    if not vrs:
-        return 0.0
-    return float((sum(vrs) + (horizon - len(vrs)) * vrs[-1]) / horizon)
-
-
-def evaluate_policy(policy, env, seed: int | None = None) -> dict:
-    """One greedy, masked episode of ``policy`` (a :class:`Policy` or a callable
-    ``obs, mask -> action``); returns return, mean VR, goal reached and length."""
-    obs, info = env.reset(seed=seed)
-    act = policy.act if isinstance(policy, Policy) else policy
-    total, vrs, reached, length = 0.0, [], False, 0
-    while True:
-        obs, r, term, trunc, info = env.step(act(obs, info["action_mask"]))
-        total += r
-        vrs.append(info["vr"])
-        length += 1
-        if term or trunc:
-            reached = bool(info["goal_reached"])
-            break
-    return {"return": total, "mean_vr": _episode_vr(vrs, env.horizon),
-            "goal_reached": reached, "length": length}
-
-
-def _make_network(env, hidden) -> QNetwork:
-    """The Q-network for ``env``'s observation kind (shared across actions for
-    ``observation="features"``)."""
-    n_obs = int(np.prod(env.observation_space.shape))
-    n_act = int(env.action_space.n)
-    if getattr(env, "observation", "paper") == "features":
-        from coverage_opt.rl.features import N_FEATURES
-
-        return QNetwork(n_obs, n_act, hidden, n_features=N_FEATURES)
-    shift, scale = observation_scaling(env.n_cameras,
-                                       getattr(env, "observation", "paper") == "paper-time")
-    return QNetwork(n_obs, n_act, hidden, shift, scale)
-
-
-def _policy_meta(env, meta: dict | None) -> dict:
-    obs = getattr(env, "observation", "paper")
-    out = {"n_cameras": env.n_cameras, "noop": bool(getattr(env, "noop", True)),
-           "reserve": int(getattr(env, "reserve", 0)),
-           "stop_at_goal": bool(getattr(env, "terminate_at_goal", True)),
-           "kind": "action-features" if obs == "features" else "state",
-           "reward": getattr(env, "reward_kind", "paper")}
-    if obs == "features":
-        out["stride"] = int(env.stride)
-    else:
-        out["state"] = obs
-    return {**out, **(meta or {})}
-
-
-def imitate(env, teacher, *, episodes: int = 20, epochs: int = 60, hidden=(64, 64),
-            learning_rate: float = 3e-3, batch_size: int = 256, epsilon: float = 0.1,
-            seed: int = 0, threads: int = 1, meta: dict | None = None,
-            progress: bool = False) -> Policy:
-    """Behaviour cloning: a Q-network whose greedy masked action copies ``teacher``.
-
-    ``teacher(obs, mask, env) -> action`` acts in ``env`` for ``episodes`` episodes
-    (with probability ``epsilon`` a random allowed action is taken instead, so the
-    data covers states off the teacher's path); the network is then fitted by a
-    cross-entropy loss over the allowed actions (its Q-values as logits). Returns
-    the numpy policy (``meta["training"]["imitation"]`` records the fit).
-    """
-    torch.set_num_threads(int(threads))
-    torch.manual_seed(seed)
-    rng = np.random.default_rng(seed)
-    t0 = time.time()
-    obs_l, mask_l, act_l = [], [], []
-    for ep in range(int(episodes)):
-        obs, info = env.reset(seed=seed + ep)
-        while True:
-            mask = info["action_mask"]
-            a = int(teacher(obs, mask, env))
-            obs_l.append(obs)
-            mask_l.append(mask)
-            act_l.append(a)
-            if rng.random() < epsilon:
-                a = int(rng.choice(np.flatnonzero(mask)))
-            obs, _, term, trunc, info = env.step(a)
-            if term or trunc:
-                break
-    t_collect = time.time() - t0
-    X = torch.from_numpy(np.array(obs_l, dtype=np.float32))
-    M = torch.from_numpy(np.array(mask_l, dtype=bool))
-    Y = torch.from_numpy(np.array(act_l, dtype=np.int64))
-    net = _make_network(env, hidden)
-    opt = torch.optim.Adam(net.parameters(), lr=learning_rate)
-    n = len(X)
-    losses = []
-    for _ in range(int(epochs)):
-        perm = torch.from_numpy(rng.permutation(n))
-        total = 0.0
-        for k in range(0, n, batch_size):
-            idx = perm[k:k + batch_size]
-            logits = net(X[idx]).masked_fill(~M[idx], -1e9)
-            loss = nn.functional.cross_entropy(logits, Y[idx])
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += loss.item() * len(idx)
-        losses.append(total / n)
-    with torch.no_grad():
-        agree = float((net(X).masked_fill(~M, -1e9).argmax(1) == Y).float().mean())
-    info = {"imitation": {"episodes": int(episodes), "epochs": int(epochs),
-                          "samples": int(n), "final_loss": losses[-1], "agreement": agree,
-                          "epsilon": epsilon, "hidden": list(hidden),
-                          "learning_rate": learning_rate, "seed": seed,
-                          "collect_time_s": t_collect, "wall_time_s": time.time() - t0}}
-    return to_policy(net, {**_policy_meta(env, meta), "training": info})
 
 
 def train(config: DQNConfig, env, *, meta: dict | None = None,
@@ -459,7 +224,7 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
     env.action_space.seed(cfg.seed)
     n_obs = int(np.prod(env.observation_space.shape))
     n_act = int(env.action_space.n)
-    q_net = _make_network(env, cfg.hidden)
+    q_net = make_network(env, cfg.hidden)
     if init is not None:
         start = network_from_policy(init)
         if start.state_dict().keys() != q_net.state_dict().keys() or any(
@@ -468,7 +233,7 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
             raise InvalidParameterError("the initial policy's network does not match this "
                                         "environment and config")
         q_net.load_state_dict(start.state_dict())
-    target = _make_network(env, cfg.hidden)
+    target = make_network(env, cfg.hidden)
     target.load_state_dict(q_net.state_dict())
     optimizer = torch.optim.Adam(q_net.parameters(), lr=cfg.learning_rate, foreach=True)
     # Acting one state at a time is cheaper in numpy; these views share memory with
@@ -495,7 +260,7 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
         return x
 
     buffer = ReplayBuffer(min(cfg.buffer_size, cfg.total_steps), n_obs, n_act)
-    base_meta = _policy_meta(env, meta)
+    base_meta = policy_meta(env, meta)
     if init is not None and "training" in init.meta:
         base_meta["init_training"] = init.meta["training"]
 
@@ -602,10 +367,10 @@ def train(config: DQNConfig, env, *, meta: dict | None = None,
             if term or trunc:
                 episode += 1
                 emit({"kind": "train", "step": step, "episode": episode, "return": ep_return,
-                      "mean_vr": _episode_vr(ep_vrs, env.horizon),
+                      "mean_vr": episode_vr(ep_vrs, env.horizon),
                       "goal_reached": bool(info["goal_reached"]), "loss": last_loss,
                       "epsilon": eps, "length": len(ep_vrs), "time_s": time.time() - t_start})
-                bar.set_postfix(ret=f"{ep_return:.0f}", vr=f"{_episode_vr(ep_vrs, env.horizon):.3f}",
+                bar.set_postfix(ret=f"{ep_return:.0f}", vr=f"{episode_vr(ep_vrs, env.horizon):.3f}",
                                 eps=f"{eps:.2f}", refresh=False)
                 ep_return, ep_vrs = 0.0, []
                 due = False

@@ -21,7 +21,8 @@ import time
 
 import numpy as np
 
-__all__ = ["METHODS", "evaluate_methods", "format_table", "summarise"]
+__all__ = ["METHODS", "evaluate_methods", "format_table", "summarise", "evaluate_policy",
+           "episode_vr"]
 
 METHODS = ("st", "sd", "sv", "rh", "graph", "rl")
 
@@ -124,3 +125,37 @@ def format_table(table: dict) -> str:
                      f"{t['points_ratio_worst']:.3f} | {100 * t['goal_rate']:.0f} % | "
                      f"{t['median_step_time_ms']:.3g} |")
     return "\n".join(lines)
+
+
+def episode_vr(vrs: list[float], horizon: int) -> float:
+    """Mean VR of an episode over the whole ``horizon``.
+
+    Frames after an early termination stay at the final poses: they count at the last
+    measured VR, as the interpolation run would (up to the cloud's changes).
+
+    Examples
+    --------
+    >>> episode_vr([0.2, 0.4], 4)
+    0.35
+    """
+    if not vrs:
+        return 0.0
+    return float((sum(vrs) + (horizon - len(vrs)) * vrs[-1]) / horizon)
+
+
+def evaluate_policy(policy, env, seed: int | None = None) -> dict:
+    """One greedy, masked episode of ``policy`` (a :class:`Policy` or a callable
+    ``obs, mask -> action``); returns return, mean VR, goal reached and length."""
+    obs, info = env.reset(seed=seed)
+    act = policy.act if hasattr(policy, "act") else policy
+    total, vrs, reached, length = 0.0, [], False, 0
+    while True:
+        obs, r, term, trunc, info = env.step(act(obs, info["action_mask"]))
+        total += r
+        vrs.append(info["vr"])
+        length += 1
+        if term or trunc:
+            reached = bool(info["goal_reached"])
+            break
+    return {"return": total, "mean_vr": episode_vr(vrs, env.horizon),
+            "goal_reached": reached, "length": length}
