@@ -33,6 +33,7 @@ EXAMPLE_MODULES = [
     "coverage_opt.interpolation.moves",
     "coverage_opt.interpolation.plans",
     "coverage_opt.interpolation.registry",
+    "coverage_opt.interpolation.testing",
     "problems.scene",
     "problems.table1",
     "solvers.greedy",

@@ -282,8 +282,50 @@ def test_cli_warns_about_colliding_goal_poses(tmp_path, capsys):
     assert f"goal poses ({tmp_path / 'goal.json'}): cameras 1 and 2 are 1." in err
 
 
+# -- the interpolator contract and the stepping core ------------------------------------
 
-# -- the stepping core ------------------------------------------------------------------
+@pytest.mark.parametrize("name", interpolator_names())
+def test_every_registered_interpolator_passes_the_contract(name):
+    from coverage_opt.interpolation.registry import get_interpolator_class
+    from coverage_opt.interpolation.testing import check_interpolator
+
+    cls = get_interpolator_class(name)
+    ok, why = cls.available()
+    if not ok:
+        pytest.skip(f"{name} unavailable here: {why}")
+    run = check_interpolator(cls)
+    assert run["method"] == name
+
+
+def test_check_interpolator_catches_broken_interpolators():
+    from coverage_opt.interpolation.base import Interpolator
+    from coverage_opt.interpolation.testing import check_interpolator
+
+    class Still(Interpolator):
+        name = "still"
+
+        def act(self, frame, poses):
+            return -1
+
+    class Coin(Interpolator):
+        name = "coin"
+
+        def act(self, frame, poses):
+            return int(np.random.default_rng().integers(0, 48))
+
+    class Needy(Interpolator):
+        name = "needy"
+
+        def __init__(self, option):
+            self.option = option
+
+    with pytest.raises(AssertionError, match="goal is not reached"):
+        check_interpolator(Still)
+    with pytest.raises(AssertionError, match="illegal|another run|goal"):
+        check_interpolator(Coin)
+    with pytest.raises(AssertionError, match="no arguments"):
+        check_interpolator(Needy)
+
 
 def test_move_checker_agrees_with_legal_mask_and_apply_action():
     from coverage_opt.interpolation.core import MoveChecker
