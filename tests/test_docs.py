@@ -21,6 +21,7 @@ EXAMPLE_MODULES = [
     "coverage_opt.scoring.candidates",
     "coverage_opt.scoring.coverage",
     "coverage_opt.scoring.motion",
+    "coverage_opt.scoring.occlusion",
     "coverage_opt.plotting",
     "coverage_opt.schemas",
     "coverage_opt.interpolation",

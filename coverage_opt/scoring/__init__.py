@@ -2,14 +2,15 @@
 motion penalty and metrics.
 
 Everything here follows the conventions of the documentation (visibility, motion
-penalty, metrics; paper eq. 1 to 7). The package holds three modules, one job each:
+penalty, metrics; paper eq. 1 to 7). The package holds four modules, one job each:
 
 - :mod:`coverage_opt.scoring.coverage`: V, R, W, the one coverage kernel
   (:func:`coverage_rows` over a point set's :class:`PointFactors`, used by instance
   building, the interpolators' per-frame scorer, the RL features and the RL env) and
   the per-frame metrics of a run;
 - :mod:`coverage_opt.scoring.candidates`: the candidate lattice and candidate poses;
-- :mod:`coverage_opt.scoring.motion`: the motion penalty and its parameters.
+- :mod:`coverage_opt.scoring.motion`: the motion penalty and its parameters;
+- :mod:`coverage_opt.scoring.occlusion`: the depth-buffer occlusion test.
 
 Every name is importable from ``coverage_opt.scoring`` itself.
 """
@@ -23,12 +24,12 @@ from coverage_opt.scoring.coverage import (
     coverage_rows,
     coverage_tensor,
     frame_metrics,
-    occlusion_mask,
     point_factors,
     tool_weights,
     visibility_terms,
 )
 from coverage_opt.scoring.motion import MotionParams, motion_cost, motion_terms
+from coverage_opt.scoring.occlusion import occlusion_mask
 
 __all__ = [
     "MotionParams",
