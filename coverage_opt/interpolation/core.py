@@ -205,16 +205,18 @@ class MoveChecker:
     """
 
     def __init__(self, scene, steps: Steps, d_col: float):
-        self.wall = scene.wall
+        wall = scene.wall
         self.offsets = np.asarray(scene.wall_offset, dtype=float).tolist()
         self.trans = float(steps.trans)
         self.d_col = float(d_col)
+        # on_wall's constants, and the wall's height terms, as Python floats
+        self._lim, self._r2, self._cz = wall.bound + BOUND_TOL, wall.radius**2, wall.center_z
 
     def legal(self, frame: int, plist, cam: int, move: int) -> bool:
         """Whether ``move`` of camera ``cam`` is legal on ``frame`` (as
         :func:`apply_action` decides), the poses ``plist`` as N_C lists of 5 floats
         with z on that frame's wall."""
-        wall = self.wall
+        lim, r2 = self._lim, self._r2
         p = plist[cam]
         x, y = p[0], p[1]
         if move < 4:
@@ -223,15 +225,16 @@ class MoveChecker:
                 x += delta
             else:
                 y += delta
-            if not on_wall(x, y, wall):
+            # on_wall, for floats
+            if not (abs(x) <= lim and abs(y) <= lim and x * x + y * y <= r2):
                 return False
-        r2 = wall.radius**2
-        z = wall.center_z + self.offsets[frame] + math.sqrt(max(r2 - x * x - y * y, 0.0))
-        # the others' z are on the same wall, at the same offset
+        z = self._cz + self.offsets[frame] + math.sqrt(max(r2 - x * x - y * y, 0.0))
+        # clear_of each other camera (their z are on the same wall, at the same offset)
+        d_col = self.d_col
         for j, q in enumerate(plist):
             if j != cam:
                 dx, dy, dz = x - q[0], y - q[1], z - q[2]
-                if not clear_of(math.sqrt(dx * dx + dy * dy + dz * dz), self.d_col):
+                if math.sqrt(dx * dx + dy * dy + dz * dz) < d_col:
                     return False
         return True
 

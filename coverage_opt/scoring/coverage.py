@@ -166,9 +166,12 @@ def point_factors(points, normals, dtype=np.float64) -> PointFactors:
     dist = np.hstack([-2.0 * p, np.einsum("pk,pk->p", p, p)[:, None], ones]).T
     axis = np.hstack([p, ones]).T
     norm = np.hstack([n, np.einsum("pk,pk->p", p, n)[:, None]]).T
+    # the bounding box from the transposed copy: numpy reduces a (N, 3) array along
+    # axis 0 slowly (milliseconds for a few thousand points)
+    pt = np.ascontiguousarray(p.T)
     empty = p.shape[0] == 0
-    lo = np.zeros(3) if empty else p.min(axis=0)
-    hi = np.zeros(3) if empty else p.max(axis=0)
+    lo = np.zeros(3) if empty else pt.min(axis=1)
+    hi = np.zeros(3) if empty else pt.max(axis=1)
     return PointFactors(np.ascontiguousarray(dist, dtype=dtype),
                         np.ascontiguousarray(axis, dtype=dtype),
                         np.ascontiguousarray(norm, dtype=dtype), lo, hi)
@@ -209,16 +212,19 @@ def coverage_rows(cam_pos, cam_axis, factors: PointFactors,
     if out is None:
         out = np.empty((m, factors.n_points), dtype=factors.dtype)
     lo, hi = factors.lo, factors.hi
-    d_min = np.linalg.norm(np.maximum(np.maximum(lo - c, c - hi), 0.0), axis=1)
-    d_max = np.linalg.norm(np.maximum(np.abs(c - lo), np.abs(c - hi)), axis=1)
-    range_ok = bool(np.all((d_min >= camera.near) & (d_max <= camera.far)))
+    gap = np.maximum(np.maximum(lo - c, c - hi), 0.0)
+    span = np.maximum(np.abs(c - lo), np.abs(c - hi))
+    range_ok = bool(np.all((np.einsum("mk,mk->m", gap, gap) >= camera.near**2)
+                           & (np.einsum("mk,mk->m", span, span) <= camera.far**2)))
     # the camera side of the three products, [c, 1, |c|^2], [d, -c.d] and [c, -1],
     # computed in the factors' dtype
     c, d = c.astype(factors.dtype, copy=False), d.astype(factors.dtype, copy=False)
-    one = np.ones((m, 1), dtype=factors.dtype)
-    c_dist = np.hstack([c, one, np.einsum("mk,mk->m", c, c)[:, None]])
-    c_axis = np.hstack([d, -np.einsum("mk,mk->m", c, d)[:, None]])
-    c_norm = np.hstack([c, -one])
+    c_dist = np.empty((m, 5), dtype=factors.dtype)
+    c_dist[:, :3], c_dist[:, 3], c_dist[:, 4] = c, 1.0, np.einsum("mk,mk->m", c, c)
+    c_axis = np.empty((m, 4), dtype=factors.dtype)
+    c_axis[:, :3], c_axis[:, 3] = d, -np.einsum("mk,mk->m", c, d)
+    c_norm = np.empty((m, 4), dtype=factors.dtype)
+    c_norm[:, :3], c_norm[:, 3] = c, -1.0
     dist2 = c_dist @ factors.dist
     np.maximum(dist2, ft(0.0), out=dist2)
     inv = np.sqrt(dist2)
