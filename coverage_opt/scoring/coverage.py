@@ -162,19 +162,20 @@ def point_factors(points, normals, dtype=np.float64) -> PointFactors:
     (dtype('float32'), [0.0, 0.0, 1.0, 0.0])
     """
     p, n = _as_points(points, normals)
-    ones = np.ones((p.shape[0], 1))
-    dist = np.hstack([-2.0 * p, np.einsum("pk,pk->p", p, p)[:, None], ones]).T
-    axis = np.hstack([p, ones]).T
-    norm = np.hstack([n, np.einsum("pk,pk->p", p, n)[:, None]]).T
-    # the bounding box from the transposed copy: numpy reduces a (N, 3) array along
-    # axis 0 slowly (milliseconds for a few thousand points)
-    pt = np.ascontiguousarray(p.T)
-    empty = p.shape[0] == 0
-    lo = np.zeros(3) if empty else pt.min(axis=1)
-    hi = np.zeros(3) if empty else pt.max(axis=1)
-    return PointFactors(np.ascontiguousarray(dist, dtype=dtype),
-                        np.ascontiguousarray(axis, dtype=dtype),
-                        np.ascontiguousarray(norm, dtype=dtype), lo, hi)
+    n_p = p.shape[0]
+    pt = np.ascontiguousarray(p.T)  # numpy reduces an (N, 3) array along axis 0 slowly
+    dist = np.empty((5, n_p))
+    np.multiply(pt, -2.0, out=dist[:3])
+    dist[3], dist[4] = np.einsum("pk,pk->p", p, p), 1.0
+    axis = np.empty((4, n_p))
+    axis[:3], axis[3] = pt, 1.0
+    norm = np.empty((4, n_p))
+    norm[:3], norm[3] = n.T, np.einsum("pk,pk->p", p, n)
+    lo = pt.min(axis=1) if n_p else np.zeros(3)
+    hi = pt.max(axis=1) if n_p else np.zeros(3)
+    if np.dtype(dtype) != np.float64:
+        dist, axis, norm = (x.astype(dtype) for x in (dist, axis, norm))
+    return PointFactors(dist, axis, norm, lo, hi)
 
 
 def coverage_rows(cam_pos, cam_axis, factors: PointFactors,
