@@ -135,8 +135,8 @@ def episode_vr(vrs: list[float], horizon: int) -> float:
 
     Examples
     --------
-    >>> episode_vr([0.2, 0.4], 4)
-    0.35
+    >>> episode_vr([0.25, 0.5], 4)  # two frames measured, two more at the last VR
+    0.4375
     """
     if not vrs:
         return 0.0

@@ -322,6 +322,7 @@ def coverage_tensor(
     Examples
     --------
     >>> from problems import initial_poses, make_scene
+    >>> from coverage_opt.scoring import candidate_poses
     >>> frame = make_scene(frames=1, points=300).frame(0)
     >>> a = coverage_tensor(candidate_poses(initial_poses()), frame["points"], frame["normals"])
     >>> a.shape, bool(a.min() >= 0.0 and a.max() <= 1.0)

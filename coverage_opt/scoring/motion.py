@@ -51,6 +51,7 @@ def motion_terms(current, candidates):
     Examples
     --------
     >>> from problems import initial_poses
+    >>> from coverage_opt.scoring import candidate_poses
     >>> cur = initial_poses()
     >>> m1, m2 = motion_terms(cur, candidate_poses(cur))
     >>> m1[0, 1].round(3).tolist(), round(float(m2[0, 5]), 6)  # +x, and +Q_X by pi/100
@@ -78,6 +79,7 @@ def motion_cost(current, candidates, prev_m1=None, prev_m2=None,
     change from standing still) and a turn by ``pi / 100`` about 3.7:
 
     >>> from problems import initial_poses
+    >>> from coverage_opt.scoring import candidate_poses
     >>> cur = initial_poses()
     >>> motion_cost(cur, candidate_poses(cur))[0].round(2).tolist()
     [0.0, 15.0, 15.0, 15.2, 15.12, 3.7, 3.7, 3.7, 3.7]
