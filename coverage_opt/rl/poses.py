@@ -17,9 +17,11 @@ __all__ = ["random_pose_pair", "quaternion_dot_scalar"]
 
 
 def quaternion_dot_scalar(qx1, qy1, qx2, qy2) -> float:
-    """``|Q1 . Q2|`` of two poses' quaternions (:func:`coverage_opt.geometry.quaternion`
-    and :func:`~coverage_opt.geometry.quaternion_dot` written out for scalars: the
-    env's ``step`` calls it with one camera at a time).
+    """Absolute dot product of the quaternions of two poses, capped at 1.
+
+    :func:`coverage_opt.geometry.quaternion` and
+    :func:`~coverage_opt.geometry.quaternion_dot` written out for scalars: the env's
+    ``step`` calls it with one camera at a time.
 
     Examples
     --------
