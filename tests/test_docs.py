@@ -18,17 +18,25 @@ EXAMPLE_MODULES = [
     "coverage_opt.api",
     "coverage_opt.geometry",
     "coverage_opt.scoring",
+    "coverage_opt.scoring.candidates",
+    "coverage_opt.scoring.coverage",
+    "coverage_opt.scoring.motion",
+    "coverage_opt.scoring.occlusion",
     "coverage_opt.plotting",
     "coverage_opt.plotting.runs",
     "coverage_opt.plotting.scene",
     "coverage_opt.schemas",
     "coverage_opt.interpolation",
     "coverage_opt.interpolation.base",
+    "coverage_opt.interpolation.baselines",
+    "coverage_opt.interpolation.core",
     "coverage_opt.interpolation.fastscore",
     "coverage_opt.interpolation.graph",
     "coverage_opt.interpolation.receding",
+    "coverage_opt.interpolation.moves",
+    "coverage_opt.interpolation.plans",
     "coverage_opt.interpolation.registry",
-    "coverage_opt.interpolation.slerp",
+    "coverage_opt.interpolation.testing",
     "problems.scene",
     "problems.table1",
     "solvers.greedy",
@@ -81,7 +89,7 @@ def test_readme_names_the_modules_with_examples():
     claim = text[text.index("## Documentation"):]
     claim = claim[:claim.index("\n## ", 4)]
     for modname in EXAMPLE_MODULES:
-        if modname.startswith("coverage_opt.interpolation."):
+        if modname.startswith(("coverage_opt.interpolation.", "coverage_opt.scoring.")):
             continue  # the README says "coverage_opt.interpolation (every module)"
         if modname.startswith("coverage_opt.plotting."):
             assert f"`{modname.rsplit('.', 1)[1]}`" in claim, modname  # "its modules"
