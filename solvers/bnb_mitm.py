@@ -1,0 +1,191 @@
+"""The meet-in-the-middle step of ``bnb`` (:mod:`solvers.bnb`'s module docstring).
+
+A node of four or more cameras whose two halves have few enough candidate
+combinations is solved by tabulating each half's combinations within the budget and
+pairing them off, best bound first, until no bound beats the incumbent.
+:class:`MeetInTheMiddle` holds the step; the search class of :mod:`solvers.bnb`
+inherits it and provides the attributes it reads (costs, masks, weights, the
+incumbent, the deadline and the tie tolerance).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["MeetInTheMiddle", "MITM_ELEMS"]
+
+#: Largest table of sums (combinations x points) one half may hold.
+MITM_ELEMS = 4_000_000
+
+
+class MeetInTheMiddle:
+    """The meet-in-the-middle methods of ``bnb``'s search (a mixin)."""
+
+    @staticmethod
+    def _split(n_ok):
+        """Positions ``0..R-1`` (``R >= 2``) in two non-empty halves whose candidate
+        counts multiply to about the same (largest first, each to the half with the
+        smaller product, then the fewer cameras)."""
+        halves, prods = ([], []), [1, 1]
+        for r in np.argsort(-n_ok, kind="stable"):
+            h = 0 if (prods[0], len(halves[0])) <= (prods[1], len(halves[1])) else 1
+            halves[h].append(int(r))
+            prods[h] *= int(n_ok[r])
+        return halves, prods
+
+    def _combos(self, pos, A, ok, cost, limit, base):
+        """Every choice of candidates for the cameras at ``pos`` whose cost keeps
+        within ``limit``: their sums ``base + A`` (n, P), costs (n,) and positions
+        (n, len(pos)), cheapest first."""
+        cands = [np.flatnonzero(ok[r]) for r in pos]
+        cmin = [float(cost[r, c].min()) for r, c in zip(pos, cands)]
+        n_p = A.shape[2]
+        last = len(pos) - 1
+        S, c, ks = None, np.zeros(1), np.zeros((1, 0), dtype=np.int64)
+        for t, (r, cand) in enumerate(zip(pos, cands)):
+            a = A[r] if cand.size == A.shape[1] else A[r, cand]
+            n_prev = c.size
+            c = (c[:, None] + cost[r, cand][None, :]).ravel()
+            ks = np.concatenate([np.repeat(ks, cand.size, axis=0),
+                                 np.tile(cand, n_prev)[:, None]], axis=1)
+            keep = c <= limit - sum(cmin[t + 1:])
+            n_keep = np.count_nonzero(keep)
+            if t == last:
+                sel = np.flatnonzero(keep)
+                sel = sel[np.argsort(c[sel], kind="stable")]
+                if S is None:
+                    return base + a[sel], c[sel], ks[sel]
+                # the two parts of each survivor, added in chunks into the result (no
+                # large temporary)
+                q, k = np.divmod(sel, cand.size)
+                out = np.empty((sel.size, n_p))
+                step = max(1, self.chunk_elems // max(1, n_p))
+                for u in range(0, sel.size, step):
+                    np.add(S[q[u:u + step]], a[k[u:u + step]], out=out[u:u + step])
+                return out, c[sel], ks[sel]
+            # the sums grow by broadcasting (no gathers); the combinations that
+            # cannot keep the limit go when they are many, and at the end
+            S = base + a if S is None else (S[:, None, :] + a[None, :, :]).reshape(-1, n_p)
+            if n_keep < 0.7 * keep.size:
+                S, c, ks = S[keep], c[keep], ks[keep]
+
+    def _rows_value(self, S1, i1, S2, i2, w):
+        """Values of the row pairs ``(S1[i1[t]], S2[i2[t]])``: binary, the weight where
+        ``S2 >= S1`` (``S1`` holds what is still needed); soft, the value of the sum.
+        In chunks of rows, so that no temporary array is large (large ones cost a
+        fresh mapping of memory each time)."""
+        out = np.empty(len(i1))
+        step = max(1, self.chunk_elems // max(1, S1.shape[1]))
+        for t in range(0, len(i1), step):
+            a, b = S1[i1[t:t + step]], S2[i2[t:t + step]]
+            if self.binary:
+                out[t:t + step] = (b >= a) @ w
+            else:
+                out[t:t + step] = np.minimum(1.0, 0.5 * (a + b)) @ w
+        return out
+
+    def _prefix_max(self, S, n):
+        """``M[t] = S[:n[t]].max(axis=0)`` for the prefix lengths ``n >= 1`` (rows of
+        ``M`` for the distinct lengths, and each length's row)."""
+        lengths, row = np.unique(n, return_inverse=True)
+        starts = np.concatenate([[0], lengths[:-1]])
+        M = np.maximum.reduceat(S[:lengths[-1]], starts, axis=0)
+        np.maximum.accumulate(M, axis=0, out=M)
+        return M, row
+
+    def _mitm(self, rem, A, s, w, const, b_rem, local, ok, cost, halves):
+        """Solve the node exactly by splitting its cameras into two halves ``X`` and
+        ``Y``: every combination of each half is tabulated; each one's bound is its
+        value with the other half at its point-wise best among the combinations the
+        budget leaves to it; the combinations of ``X`` are then evaluated best bound
+        first against the ``Y`` combinations whose own bound still beats the
+        incumbent, until no bound does."""
+        X, Y = halves
+        cost_r = np.where(ok, cost, np.inf)
+        cmin = cost_r.min(axis=1)
+        thr = self.thr
+        SX, CX, KX = self._combos(X, A, ok, cost, b_rem - float(cmin[Y].sum()), s)
+        SY, CY, KY = self._combos(Y, A, ok, cost, b_rem - float(cmin[X].sum()), 0.0)
+        if CX.size == 0 or CY.size == 0:
+            return
+        # pair (x, y) keeps the budget iff CY[y] <= D[x]; D falls as CX rises, so the
+        # y that x may take and the x that y may take are both prefixes
+        D = b_rem - CX
+        # binary: a pair covers j iff SY[y, j] >= TX[x, j]
+        TX = thr - SX if self.binary else SX
+        xs = np.flatnonzero(np.searchsorted(CY, D, side="right") > 0)
+        ys = np.flatnonzero(np.searchsorted(-D, -CY, side="right") > 0)
+        ubx = np.full(CX.size, -np.inf)
+        uby = np.full(CY.size, -np.inf)
+        bar = self.best_obj + self.tie - const
+        # a pair that beats the incumbent has both bounds above it, so each half's
+        # bounds need only the other half's combinations still alive: a few rounds
+        # shrink both sides
+        for rnd in range(self.mitm_rounds):
+            n_before = xs.size + ys.size
+            if xs.size == 0 or ys.size == 0:
+                break
+            SYs = SY[ys]
+            ny = np.searchsorted(CY[ys], D[xs], side="right")
+            f = ny > 0
+            xs, ny = xs[f], ny[f]
+            if xs.size == 0:
+                break
+            M, row = self._prefix_max(SYs, ny)
+            # (binary: the same comparison as the pairs below, so that no pair beats
+            # its bound)
+            ubx[xs] = self._rows_value(TX, xs, M, row, w)
+            if rnd == 0 and self.root_bound is None:
+                self.root_bound = const + float(ubx.max())
+            xs = xs[ubx[xs] > bar]
+            if xs.size == 0:
+                break
+            nx = np.searchsorted(-D[xs], -CY[ys], side="right")
+            f = nx > 0
+            ys, nx = ys[f], nx[f]
+            if ys.size == 0:
+                break
+            M, row = self._prefix_max(SX[xs], nx)
+            if self.binary:
+                # SX <= M, so thr - M <= thr - SX: no pair beats this bound either
+                M = thr - M
+            uby[ys] = self._rows_value(M, row, SY, ys, w)
+            ys = ys[uby[ys] > bar]
+            if xs.size + ys.size > 0.8 * n_before:
+                break
+        if self.root_bound is None:
+            self.root_bound = const + float(max(ubx.max(), uby.max()))
+        xs = xs[np.argsort(-ubx[xs], kind="stable")]
+        SYa, CYa = SY[ys], CY[ys]
+        n_p = SX.shape[1]
+        t = 0
+        while t < xs.size and ys.size:
+            if ubx[xs[t]] <= bar:
+                break
+            self.nodes += 1
+            if self.nodes % 8 == 0 and self.deadline.expired():
+                self.timed_out = True
+                break
+            keep = uby[ys] > bar
+            if not keep.all():
+                ys, SYa, CYa = ys[keep], SYa[keep], CYa[keep]
+                if ys.size == 0:
+                    break
+            nb = max(1, min(64, self.pair_elems // (ys.size * n_p)))
+            blk = xs[t:t + nb]
+            t += nb
+            blk = blk[ubx[blk] > bar]
+            if self.binary:
+                vals = (SYa[None, :, :] >= TX[blk][:, None, :]) @ w
+            else:
+                vals = np.minimum(1.0, 0.5 * (SX[blk][:, None, :] + SYa[None, :, :])) @ w
+            vals[CYa[None, :] > D[blk][:, None]] = -np.inf
+            q = int(vals.argmax())
+            qx, qy = divmod(q, ys.size)
+            if vals[qx, qy] > bar:
+                local[rem[X]] = KX[blk[qx]]
+                local[rem[Y]] = KY[ys[qy]]
+                self.offer(const + float(vals[qx, qy]), local)
+                bar = self.best_obj + self.tie - const
+        self.pruned += 1
+        local[rem] = self.cheapest[rem]
