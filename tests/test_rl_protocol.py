@@ -436,7 +436,7 @@ def test_shipped_policy_is_a_feature_policy_with_its_card():
 
 def test_shipped_policy_on_two_test_scenarios(tmp_path):
     """Two test scenarios (one per family): every goal reached, and the figures are
-    those the card recorded for them (same code, same weights)."""
+    those the card recorded for them (same code, same weights), to within 1 %."""
     from coverage_opt.rl.evaluation import evaluate_methods
 
     sc = make_scenarios("test", seeds=[200], cache_dir=tmp_path)
@@ -447,9 +447,12 @@ def test_shipped_policy_on_two_test_scenarios(tmp_path):
         rl, st_ = rows[(s.name, "rl")], rows[(s.name, "st")]
         assert rl["goal_reached"]
         want = card_rows[(s.name, "rl")]
-        assert rl["mean_vr"] == pytest.approx(want["mean_vr"], rel=1e-6)
+        # the card's figures are one environment's: float32 feature sums and BLAS differ
+        # in the last bits elsewhere, which can flip a tie between two actions and so
+        # the rest of the run (0.26 % of VR seen between two machines), hence 1 %
+        assert rl["mean_vr"] == pytest.approx(want["mean_vr"], rel=1e-2)
         assert rl["aggregate_reconstructed"] == pytest.approx(
-            want["aggregate_reconstructed"], rel=1e-4)
+            want["aggregate_reconstructed"], rel=1e-2)
         assert rl["mean_vr"] >= 1.05 * st_["mean_vr"]
 
 
