@@ -186,7 +186,7 @@ def main(argv=None) -> int:
                          "(mitm_combos=0) and compare, in the same run")
     args = ap.parse_args(argv)
 
-    from coverage_opt.sweep import parse_frames
+    from coverage_opt.cli.frames import parse_frames
     from problems.instances import InstanceConfig
     from problems.scene import make_scene
     from problems.table1 import initial_poses
