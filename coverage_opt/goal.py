@@ -29,7 +29,8 @@ from coverage_opt.errors import InfeasibleError, InvalidParameterError
 from coverage_opt.model import SolveStatus, evaluate
 from coverage_opt.scoring import motion_terms
 
-__all__ = ["GoalIteration", "GoalResult", "GoalRun", "find_goal_poses", "iterate_goal"]
+__all__ = ["GoalIteration", "GoalResult", "GoalRun", "find_goal_poses", "iterate_goal",
+           "resolve_collisions"]
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,7 @@ class GoalResult:
                 "history": [h.to_dict() for h in self.history]}
 
 
-def _resolve_collisions(current, cand, sel, d_col):
+def resolve_collisions(current, cand, sel, d_col):
     """Send both cameras of any pair whose new poses collide back to stay.
 
     Candidates are already at least ``d_col`` from every other camera's current pose
@@ -202,7 +203,7 @@ def iterate_goal(scene, frame: int, poses, slv, config, *, max_iter: int,
             break
         sel = sol.selection.copy()
         cand = np.array(inst.metadata["candidates"], dtype=float)
-        sel = _resolve_collisions(current, cand, sel, config.camera.d_col)
+        sel = resolve_collisions(current, cand, sel, config.camera.d_col)
         if not np.array_equal(sel, sol.selection):
             # the reverted selection is another answer: re-evaluated, checked
             # against the budget, and no longer the solver's (not "optimal")
@@ -211,7 +212,7 @@ def iterate_goal(scene, frame: int, poses, slv, config, *, max_iter: int,
                 # stay can cost more than a move (previous-step terms): all-stay
                 # collides with nobody, else the cheapest selection, if it does not
                 for alt in (stay, inst.cheapest_selection()):
-                    alt = _resolve_collisions(current, cand, alt, config.camera.d_col)
+                    alt = resolve_collisions(current, cand, alt, config.camera.d_col)
                     if evaluate(inst, alt).feasible:
                         sel, ev = alt, evaluate(inst, alt)
                         break

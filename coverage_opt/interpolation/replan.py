@@ -36,6 +36,7 @@ import time
 import numpy as np
 
 from coverage_opt.errors import CoverageOptError, InvalidParameterError
+from coverage_opt.goal import resolve_collisions
 from coverage_opt.interpolation.base import (
     N_MOVES,
     InterpolationContext,
@@ -175,22 +176,6 @@ class Replan(Interpolator):
 
         return build_instance(self.ctx.scene, frame, poses, config=self.config)
 
-    @staticmethod
-    def _uncollide(cand, sel, d_col):
-        """Send both cameras of any pair whose chosen poses collide back to stay (the
-        goal iteration's rule: candidates already keep ``d_col`` from the others'
-        current positions, so two cameras moving toward each other are the only case)."""
-        sel = np.array(sel, dtype=np.int64)
-        n_c = sel.shape[0]
-        while True:
-            new = cand[np.arange(n_c), sel, :3]
-            dist = np.linalg.norm(new[:, None] - new[None, :], axis=2)
-            dist[np.arange(n_c), np.arange(n_c)] = np.inf
-            i, j = np.unravel_index(np.argmin(dist), dist.shape)
-            if dist[i, j] >= d_col or (sel[i] == 0 and sel[j] == 0):
-                return sel
-            sel[i] = sel[j] = 0
-
     def _solve_round(self, inst):
         """The chosen poses of one solve-and-move round (the current poses when the
         solver has no feasible selection)."""
@@ -203,7 +188,8 @@ class Replan(Interpolator):
         if inst.is_feasible:
             sol = self.solver.solve(inst, time_limit=self.time_limit, seed=self.seed)
             if sol.selection is not None:
-                sel = self._uncollide(cand, sol.selection, self.ctx.camera.d_col)
+                sel = resolve_collisions(cand[:, 0], cand, sol.selection,
+                                         self.ctx.camera.d_col)
                 if not evaluate(inst, sel).feasible:
                     sel = stay
         return cand[np.arange(n_c), sel]

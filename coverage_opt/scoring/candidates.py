@@ -10,7 +10,11 @@ from __future__ import annotations
 import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
-from coverage_opt.geometry import XY_BOUND, Wall
+from coverage_opt.geometry import (
+    XY_BOUND,
+    Wall,
+    on_footprint,  # noqa: F401  (re-exported: one footprint test)
+)
 
 __all__ = ["candidate_lattice", "on_footprint", "candidate_poses"]
 
@@ -37,20 +41,6 @@ def candidate_lattice(step: float = 10.0, rot_step: float = np.pi / 100, scales=
                 mv[dof] = sign * s * size
                 moves.append(mv)
     return np.array(moves)
-
-
-def on_footprint(poses, wall: Wall = Wall()) -> np.ndarray:
-    """Whether each pose's (x, y) lies on the wall sphere's footprint, where the wall
-    has a height (the same test as :meth:`~coverage_opt.geometry.Wall.height`).
-
-    Examples
-    --------
-    >>> on_footprint(np.array([[0.0, 0.0, 0, 0, 0], [200.0, 199.9, 0, 0, 0]])).tolist()
-    [True, False]
-    """
-    p = np.asarray(poses, dtype=float)
-    x, y = p[..., 0], p[..., 1]
-    return wall.radius**2 - x * x - y * y >= 0
 
 
 def candidate_poses(poses, wall_offset: float = 0.0, *, wall: Wall = Wall(), moves=None,
