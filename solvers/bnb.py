@@ -370,7 +370,7 @@ class BranchAndBoundSolver(Solver):
         instance = pre.instance
         t_pre = deadline.elapsed()      # the chain's checks and presolve
         start = (greedy_start(pre, deadline=deadline) if not instance.has_conflicts
-                 else conflict_free_start(pre))
+                 else conflict_free_start(pre, deadline))
         stats = dict(pre.stats, presolve_s=t_pre, start_s=deadline.elapsed() - t_pre)
         if instance.has_conflicts and start is None:
             start = find_feasible(pre)

@@ -114,17 +114,19 @@ def find_feasible(pre, conf: dict | None = None, cameras=None, banned=None, budg
     return sel if dfs(0, spent0) else None
 
 
-def conflict_free_start(pre):
+def conflict_free_start(pre, deadline=None):
     """:func:`~solvers.presolve.greedy_start` without broken conflicts.
 
     Without conflicts this is the greedy start itself. Otherwise each broken pair is
     repaired by moving one of its cameras to its best candidate that conflicts with
     nobody and keeps the budget; single-camera swaps that keep both then improve the
-    result. Returns None when no conflict-free selection was found.
+    result. Returns None when no conflict-free selection was found. With a
+    ``deadline`` (:class:`~solvers.base.Deadline`) the greedy start and the swaps stop
+    when it passes (the repair still runs: it takes at most ``4 N_C`` moves).
     """
     from solvers.presolve import greedy_start
 
-    start = greedy_start(pre)
+    start = greedy_start(pre, deadline=deadline)
     conf = local_conflicts(pre)
     if not conf:
         return start
@@ -145,7 +147,7 @@ def conflict_free_start(pre):
         sel = find_feasible(pre, conf)
         if sel is None:
             return None
-    return _improve(pre, conf, sel, budget)
+    return _improve(pre, conf, sel, budget, deadline)
 
 
 def _values(pre, sel, i):
@@ -177,14 +179,14 @@ def _best_move(pre, conf, sel, i, budget):
     return int(np.argmax(vals))
 
 
-def _improve(pre, conf, sel, budget):
+def _improve(pre, conf, sel, budget, deadline=None):
     """Best single-camera swaps that keep the budget and break no conflict."""
     sel = np.array(sel, dtype=np.int64)
     if pre.n_points == 0:
         return sel
     n_c = pre.n_cameras
     cur = float(pre.values(sum(pre.a[t][sel[t]] for t in range(n_c))) @ pre.weights)
-    while True:
+    while deadline is None or not deadline.expired():
         best = None
         for i in range(n_c):
             ok = _allowed(pre, conf, sel, i, budget)
@@ -196,6 +198,7 @@ def _improve(pre, conf, sel, budget):
             return sel
         sel[best[0]] = best[1]
         cur = best[2]
+    return sel
 
 
 def add_conflict_rows(pre, col_cam, col_pos, add_rows, add_entries) -> int:

@@ -123,7 +123,7 @@ class CpSatSolver(Solver):
         instance = pre.instance
         stats = {}
         if instance.has_conflicts:
-            start = conflict_free_start(pre)  # None when the quick search finds none
+            start = conflict_free_start(pre, deadline)  # None when the quick search finds none
         else:
             start = greedy_start(pre, deadline=deadline)
         best_sel = None if start is None else pre.to_original(start)

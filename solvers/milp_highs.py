@@ -265,7 +265,7 @@ def mip_abs_gap(mip_gap: float) -> float:
 def _warm_start(pre: Presolved, deadline: Deadline):
     """The greedy start, or with conflicts a conflict-free one (None if none is found)."""
     if pre.instance.has_conflicts:
-        return conflict_free_start(pre)
+        return conflict_free_start(pre, deadline)
     return greedy_start(pre, deadline=deadline)
 
 
