@@ -86,13 +86,13 @@ def budget_cuts(pre: Presolved, *, divisors: int = 8) -> list:
     return out
 
 
-# -- the model --------------------------------------------------------------------------
-
+#: Multipliers of the budget in :func:`tighten`, per unit of cost over the scale of
+#: one move (any value >= 0 gives a valid bound; the least of them is used).
 _LAMBDAS = (0.0, 0.25, 0.5, 1.0, 2.0)
 
 
 def tighten(pre: Presolved, a_cols: np.ndarray, col_cam: np.ndarray, low: np.ndarray, *,
-            rounds: int = 3) -> tuple[np.ndarray, np.ndarray]:
+            rounds: int = 3, deadline=None) -> tuple[np.ndarray, np.ndarray]:
     """Budget-aware coefficient tightening (binary semantics; module docstring).
 
     ``a_cols (n_x, P)`` are the coverage values of the candidate columns, ``low
@@ -109,6 +109,8 @@ def tighten(pre: Presolved, a_cols: np.ndarray, col_cam: np.ndarray, low: np.nda
     lowered to ``low_ij``, which keeps point ``j`` uncovered wherever it was (so no
     selection's objective changes) and leaves ``low`` as it was. Repeated while
     values drop (at most ``rounds`` times): lower values lower the others' bounds.
+    With a ``deadline`` (:class:`~solvers.base.Deadline`) it stops once that passes,
+    after the first multiplier (each multiplier's bound is valid alone).
     """
     n_c = pre.n_cameras
     cams = [np.flatnonzero(col_cam == i) for i in range(n_c)]
@@ -142,9 +144,13 @@ def tighten(pre: Presolved, a_cols: np.ndarray, col_cam: np.ndarray, low: np.nda
                     contrib = np.where((t >= 0)[:, None], best[np.maximum(t, 0)], 0.0)
                 bound += np.where((col_cam == i2)[:, None], 0.0, contrib)
             others = np.minimum(others, bound)
+            if deadline is not None and deadline.expired():
+                break
         new = np.where(tolerance.covered(a_cols + others), a_cols, low[col_cam])
         if np.array_equal(new, a_cols):
             break
         a_cols = new
+        if deadline is not None and deadline.expired():
+            break
     # the last bounds were taken on values at least as high: still bounds
     return a_cols, others

@@ -303,7 +303,7 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
     if binary and strengthen and n_p:
         Y, extra_lo, extra_hi, extra_names, v_int = _hull_rows(
             pre, a_cols, col_cam, n_col, v_col, thr, max_subset, continuous, with_names,
-            add_rows, add_entries, shift, share, reach)
+            add_rows, add_entries, shift, share, reach, deadline)
     elif n_p:
         # plain rows: 2 v_j <= sum a C (binary), v_j <= 0.5 sum a C (soft)
         r0 = add_rows(n_p, -np.inf, 0.0, lambda t: f"p{t}")
@@ -325,10 +325,9 @@ def build_milp(instance_or_pre, *, strengthen: bool = True, max_subset: int = 2,
                      col_cam, col_pos, col_names, names, Y, budget_row)
 
 
-#: Multipliers of the budget in :func:`tighten`, per unit of cost over the scale of
-#: one move (any value >= 0 gives a valid bound; the least of them is used).
 def _hull_rows(pre, a_cols, col_cam, n_col, v_col, thr, max_subset, continuous,
-               with_names, add_rows, add_entries, shift=True, share=True, reach=True):
+               with_names, add_rows, add_entries, shift=True, share=True, reach=True,
+               deadline=None):
     """The shared contribution columns and the shifted hull rows (module docstring).
 
     Returns ``(Y, y_lo, y_hi, y_names, v_integer)``.
@@ -337,7 +336,7 @@ def _hull_rows(pre, a_cols, col_cam, n_col, v_col, thr, max_subset, continuous,
     n_x = a_cols.shape[0]
     if shift:
         low = np.array([a_cols[col_cam == i].min(axis=0) for i in range(n_c)])
-        a_cols, bound = tighten(pre, a_cols, col_cam, low)
+        a_cols, bound = tighten(pre, a_cols, col_cam, low, deadline=deadline)
     else:
         # the earlier releases' tightening: against every other camera at its best,
         # lowered to 0
@@ -359,6 +358,8 @@ def _hull_rows(pre, a_cols, col_cam, n_col, v_col, thr, max_subset, continuous,
     y_lo, y_hi, y_names = [], [], []
     n_y = 0
     for i in range(n_c):
+        if deadline is not None and deadline.expired():
+            raise BuildExpired("deadline reached while building the MILP")
         js = np.flatnonzero(var[i])
         if not js.size:
             continue
