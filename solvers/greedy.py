@@ -140,27 +140,56 @@ def greedy_selection(instance: Instance, *, reduce: str = "light",
 
 # -- the warm start of the exact solvers, on a Presolved -----------------------------
 
-def _single_moves(pre: Presolved, s):
-    """Every single-camera change from ``s``: per camera, the objective and the motion
-    cost of each of its candidates (the other cameras held)."""
-    n_c = pre.n_cameras
-    sums = sum(pre.a[i][s[i]] for i in range(n_c))
-    base_cost = float(sum(pre.cost[i][s[i]] for i in range(n_c)))
-    for i in range(n_c):
-        rest = sums - pre.a[i][s[i]]
-        yield (pre.values(rest[None, :] + pre.a[i]) @ pre.weights,
-               base_cost - pre.cost[i][s[i]] + pre.cost[i])
+#: Largest stack of candidate rows (rows x points) evaluated in one expression.
+_ROWS_ELEMS = 1 << 20
+
+
+class _Rows:
+    """Every camera's candidates stacked in one array (rows camera by camera), so that
+    the objective of every single-camera change from a selection is one array
+    expression (the other cameras held)."""
+
+    def __init__(self, pre: Presolved):
+        self.pre = pre
+        sizes = [len(c) for c in pre.cost]
+        self.offset = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+        self.camera = np.repeat(np.arange(pre.n_cameras), sizes)
+        self.a = np.concatenate(pre.a, axis=0) if pre.n_cameras else np.zeros((0, 0))
+        self.cost = np.concatenate(pre.cost).astype(float)
+
+    def value(self, s) -> float:
+        pre = self.pre
+        return float(pre.values(sum(pre.a[i][s[i]] for i in range(pre.n_cameras)))
+                     @ pre.weights)
+
+    def moves(self, s):
+        """Objective and motion cost of every row (candidate) replacing its camera's
+        choice in ``s``: arrays over the rows."""
+        pre = self.pre
+        rows = self.offset + np.asarray(s, dtype=np.int64)
+        chosen = self.a[rows]
+        sums = sum(chosen[i] for i in range(pre.n_cameras))
+        cost = self.cost[rows]
+        base_cost = float(sum(cost[i] for i in range(pre.n_cameras)))
+        rest = sums[None, :] - chosen
+        if self.a.size <= _ROWS_ELEMS:
+            vals = pre.values(rest[self.camera] + self.a) @ pre.weights
+        else:  # camera by camera: no temporary of the whole stack
+            vals = np.concatenate([pre.values(rest[i][None, :] + pre.a[i]) @ pre.weights
+                                   for i in range(pre.n_cameras)])
+        return vals, base_cost - cost[self.camera] + self.cost
 
 
 def greedy_start(pre: Presolved, deadline=None) -> np.ndarray:
     """A fast feasible selection (positions in ``pre.candidates``) for incumbents.
 
     Cost-effectiveness greedy from every camera's cheapest candidate (ties of the
-    gain per cost go to the larger gain), kept against the best single change, then
-    improved by single-camera swaps (:func:`improve`) until none gains. Every step
-    raises the objective by more than the tie tolerance and at most ``4 N_C K``
-    steps are taken, so it ends; with a ``deadline`` (:class:`~solvers.base.Deadline`)
-    it stops there with the best selection so far (the cheapest one at the latest).
+    gain per cost go to the larger gain, then to the first camera and candidate),
+    kept against the best single change, then improved by single-camera swaps
+    (:func:`improve`) until none gains. Every step raises the objective by more than
+    the tie tolerance and at most ``4 N_C K`` steps are taken, so it ends; with a
+    ``deadline`` (:class:`~solvers.base.Deadline`) it stops there with the best
+    selection so far (the cheapest one at the latest).
 
     Examples
     --------
@@ -170,48 +199,51 @@ def greedy_start(pre: Presolved, deadline=None) -> np.ndarray:
     >>> greedy_start(pre).shape
     (4,)
     """
-    n_c = pre.n_cameras
     budget = pre.budget_limit
     tie = pre.tie_tol
     sel = np.array([int(np.argmin(c)) for c in pre.cost], dtype=np.int64)
     if pre.n_points == 0:
         return sel
+    rows = _Rows(pre)
     start = sel.copy()
-    cur_obj = float(pre.values(sum(pre.a[i][sel[i]] for i in range(n_c))) @ pre.weights)
-    cur_cost = float(sum(pre.cost[i][sel[i]] for i in range(n_c)))
+    cur_obj = rows.value(sel)
+    cur_cost = float(sum(pre.cost[i][sel[i]] for i in range(pre.n_cameras)))
     best_single = (cur_obj, cur_cost, sel.copy())
     first = True
-    for _ in range(4 * n_c * max(len(c) for c in pre.cost)):
+    for _ in range(4 * pre.n_cameras * max(len(c) for c in pre.cost)):
         if deadline is not None and deadline.expired():
             break
-        best = None
-        for i, (vals, costs) in enumerate(_single_moves(pre, sel)):
-            for k in range(len(vals)):
-                if k == sel[i] or costs[k] > budget or vals[k] <= cur_obj + tie:
-                    continue
-                gain, extra = vals[k] - cur_obj, costs[k] - cur_cost
-                score = gain / extra if extra > 0.0 else np.inf
-                key = (score, gain)
-                if best is None or key > best[0]:
-                    best = (key, i, k, vals[k], costs[k])
-                if first and (vals[k] > best_single[0] + tie):
-                    s1 = start.copy()
-                    s1[i] = k
-                    best_single = (vals[k], costs[k], s1)
-        first = False
-        if best is None:
+        vals, costs = rows.moves(sel)
+        ok = (costs <= budget) & (vals > cur_obj + tie)
+        ok[rows.offset + sel] = False
+        if not ok.any():
             break
-        _, i, k, cur_obj, cur_cost = best
-        sel[i] = k
+        gain, extra = vals - cur_obj, costs - cur_cost
+        with np.errstate(divide="ignore", invalid="ignore"):
+            score = np.where(extra > 0.0, gain / np.where(extra > 0.0, extra, 1.0), np.inf)
+        top = score[ok].max()
+        r = int(np.argmax(np.where(ok & (score == top), gain, -np.inf)))
+        if first:
+            # the best single change from the start, a row replacing the best so far
+            # only when it gains more than the tie tolerance over it
+            for q in np.flatnonzero(ok):
+                if vals[q] > best_single[0] + tie:
+                    s1 = start.copy()
+                    s1[rows.camera[q]] = q - rows.offset[rows.camera[q]]
+                    best_single = (vals[q], costs[q], s1)
+            first = False
+        i = int(rows.camera[r])
+        sel[i] = r - rows.offset[i]
+        cur_obj, cur_cost = float(vals[r]), float(costs[r])
     if best_single[0] > cur_obj + tie:
         sel = best_single[2].copy()
-    return improve(pre, sel, deadline=deadline)
+    return improve(pre, sel, deadline=deadline, rows=rows)
 
 
-def improve(pre: Presolved, local, deadline=None) -> np.ndarray:
+def improve(pre: Presolved, local, deadline=None, *, rows: _Rows | None = None) -> np.ndarray:
     """The local search: single-camera swaps (the best one each time, within the
-    budget) until none gains more than the tie tolerance, at most ``4 N_C K`` of
-    them, or ``deadline``.
+    budget; ties to the first camera and candidate) until none gains more than the
+    tie tolerance, at most ``4 N_C K`` of them, or ``deadline``.
 
     Examples
     --------
@@ -224,27 +256,24 @@ def improve(pre: Presolved, local, deadline=None) -> np.ndarray:
     >>> value(improve(pre, cheapest)) >= value(cheapest)
     True
     """
-    n_c = pre.n_cameras
     sel = np.array(local, dtype=np.int64)
     if pre.n_points == 0:
         return sel
+    rows = _Rows(pre) if rows is None else rows
     budget = pre.budget_limit
     tie = pre.tie_tol
-    cur_obj = float(pre.values(sum(pre.a[i][sel[i]] for i in range(n_c))) @ pre.weights)
-    for _ in range(4 * n_c * max(len(c) for c in pre.cost)):
+    cur_obj = rows.value(sel)
+    for _ in range(4 * pre.n_cameras * max(len(c) for c in pre.cost)):
         if deadline is not None and deadline.expired():
             break
-        best = None
-        for i, (vals, costs) in enumerate(_single_moves(pre, sel)):
-            ok = (costs <= budget) & (vals > cur_obj + tie)
-            if ok.any():
-                k = int(np.argmax(np.where(ok, vals, -np.inf)))
-                if best is None or vals[k] > best[2]:
-                    best = (i, k, vals[k], costs[k])
-        if best is None:
+        vals, costs = rows.moves(sel)
+        ok = (costs <= budget) & (vals > cur_obj + tie)
+        if not ok.any():
             break
-        sel[best[0]] = best[1]
-        cur_obj = best[2]
+        r = int(np.argmax(np.where(ok, vals, -np.inf)))
+        i = int(rows.camera[r])
+        sel[i] = r - rows.offset[i]
+        cur_obj = float(vals[r])
     return sel
 
 
