@@ -23,6 +23,10 @@ MAX_DEPTH = 64
 #: building, then the instance and its non-zeros (20 bytes each) while writing.
 #: Measured on 6 x 9 x 300,000 (density 0.75): 4.8 arrays above the baseline.
 DENSE_COPIES = 5
+#: Builds that need at most this many bytes skip the look at the memory limits (it
+#: reads three system files, a tenth of a millisecond, on every frame of a sweep),
+#: unless ``COVERAGE_OPT_MEMORY_MB`` is set.
+SMALL_BUILD_BYTES = 64 << 20
 
 
 def check_depth(obj, path, limit: int = MAX_DEPTH, skip=()) -> None:
@@ -128,7 +132,8 @@ def check_dense_memory(n_c: int, n_k: int, n_p: int, *, what: str = "instance",
 
     Returns the estimated peak bytes. The estimate is ``copies`` arrays of
     ``8 N_C N_K N_P`` bytes; it must stay within ``fraction`` of
-    :func:`available_memory`.
+    :func:`available_memory`. Estimates up to :data:`SMALL_BUILD_BYTES` pass without
+    that look unless ``COVERAGE_OPT_MEMORY_MB`` is set.
 
     Examples
     --------
@@ -137,6 +142,8 @@ def check_dense_memory(n_c: int, n_k: int, n_p: int, *, what: str = "instance",
     """
     cells = int(n_c) * int(n_k) * int(n_p)
     need = 8 * cells * int(copies)
+    if need <= SMALL_BUILD_BYTES and not os.environ.get("COVERAGE_OPT_MEMORY_MB"):
+        return need  # reading the limits costs more than such a build risks
     avail = available_memory()
     if avail is not None and need > fraction * avail:
         fit = int(fraction * avail // (8 * copies * max(1, n_c * n_k)))

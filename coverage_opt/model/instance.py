@@ -86,18 +86,22 @@ class Instance:
             raise InvalidInstanceError(f"weights must have shape ({n_p},), got {w.shape}")
         if m.shape != (n_c, n_k):
             raise InvalidInstanceError(f"motion_cost must have shape ({n_c}, {n_k}), got {m.shape}")
+        # one min and one max per array: NaN and infinities show in them, so they
+        # also stand for the finiteness test (two passes over the data, not four)
+        ranges = {}
         for name, arr in (("coverage", a), ("weights", w), ("motion_cost", m)):
             if not np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.complexfloating):
                 raise InvalidInstanceError(f"{name} must be real numbers, got dtype {arr.dtype}")
-            if not np.all(np.isfinite(arr)):
+            lo, hi = (float(arr.min()), float(arr.max())) if arr.size else (0.0, 0.0)
+            if not (np.isfinite(lo) and np.isfinite(hi)):
                 raise InvalidInstanceError(f"{name} contains NaN or infinite values")
-        if a.size and (a.min() < 0 or a.max() > 1):
-            raise InvalidInstanceError(
-                f"coverage values must lie in [0, 1], got range [{a.min():g}, {a.max():g}]"
-            )
-        if np.any(w <= 0):
+            ranges[name] = (lo, hi)
+        lo, hi = ranges["coverage"]
+        if lo < 0 or hi > 1:
+            raise InvalidInstanceError(f"coverage values must lie in [0, 1], got range [{lo:g}, {hi:g}]")
+        if ranges["weights"][0] <= 0:
             raise InvalidInstanceError("weights must all be > 0")
-        if np.any(m < 0):
+        if ranges["motion_cost"][0] < 0:
             raise InvalidInstanceError("motion_cost must all be >= 0")
         with np.errstate(over="ignore"):
             w_sum, m_sum = float(np.sum(w, dtype=float)), float(m.max(axis=1).sum())
