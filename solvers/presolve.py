@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coverage_opt import tolerance
-from coverage_opt.model import Instance, dominated_candidates
+from coverage_opt.model import Instance, dominated_by_camera
 
 __all__ = ["Presolved", "presolve", "presolve_for", "reduce_points", "REDUCTIONS", "FULL",
            "canonical_levels"]
@@ -211,12 +211,6 @@ def reduce_points(a: np.ndarray, w: np.ndarray, semantics: str, mask=None, *,
     return np.ascontiguousarray(a), np.asarray(w, dtype=float), constant
 
 
-def _dominated(a_i: np.ndarray, m_i: np.ndarray, alive: np.ndarray) -> np.ndarray:
-    """Mask of camera i's live candidates dominated by another live one (the strict
-    order of :func:`coverage_opt.model.dominated_candidates`)."""
-    return dominated_candidates(a_i, m_i, alive)
-
-
 def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
              max_rounds: int = 10, deadline=None, budget: bool = True,
              merge: bool = True) -> Presolved:
@@ -272,12 +266,9 @@ def presolve(instance: Instance, *, dominance: bool = True, points: bool = True,
     for _ in range(max_rounds if dominance else 0):
         if deadline is not None and deadline.expired():
             break
-        changed = False
-        for i in range(n_c):
-            dom = _dominated(a[i], m[i], alive[i])
-            if dom.any():
-                alive[i] &= ~dom
-                changed = True
+        dom = dominated_by_camera(a, m, alive)
+        changed = bool(dom.any())
+        alive &= ~dom
         if not (changed and points):
             break
         # fewer candidates can make points constant, and fewer points more dominance

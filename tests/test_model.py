@@ -90,3 +90,35 @@ def test_compare_prefers_objective_then_cost():
     assert list(compare(inst, [2, 2], [1, 1])) == [1, 1]   # same objective, cheaper
     assert list(compare(inst, [0, 0], [2, 2])) == [2, 2]   # higher objective
     assert list(compare(inst, [1, 1], [1, 1])) == [1, 1]
+
+
+# -- the dominance rule, camera by camera and all cameras at once ----------------------
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 3), st.integers(1, 7), st.integers(0, 6),
+       st.booleans())
+def test_dominated_by_camera_is_the_per_camera_rule(seed, n_c, n_k, n_p, chunked):
+    """Few distinct values (ties, exact twins, near-equal costs) and random live masks:
+    the vectorised rule marks exactly what the per-camera rule marks, in one table and
+    camera by camera."""
+    import coverage_opt.model.dominance as dominance
+    from coverage_opt.model import dominated_by_camera, dominated_candidates
+
+    rng = np.random.default_rng(seed)
+    a = rng.choice([0.0, 0.5, 1.0, np.nextafter(0.5, 1.0)], size=(n_c, n_k, n_p))
+    if n_k > 1:
+        a[:, -1] = a[:, 0]  # exact twins
+    cost = rng.choice([0.0, 1.0, np.nextafter(1.0, 2.0)], size=(n_c, n_k))
+    alive = rng.random((n_c, n_k)) < 0.8
+    want = np.array([dominated_candidates(a[i], cost[i], alive[i]) for i in range(n_c)])
+    old = dominance.COMPARE_ELEMS
+    try:
+        if chunked:
+            dominance.COMPARE_ELEMS = 0
+        got = dominated_by_camera(a, cost, alive)
+    finally:
+        dominance.COMPARE_ELEMS = old
+    assert got.dtype == bool and got.shape == (n_c, n_k)
+    assert np.array_equal(got, want)
+    # a maximal live candidate always survives
+    assert not np.any(alive.any(axis=1) & (got | ~alive).all(axis=1))

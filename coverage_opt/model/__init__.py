@@ -10,13 +10,14 @@ The modules: :mod:`~coverage_opt.model.instance`, :mod:`~coverage_opt.model.solu
 :mod:`~coverage_opt.model.evaluation` and :mod:`~coverage_opt.model.dominance`.
 """
 
-from coverage_opt.model.dominance import dominated_candidates
+from coverage_opt.model.dominance import dominated_by_camera, dominated_candidates
 from coverage_opt.model.evaluation import Evaluation, compare, evaluate, point_values
 from coverage_opt.model.instance import BINARY_TOL, SEMANTICS, Instance
 from coverage_opt.model.solution import Solution, SolveStatus, relative_gap
 
 __all__ = [
     "BINARY_TOL",
+    "dominated_by_camera",
     "dominated_candidates",
     "SEMANTICS",
     "Instance",

@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["dominated_candidates"]
+__all__ = ["dominated_candidates", "dominated_by_camera"]
+
+#: Largest comparison table (cameras x candidates^2 x points) built in one piece.
+COMPARE_ELEMS = 4_000_000
 
 def dominated_candidates(a_i: np.ndarray, cost_i: np.ndarray, alive=None) -> np.ndarray:
     """Mask of the live candidates (rows of ``a_i``) dominated by another live one.
@@ -40,3 +43,33 @@ def dominated_candidates(a_i: np.ndarray, cost_i: np.ndarray, alive=None) -> np.
     beaten = (dom & ~twin) | (twin & lower)
     out[idx[beaten.any(axis=1)]] = True
     return out
+
+
+def dominated_by_camera(a: np.ndarray, cost: np.ndarray, alive=None) -> np.ndarray:
+    """:func:`dominated_candidates` of every camera at once: ``a`` (N_C, N_K, N_P),
+    ``cost`` and ``alive`` (N_C, N_K); the mask (N_C, N_K). The same rule, in one
+    comparison table when it is small enough (:data:`COMPARE_ELEMS`), else camera by
+    camera.
+
+    Examples
+    --------
+    >>> a = np.array([[[0.5, 1.0], [0.5, 1.0], [0.4, 1.0], [1.0, 0.0]]] * 2)
+    >>> dominated_by_camera(a, np.array([[1.0, 1.0, 1.0, 0.0]] * 2)).tolist()
+    [[False, True, True, False], [False, True, True, False]]
+    """
+    a = np.asarray(a)
+    cost = np.asarray(cost)
+    n_c, n_k, n_p = a.shape
+    alive = np.ones((n_c, n_k), dtype=bool) if alive is None else np.asarray(alive, dtype=bool)
+    if n_c * n_k * n_k * max(1, n_p) > COMPARE_ELEMS:
+        return np.array([dominated_candidates(a[i], cost[i], alive[i]) for i in range(n_c)])
+    # geq[c, p, q]: candidate q of camera c covers at least what p covers everywhere
+    geq = np.all(a[:, None, :, :] >= a[:, :, None, :], axis=3) if n_p else \
+        np.ones((n_c, n_k, n_k), dtype=bool)
+    dom = geq & (cost[:, None, :] <= cost[:, :, None])
+    dom &= alive[:, None, :] & alive[:, :, None]
+    dom[:, np.arange(n_k), np.arange(n_k)] = False
+    twin = dom & dom.transpose(0, 2, 1)
+    lower = np.arange(n_k)[None, :] < np.arange(n_k)[:, None]
+    beaten = (dom & ~twin) | (twin & lower[None])
+    return beaten.any(axis=2)
