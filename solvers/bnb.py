@@ -40,6 +40,8 @@ limit the best selection so far comes back with status ``time_limit``.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from coverage_opt import tolerance
@@ -54,6 +56,21 @@ __all__ = ["BranchAndBoundSolver"]
 
 # the largest table of sums of one half (combinations x points) met in the middle
 _LAMBDA_STEPS = np.array([0.0, 0.01, 0.03, 0.06, 0.1, 0.2, 0.3, 0.5, 1.0, 2.0, 3.0])
+
+
+@lru_cache(maxsize=64)
+def _rest_positions(n_c: int):
+    """``rest[R][r]``: the positions ``0..R-1`` without ``r``, for ``R <= n_c``
+    (read-only; built once per camera count)."""
+    out = []
+    for n in range(n_c + 1):
+        row = []
+        for r in range(n):
+            x = np.delete(np.arange(n), r)
+            x.setflags(write=False)
+            row.append(x)
+        out.append(tuple(row))
+    return tuple(out)
 
 
 class _Search(MeetInTheMiddle):
@@ -92,7 +109,7 @@ class _Search(MeetInTheMiddle):
         self.has_budget = bool(np.isfinite(self.budget))
         self.ones = np.ones(A.shape[1])
         # rest[R][r]: positions 0..R-1 without r
-        self.rest = [[np.delete(np.arange(n), r) for r in range(n)] for n in range(self.n_c + 1)]
+        self.rest = _rest_positions(self.n_c)
         # conflicts: fixing a camera bans what it conflicts with in self.cost / self.mask
         self.conf = BranchConflicts(pre, self.cost, self.mask) \
             if pre.instance.has_conflicts else None

@@ -18,6 +18,23 @@ __all__ = ["MeetInTheMiddle", "MITM_ELEMS"]
 MITM_ELEMS = 4_000_000
 
 
+class _Choices:
+    """The candidates of a half's combinations, decoded when asked for (only the
+    incumbents need them): ``choices[t]`` is the candidate of each camera of the half
+    in combination ``t``."""
+
+    def __init__(self, cands, codes):
+        self.cands, self.codes = cands, codes
+
+    def __getitem__(self, t) -> np.ndarray:
+        code = int(self.codes[t])
+        out = np.empty(len(self.cands), dtype=np.int64)
+        for r in range(len(self.cands) - 1, -1, -1):
+            code, d = divmod(code, self.cands[r].size)
+            out[r] = self.cands[r][d]
+        return out
+
+
 class MeetInTheMiddle:
     """The meet-in-the-middle methods of ``bnb``'s search (a mixin)."""
 
@@ -35,26 +52,27 @@ class MeetInTheMiddle:
 
     def _combos(self, pos, A, ok, cost, limit, base):
         """Every choice of candidates for the cameras at ``pos`` whose cost keeps
-        within ``limit``: their sums ``base + A`` (n, P), costs (n,) and positions
-        (n, len(pos)), cheapest first."""
+        within ``limit``: their sums ``base + A`` (n, P), costs (n,) and a decoder
+        of the candidates (:class:`_Choices`), cheapest first."""
         cands = [np.flatnonzero(ok[r]) for r in pos]
         cmin = [float(cost[r, c].min()) for r, c in zip(pos, cands)]
         n_p = A.shape[2]
         last = len(pos) - 1
-        S, c, ks = None, np.zeros(1), np.zeros((1, 0), dtype=np.int64)
+        # code: the choice in mixed radix over the cameras' live candidates
+        S, c, code = None, np.zeros(1), np.zeros(1, dtype=np.int64)
         for t, (r, cand) in enumerate(zip(pos, cands)):
             a = A[r] if cand.size == A.shape[1] else A[r, cand]
             n_prev = c.size
             c = (c[:, None] + cost[r, cand][None, :]).ravel()
-            ks = np.concatenate([np.repeat(ks, cand.size, axis=0),
-                                 np.tile(cand, n_prev)[:, None]], axis=1)
+            code = (code[:, None] * cand.size + np.arange(cand.size)).ravel()
             keep = c <= limit - sum(cmin[t + 1:])
             n_keep = np.count_nonzero(keep)
             if t == last:
                 sel = np.flatnonzero(keep)
                 sel = sel[np.argsort(c[sel], kind="stable")]
+                choices = _Choices(cands, code[sel])
                 if S is None:
-                    return base + a[sel], c[sel], ks[sel]
+                    return base + a[sel], c[sel], choices
                 # the two parts of each survivor, added in chunks into the result (no
                 # large temporary)
                 q, k = np.divmod(sel, cand.size)
@@ -62,12 +80,12 @@ class MeetInTheMiddle:
                 step = max(1, self.chunk_elems // max(1, n_p))
                 for u in range(0, sel.size, step):
                     np.add(S[q[u:u + step]], a[k[u:u + step]], out=out[u:u + step])
-                return out, c[sel], ks[sel]
+                return out, c[sel], choices
             # the sums grow by broadcasting (no gathers); the combinations that
             # cannot keep the limit go when they are many, and at the end
             S = base + a if S is None else (S[:, None, :] + a[None, :, :]).reshape(-1, n_p)
             if n_keep < 0.7 * keep.size:
-                S, c, ks = S[keep], c[keep], ks[keep]
+                S, c, code = S[keep], c[keep], code[keep]
 
     def _rows_value(self, S1, i1, S2, i2, w):
         """Values of the row pairs ``(S1[i1[t]], S2[i2[t]])``: binary, the weight where
@@ -87,7 +105,16 @@ class MeetInTheMiddle:
     def _prefix_max(self, S, n):
         """``M[t] = S[:n[t]].max(axis=0)`` for the prefix lengths ``n >= 1`` (rows of
         ``M`` for the distinct lengths, and each length's row)."""
-        lengths, row = np.unique(n, return_inverse=True)
+        if n.size > 1 and np.all(n[1:] <= n[:-1]):
+            # the usual case (combinations cheapest first, so the prefix lengths fall):
+            # the distinct lengths without a sort
+            head = np.empty(n.size, dtype=bool)
+            head[0] = True
+            np.not_equal(n[1:], n[:-1], out=head[1:])
+            lengths = n[head][::-1]
+            row = (lengths.size - 1) - (np.cumsum(head) - 1)
+        else:
+            lengths, row = np.unique(n, return_inverse=True)
         starts = np.concatenate([[0], lengths[:-1]])
         M = np.maximum.reduceat(S[:lengths[-1]], starts, axis=0)
         np.maximum.accumulate(M, axis=0, out=M)
