@@ -62,7 +62,6 @@ class MeetInTheMiddle:
         S, c, code = None, np.zeros(1), np.zeros(1, dtype=np.int64)
         for t, (r, cand) in enumerate(zip(pos, cands)):
             a = A[r] if cand.size == A.shape[1] else A[r, cand]
-            n_prev = c.size
             c = (c[:, None] + cost[r, cand][None, :]).ravel()
             code = (code[:, None] * cand.size + np.arange(cand.size)).ravel()
             keep = c <= limit - sum(cmin[t + 1:])
