@@ -242,7 +242,10 @@ def coverage_rows(cam_pos, cam_axis, factors: PointFactors,
         keep &= dist2 >= ft(camera.near**2)
         keep &= dist2 <= ft(camera.far**2)
     np.minimum(cos_b, cos_g, out=out)
-    np.copyto(out, ft(1.0), where=(cos_b >= ft(_COS_1)) & (cos_g >= ft(_COS_1)))
+    # R = 1 where both angles are within 1 rad, i.e. where the smaller cosine reaches
+    # cos 1: max(out, 1) there (a kept entry is below 1, as cos_b <= cos 0.1, and
+    # every other one is zeroed next), one pass instead of a masked copy
+    np.maximum(out, out >= ft(_COS_1), out=out)
     out *= keep
     return out
 
