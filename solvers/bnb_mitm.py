@@ -26,6 +26,14 @@ class _Choices:
     def __init__(self, cands, codes):
         self.cands, self.codes = cands, codes
 
+    def first_digit(self, t) -> np.ndarray:
+        """The position, among its live candidates, of the first camera's candidate in
+        each combination ``t``."""
+        rest = 1
+        for c in self.cands[1:]:
+            rest *= c.size
+        return self.codes[t] // rest
+
     def __getitem__(self, t) -> np.ndarray:
         code = int(self.codes[t])
         out = np.empty(len(self.cands), dtype=np.int64)
@@ -183,7 +191,28 @@ class MeetInTheMiddle:
             self.root_bound = const + float(max(ubx.max(), uby.max()))
         xs = xs[np.argsort(-ubx[xs], kind="stable")]
         SYa, CYa = SY[ys], CY[ys]
+        # the Y combinations in groups by the candidate of Y's first camera, with each
+        # group's point-wise best: a pair (x, y) is worth evaluating only when x with
+        # the best of y's group beats the incumbent (the groups stay as they are when
+        # ys shrinks below: a maximum over more combinations still bounds)
+        if xs.size == 0 or ys.size == 0:
+            self.pruned += 1
+            local[rem] = self.cheapest[rem]
+            return
+        gy = KY.first_digit(ys)
+        order = np.argsort(gy, kind="stable")
+        gs = gy[order]
+        head = np.empty(gs.size, dtype=bool)
+        head[0] = True
+        np.not_equal(gs[1:], gs[:-1], out=head[1:])
+        groups = gs[head]
+        MG = np.maximum.reduceat(SYa[order], np.flatnonzero(head), axis=0)
+        gy = np.searchsorted(groups, gy)
+        # a bound and the pair values are sums of the same weights in different
+        # orders: they may differ by rounding, so the groups are judged with a guard
+        guard = 64 * np.finfo(float).eps * float(np.abs(w).sum())
         n_p = SX.shape[1]
+        n_g = max(1, self.pair_elems // (groups.size * n_p))  # xs per group-bound block
         t = 0
         while t < xs.size and ys.size:
             if ubx[xs[t]] <= bar:
@@ -194,24 +223,49 @@ class MeetInTheMiddle:
                 break
             keep = uby[ys] > bar
             if not keep.all():
-                ys, SYa, CYa = ys[keep], SYa[keep], CYa[keep]
+                ys, SYa, CYa, gy = ys[keep], SYa[keep], CYa[keep], gy[keep]
                 if ys.size == 0:
                     break
-            nb = max(1, min(64, self.pair_elems // (ys.size * n_p)))
-            blk = xs[t:t + nb]
-            t += nb
+            blk = xs[t:t + n_g]
+            t += n_g
             blk = blk[ubx[blk] > bar]
             if self.binary:
-                vals = (SYa[None, :, :] >= TX[blk][:, None, :]) @ w
+                gb = (MG[None, :, :] >= TX[blk][:, None, :]) @ w
             else:
-                vals = np.minimum(1.0, 0.5 * (SX[blk][:, None, :] + SYa[None, :, :])) @ w
-            vals[CYa[None, :] > D[blk][:, None]] = -np.inf
-            q = int(vals.argmax())
-            qx, qy = divmod(q, ys.size)
-            if vals[qx, qy] > bar:
-                local[rem[X]] = KX[blk[qx]]
-                local[rem[Y]] = KY[ys[qy]]
-                self.offer(const + float(vals[qx, qy]), local)
-                bar = self.best_obj + self.tie - const
+                gb = np.minimum(1.0, 0.5 * (SX[blk][:, None, :] + MG[None, :, :])) @ w
+            g_live = gb > bar - guard
+            has = g_live.any(axis=1)
+            blk, g_live = blk[has], g_live[has]
+            u = 0
+            while u < blk.size:
+                # the xs of this block with a group left, against the ys of their groups
+                live = g_live[u].copy()
+                v = u + 1
+                while v < blk.size and v - u < 64:
+                    nxt = live | g_live[v]
+                    if (v + 1 - u) * np.count_nonzero(nxt[gy]) * n_p > self.pair_elems:
+                        break
+                    live = nxt
+                    v += 1
+                sub = blk[u:v]
+                u = v
+                sub = sub[ubx[sub] > bar]
+                yl = np.flatnonzero(live[gy])
+                if sub.size == 0 or yl.size == 0:
+                    continue
+                self.nodes += 1
+                SYl = SYa if yl.size == ys.size else SYa[yl]
+                if self.binary:
+                    vals = (SYl[None, :, :] >= TX[sub][:, None, :]) @ w
+                else:
+                    vals = np.minimum(1.0, 0.5 * (SX[sub][:, None, :] + SYl[None, :, :])) @ w
+                vals[CYa[yl][None, :] > D[sub][:, None]] = -np.inf
+                q = int(vals.argmax())
+                qx, qy = divmod(q, yl.size)
+                if vals[qx, qy] > bar:
+                    local[rem[X]] = KX[sub[qx]]
+                    local[rem[Y]] = KY[ys[yl[qy]]]
+                    self.offer(const + float(vals[qx, qy]), local)
+                    bar = self.best_obj + self.tie - const
         self.pruned += 1
         local[rem] = self.cheapest[rem]

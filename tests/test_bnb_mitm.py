@@ -116,3 +116,37 @@ def test_bad_mitm_parameter():
         for bad in (-1, 1.5, True, "4"):
             with pytest.raises(InvalidParameterError, match=key):
                 BranchAndBoundSolver(**{key: bad})
+
+
+@pytest.mark.parametrize("semantics", ["binary", "soft"])
+def test_flat_landscapes_match_brute_force(semantics):
+    """Every camera's candidates a hair apart from one pattern (so that most pairs of
+    halves come within a hair of the optimum and the bounds prune little), exact twins
+    among them, weights from 1e-6 to 1e6: the pairs the group bounds skip never hold
+    the optimum."""
+    for seed in range(12):
+        rng = np.random.default_rng(1000 + seed)
+        n_c, n_k, n_p = 6, 5, 60
+        base = rng.choice([0.0, 0.5, 1.0, 0.7], (n_c, 1, n_p))
+        a = np.repeat(base, n_k, axis=1)
+        flip = rng.random(a.shape) < 0.08
+        a[flip] = rng.choice([0.0, 0.5, 1.0, 1.0 - 1e-9, 0.5 + 1e-12], flip.sum())
+        a[:, -1] = a[:, 1]                           # exact twins
+        w = 10.0 ** rng.uniform(-6, 6, n_p) if seed % 2 else rng.uniform(0.5, 1.0, n_p)
+        m = rng.choice([0.0, 1.0, 2.0], (n_c, n_k))
+        m[:, 0] = 0.0
+        budget = None if seed % 3 == 0 else float(m.max(axis=1).sum() * rng.uniform(0.3, 0.9))
+        inst = Instance(a, w, m, budget=budget, semantics=semantics)
+        sol = BranchAndBoundSolver().solve(inst)
+        assert sol.status == SolveStatus.OPTIMAL
+        # brute force, vectorised over all 5**6 selections
+        sels = np.array(list(itertools.product(range(n_k), repeat=n_c)))
+        sums = sum(a[i][sels[:, i]] for i in range(n_c))
+        cost = sum(m[i][sels[:, i]] for i in range(n_c))
+        vals = ((sums >= THR) if semantics == "binary" else np.minimum(1.0, 0.5 * sums)) @ w
+        if budget is not None:
+            scale = max(float(m.max(axis=1).sum()), budget)
+            vals[cost > budget + 1e-9 * scale] = -np.inf
+        best = float(vals.max())
+        tol = 1e-11 * max(1.0, float(w.sum()))
+        assert abs(sol.objective - best) <= tol, (seed, sol.objective, best)
