@@ -243,9 +243,20 @@ def _ensure_threads(threads: int) -> None:
         _THREADS[0] = threads
 
 
+#: HiGHS's ``presolve_rule_off`` bit of its presolve probing (rule 15,
+#: ``kPresolveRuleProbing`` of ``PresolveRuleType`` in ``lp_data/HConst.h``).
+PRESOLVE_PROBING_OFF = 1 << 15
+
 #: HiGHS options of ``milp-highs`` (``tuned=True``). None of them changes what is
 #: proven (the gap stays 0); on the paper-scale instances they halve the time.
+#: HiGHS's presolve probing is off: on this model (one-hot rows, contribution
+#: columns, hull rows) it spends seconds tracing the implications of every
+#: candidate through the contribution columns and finds nothing the search needs:
+#: on ``examples/bench_milp.py``'s hard instance (seed 0) its presolve took 5.7 of
+#: 13.5 s, without probing 0.2 s, with about as many nodes (129 against 115; paper
+#: frame 0: 51 against 105).
 TUNED_OPTIONS = {
+    "presolve_rule_off": PRESOLVE_PROBING_OFF,
     "mip_heuristic_effort": 0.0,
     "mip_heuristic_run_feasibility_jump": False,
     "mip_heuristic_run_rins": False,
