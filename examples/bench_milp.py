@@ -137,21 +137,24 @@ def main(argv=None) -> None:
         inst = make()
         print(f"\n== {label}: {inst.n_cameras} x {inst.n_candidates} x {inst.n_points}; "
               f"load average {_load()}")
-        times, objs = {}, {}
+        times, objs, nodes = {}, {}, {}
         for _ in range(args.repeats):
             for name, solver in solvers.items():  # round-robin: the load falls alike
                 if name in objs and objs[name] is None:
                     continue
                 sol = solver.solve(inst, time_limit=args.cap, seed=0)
                 times.setdefault(name, []).append(sol.wall_time_s)
+                nodes.setdefault(name, []).append(sol.stats.get("nodes"))
                 objs[name] = sol.objective if sol.status.value == "optimal" else None
         med = {k: statistics.median(v) for k, v in times.items()}
         opt = [o for o in objs.values() if o is not None]
         agree = all(abs(o - opt[0]) <= 1e-6 * float(inst.weights.sum()) for o in opt)
         for name in solvers:
             shown = f"{med[name]:.3f}" if objs[name] is not None else f">{args.cap:g}"
+            n = [x for x in nodes[name] if x is not None]
             print(f"  {name:<9} {shown:>9} s  objective "
-                  f"{'-' if objs[name] is None else f'{objs[name]:.6f}'}")
+                  f"{'-' if objs[name] is None else f'{objs[name]:.6f}'}"
+                  + (f"  nodes {statistics.median(n):g}" if n else ""))
         ratio = {k: med[k] / med["cpsat"] if objs[k] is not None and objs["cpsat"] is not None
                  else None for k in ("milp-old", "milp-new")}
         print(f"  ratio milp-highs / cpsat: old {_fmt(ratio['milp-old'])}, "
