@@ -153,7 +153,8 @@ class HighsMilpSolver(Solver):
     tuned : bool
         HiGHS options for this model (:data:`TUNED_OPTIONS`): the greedy start is
         usually already optimal, so primal heuristics and root restarts only cost
-        time; the search is left to prove the bound.
+        time; the search is left to prove the bound. HiGHS's presolve probing is
+        off too: on this model it costs seconds and saves no nodes.
     formulation : {"strong", "hull"}
         Which strengthening (:data:`solvers.milp_model.FORMULATIONS`): ``"hull"`` is
         the model of the earlier releases, kept for comparison.
