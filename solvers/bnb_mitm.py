@@ -26,13 +26,17 @@ class _Choices:
     def __init__(self, cands, codes):
         self.cands, self.codes = cands, codes
 
-    def first_digit(self, t) -> np.ndarray:
-        """The position, among its live candidates, of the first camera's candidate in
-        each combination ``t``."""
+    def leading_digits(self, t):
+        """The positions, among their live candidates, of the first and the second
+        camera's candidates in each combination ``t`` (zeros for a second camera the
+        half does not have)."""
         rest = 1
         for c in self.cands[1:]:
             rest *= c.size
-        return self.codes[t] // rest
+        first, low = np.divmod(self.codes[t], rest)
+        if len(self.cands) < 2:
+            return first, np.zeros_like(first)
+        return first, low // (rest // self.cands[1].size)
 
     def __getitem__(self, t) -> np.ndarray:
         code = int(self.codes[t])
@@ -108,6 +112,26 @@ class MeetInTheMiddle:
             else:
                 out[t:t + step] = np.minimum(1.0, 0.5 * (a + b)) @ w
         return out
+
+    def _pair_values(self, TX, SX, xs, SY, w):
+        """Values (len(xs), len(SY)) of every x of ``xs`` with every row of ``SY``
+        (rows of sums, or point-wise bests of groups of them)."""
+        if self.binary:
+            return (SY[None, :, :] >= TX[xs][:, None, :]) @ w
+        return np.minimum(1.0, 0.5 * (SX[xs][:, None, :] + SY[None, :, :])) @ w
+
+    @staticmethod
+    def _group_max(S, key):
+        """Group the rows of ``S`` by ``key``: each row's group (0, 1, ... in the order
+        of the keys) and each group's point-wise maximum."""
+        order = np.argsort(key, kind="stable")
+        ks = key[order]
+        head = np.empty(ks.size, dtype=bool)
+        head[0] = True
+        np.not_equal(ks[1:], ks[:-1], out=head[1:])
+        group = np.empty(ks.size, dtype=np.int64)
+        group[order] = np.cumsum(head) - 1
+        return group, np.maximum.reduceat(S[order], np.flatnonzero(head), axis=0)
 
     def _prefix_max(self, S, n):
         """``M[t] = S[:n[t]].max(axis=0)`` for the prefix lengths ``n >= 1`` (rows of
@@ -191,28 +215,25 @@ class MeetInTheMiddle:
             self.root_bound = const + float(max(ubx.max(), uby.max()))
         xs = xs[np.argsort(-ubx[xs], kind="stable")]
         SYa, CYa = SY[ys], CY[ys]
-        # the Y combinations in groups by the candidate of Y's first camera, with each
-        # group's point-wise best: a pair (x, y) is worth evaluating only when x with
-        # the best of y's group beats the incumbent (the groups stay as they are when
-        # ys shrinks below: a maximum over more combinations still bounds)
         if xs.size == 0 or ys.size == 0:
             self.pruned += 1
             local[rem] = self.cheapest[rem]
             return
-        gy = KY.first_digit(ys)
-        order = np.argsort(gy, kind="stable")
-        gs = gy[order]
-        head = np.empty(gs.size, dtype=bool)
-        head[0] = True
-        np.not_equal(gs[1:], gs[:-1], out=head[1:])
-        groups = gs[head]
-        MG = np.maximum.reduceat(SYa[order], np.flatnonzero(head), axis=0)
-        gy = np.searchsorted(groups, gy)
+        # the Y combinations in groups by the candidate of Y's first camera, and those
+        # in subgroups by the second camera's, each with its point-wise best: a pair
+        # (x, y) is worth evaluating only when x with the best of y's group, then of
+        # y's subgroup, beats the incumbent (the groups stay as they are when ys
+        # shrinks below: a maximum over more combinations still bounds)
+        g1, g2 = KY.leading_digits(ys)
+        gy, MG = self._group_max(SYa, g1)
+        sy, MS = self._group_max(SYa, g1 * (int(g2.max()) + 1) + g2)
+        parent = np.zeros(MS.shape[0], dtype=np.int64)
+        parent[sy] = gy
         # a bound and the pair values are sums of the same weights in different
         # orders: they may differ by rounding, so the groups are judged with a guard
         guard = 64 * np.finfo(float).eps * float(np.abs(w).sum())
         n_p = SX.shape[1]
-        n_g = max(1, self.pair_elems // (groups.size * n_p))  # xs per group-bound block
+        n_g = max(1, self.pair_elems // (MG.shape[0] * n_p))  # xs per group-bound block
         t = 0
         while t < xs.size and ys.size:
             if ubx[xs[t]] <= bar:
@@ -223,42 +244,41 @@ class MeetInTheMiddle:
                 break
             keep = uby[ys] > bar
             if not keep.all():
-                ys, SYa, CYa, gy = ys[keep], SYa[keep], CYa[keep], gy[keep]
+                ys, SYa, CYa, gy, sy = ys[keep], SYa[keep], CYa[keep], gy[keep], sy[keep]
                 if ys.size == 0:
                     break
             blk = xs[t:t + n_g]
             t += n_g
             blk = blk[ubx[blk] > bar]
-            if self.binary:
-                gb = (MG[None, :, :] >= TX[blk][:, None, :]) @ w
-            else:
-                gb = np.minimum(1.0, 0.5 * (SX[blk][:, None, :] + MG[None, :, :])) @ w
-            g_live = gb > bar - guard
+            g_live = self._pair_values(TX, SX, blk, MG, w) > bar - guard
             has = g_live.any(axis=1)
             blk, g_live = blk[has], g_live[has]
             u = 0
             while u < blk.size:
-                # the xs of this block with a group left, against the ys of their groups
+                # the xs of this block with a group left, against their groups'
+                # subgroups, then the ys of the subgroups left
                 live = g_live[u].copy()
                 v = u + 1
                 while v < blk.size and v - u < 64:
                     nxt = live | g_live[v]
-                    if (v + 1 - u) * np.count_nonzero(nxt[gy]) * n_p > self.pair_elems:
+                    if (v + 1 - u) * np.count_nonzero(nxt[parent]) * n_p > self.pair_elems:
                         break
                     live = nxt
                     v += 1
                 sub = blk[u:v]
                 u = v
                 sub = sub[ubx[sub] > bar]
-                yl = np.flatnonzero(live[gy])
-                if sub.size == 0 or yl.size == 0:
+                subs = np.flatnonzero(live[parent])
+                if sub.size == 0 or subs.size == 0:
+                    continue
+                s_live = np.zeros(MS.shape[0], dtype=bool)
+                s_live[subs] = (self._pair_values(TX, SX, sub, MS[subs], w)
+                                > bar - guard).any(axis=0)
+                yl = np.flatnonzero(s_live[sy])
+                if yl.size == 0:
                     continue
                 self.nodes += 1
-                SYl = SYa if yl.size == ys.size else SYa[yl]
-                if self.binary:
-                    vals = (SYl[None, :, :] >= TX[sub][:, None, :]) @ w
-                else:
-                    vals = np.minimum(1.0, 0.5 * (SX[sub][:, None, :] + SYl[None, :, :])) @ w
+                vals = self._pair_values(TX, SX, sub, SYa if yl.size == ys.size else SYa[yl], w)
                 vals[CYa[yl][None, :] > D[sub][:, None]] = -np.inf
                 q = int(vals.argmax())
                 qx, qy = divmod(q, yl.size)
