@@ -2,9 +2,10 @@
 
 Both back-ends send chunks of tasks to :func:`~coverage_opt.sweep.worker.run_chunk`
 and hand each chunk's rows to a ``record`` callback as the chunk finishes. On Dask
-each call gets ``retries`` reruns from dask; a chunk whose call still fails (its
-worker died, the connection was lost) is split into lone tasks, and a lone task is
-submitted up to :data:`LONE_ATTEMPTS` times before its row reports the failure.
+each call gets ``retries`` reruns from dask; the tasks of a chunk whose call still
+fails (its worker died, the connection was lost) run again at the end, one at a
+time and alone on the cluster, each submitted up to :data:`LONE_ATTEMPTS` times
+before its row reports the failure.
 """
 
 from __future__ import annotations
@@ -21,7 +22,8 @@ from problems.scene import Scene
 __all__ = ["execute", "run_serial", "run_dask", "auto_chunk_size", "chunks",
            "LONE_ATTEMPTS", "MAX_CHUNK", "CHUNKS_PER_WORKER"]
 
-#: Submissions of a lone task whose worker died before it is reported as at fault.
+#: Submissions of a lone task (one running alone on the cluster) whose worker died
+#: before it is reported as at fault.
 LONE_ATTEMPTS = 3
 #: Most tasks in one worker call (the chunk size of a serial sweep).
 MAX_CHUNK = 16
@@ -56,43 +58,43 @@ def run_serial(todo, scene_ref, ctx, chunk_size, record) -> None:
 
 
 def run_dask(client, todo, scene_ref, ctx, size, retries, record) -> None:
-    """Run the tasks on ``client``'s cluster in chunks of ``size``."""
+    """Run the tasks on ``client``'s cluster in chunks of ``size``.
+
+    A chunk whose call fails (its worker died, say) is not blamed: every task on a
+    dying worker dies with it, whichever task killed it. Once every chunk has
+    finished, the tasks of the failed chunks run again one at a time, each alone on
+    the cluster, so that a lone task whose worker dies is the one at fault; it gets
+    :data:`LONE_ATTEMPTS` submissions before its row reports the failure.
+    """
     from distributed import as_completed
 
     chunk_fn = CHUNK_FN
     ref = client.scatter(scene_ref, broadcast=True) if isinstance(scene_ref, Scene) \
         else scene_ref
     futures = {}
-    lone_tries: dict[int, int] = {}
     for chunk in chunks(todo, size):
         fut = client.submit(chunk_fn, ref, ctx, chunk, retries=retries, pure=False)
         futures[fut] = chunk
-    queue = as_completed(list(futures), loop=client.loop)
-    for fut in queue:
+    again = []
+    for fut in as_completed(list(futures), loop=client.loop):
         chunk = futures.pop(fut)
         try:
             record(fut.result())
-        except Exception as exc:  # noqa: BLE001 - worker deaths, lost connections
-            if len(chunk) > 1:
-                # Run the tasks one by one, so that only the one at fault fails.
-                for t in chunk:
-                    f1 = client.submit(chunk_fn, ref, ctx, [t], retries=retries,
-                                       pure=False)
-                    futures[f1] = [t]
-                    queue.add(f1)
-            else:
-                # A task on the worker that a culprit killed dies with it: try a lone
-                # task again (it lands beside other work) before calling it at fault.
-                key = id(chunk[0])
-                lone_tries[key] = lone_tries.get(key, 0) + 1
-                if lone_tries[key] < LONE_ATTEMPTS:
-                    f1 = client.submit(chunk_fn, ref, ctx, chunk, retries=retries, pure=False)
-                    futures[f1] = chunk
-                    queue.add(f1)
-                else:
-                    record([failed_row(ctx, chunk[0], f"worker: {error_text(exc)}")])
+        except Exception:  # noqa: BLE001 - worker deaths, lost connections
+            again.extend(chunk)
         finally:
             fut.release()
+    for t in again:
+        for attempt in range(1, LONE_ATTEMPTS + 1):
+            fut = client.submit(chunk_fn, ref, ctx, [t], retries=retries, pure=False)
+            try:
+                record(fut.result())
+                break
+            except Exception as exc:  # noqa: BLE001
+                if attempt == LONE_ATTEMPTS:
+                    record([failed_row(ctx, t, f"worker: {error_text(exc)}")])
+            finally:
+                fut.release()
 
 
 def execute(todo, scene_ref, ctx, workers, scheduler, chunk_size, retries, record,
