@@ -185,6 +185,22 @@ def _dominated_same_position(a: np.ndarray, steps: np.ndarray, pos_id: np.ndarra
     return out
 
 
+def _start_and_budget(scene, frame, start_poses, config):
+    """The frame index, the wall, its offset at ``frame``, the start poses placed on
+    it, the horizon and the motion budget (the horizon less the reserve) of a
+    global instance."""
+    t = scene.check_frame(frame)
+    wall = scene.wall
+    off = float(scene.wall_offset[t])
+    start = wall.place(check_poses(start_poses, wall.bound, "start poses"), off)
+    horizon = scene.n_frames if config.horizon is None else int(config.horizon)
+    budget = float(horizon - config.reserve)
+    if budget < 0:
+        raise InvalidParameterError(
+            f"reserve {config.reserve} exceeds the horizon of {horizon} frames")
+    return t, wall, off, start, horizon, budget
+
+
 def build_global_instance(scene: Scene, frame: int, start_poses,
                           config: GlobalConfig = GlobalConfig()) -> Instance:
     """The global goal instance of ``frame`` from ``start_poses (N_C, 5)``.
@@ -203,16 +219,8 @@ def build_global_instance(scene: Scene, frame: int, start_poses,
     >>> inst.n_cameras, inst.budget, inst.has_conflicts
     (6, 80.0, True)
     """
-    t = scene.check_frame(frame)
-    wall = scene.wall
-    off = float(scene.wall_offset[t])
-    start = wall.place(check_poses(start_poses, wall.bound, "start poses"), off)
+    t, wall, off, start, horizon, budget = _start_and_budget(scene, frame, start_poses, config)
     n_c = start.shape[0]
-    horizon = scene.n_frames if config.horizon is None else int(config.horizon)
-    budget = float(horizon - config.reserve)
-    if budget < 0:
-        raise InvalidParameterError(
-            f"reserve {config.reserve} exceeds the horizon of {horizon} frames")
     trans = scene.d_m / 100.0
     grid = global_candidates(scene, t, config)
     n_grid = grid.shape[0]
@@ -322,17 +330,9 @@ def refined_instance(scene: Scene, frame: int, start_poses, poses, position_step
     >>> inst.n_candidates, inst.budget
     (81, 80.0)
     """
-    t = scene.check_frame(frame)
-    wall = scene.wall
-    off = float(scene.wall_offset[t])
-    start = wall.place(check_poses(start_poses, wall.bound, "start poses"), off)
+    t, wall, off, start, horizon, budget = _start_and_budget(scene, frame, start_poses, config)
     base = wall.place(check_poses(poses, wall.bound, "poses"), off)
     n_c = start.shape[0]
-    horizon = scene.n_frames if config.horizon is None else int(config.horizon)
-    budget = float(horizon - config.reserve)
-    if budget < 0:
-        raise InvalidParameterError(
-            f"reserve {config.reserve} exceeds the horizon of {horizon} frames")
     trans = scene.d_m / 100.0
     steps = np.array([-1.0, 0.0, 1.0])
     g = np.stack(np.meshgrid(steps, steps, steps, steps, indexing="ij"), -1).reshape(-1, 4)
