@@ -18,10 +18,11 @@ first local optimum around its start. Here, on frame F:
    (:func:`problems.global_instance.refined_instance`), within the budget and the
    conflicts;
 4. **polish**: the local iteration at the default lattice from each refined
-   selection and from the start, with each iteration's candidates restricted so
-   that the steps from the start still fit the budget (a candidate that would take
-   a camera past its share of the slack is replaced by a copy of stay); the best
-   polished poses are the goal.
+   selection and from the start, each followed by the iteration at finer lattices
+   (the position step halved, then quartered), with each iteration's candidates
+   restricted so that the steps from the start still fit the budget (a candidate
+   that would take a camera past its share of the slack is replaced by a copy of
+   stay); the best polished poses are the goal.
 
 The objective of each stage is that of its poses on frame F (the all-stay objective
 of the instance built there), so the stages compare directly with the local goal.
@@ -42,7 +43,7 @@ from coverage_opt.model import Instance, evaluate, relative_gap
 from solvers.grid_moves import GridMoves, pair_moves
 
 __all__ = ["GlobalGoalResult", "find_global_goal", "random_start_poses", "local_search_block",
-           "pose_objective", "pair_moves", "GridMoves"]
+           "pose_objective", "pair_moves", "GridMoves", "best_distinct"]
 
 
 @dataclass
@@ -121,6 +122,39 @@ def random_start_poses(scene, n_cameras: int = 6, seed=None, *, radius: float = 
     return poses
 
 
+def best_distinct(inst: Instance, pool, keep: int) -> list:
+    """The ``keep`` best feasible selections of ``pool`` on ``inst``, as (selection
+    tuple, objective), best first and fewer steps first among equal objectives. Of
+    selections that place the same poses on different cameras (a swap), which cover
+    alike, only the first in that order is kept.
+
+    Examples
+    --------
+    >>> p, q = [0, 0, 270, 0, 0], [40, 0, 270, 0, 0]
+    >>> inst = Instance(np.ones((2, 2, 1)), np.ones(1), np.zeros((2, 2)),
+    ...                 metadata={"candidates": [[p, q], [q, p]]})
+    >>> best_distinct(inst, [[0, 0], [1, 1], [0, 0]], 5)   # [1, 1] swaps the poses of [0, 0]
+    [((0, 0), 1.0)]
+    """
+    n_c = inst.n_cameras
+    cand = inst.metadata.get("candidates")
+    cand = None if cand is None else np.asarray(cand, dtype=float)
+    scored = []
+    for s in pool:
+        ev = evaluate(inst, np.asarray(s, dtype=np.int64))
+        if ev.feasible:
+            scored.append((-float(ev.objective), float(ev.motion_cost), tuple(int(k) for k in s)))
+    ranked: list = []
+    seen: set = set()
+    for neg, _, key in sorted(scored):
+        where = key if cand is None else tuple(sorted(
+            map(tuple, np.round(cand[np.arange(n_c), key], 9).tolist())))
+        if where not in seen and len(ranked) < keep:
+            seen.add(where)
+            ranked.append((key, -neg))
+    return ranked
+
+
 def _restricted(inst: Instance, start, current, budget: float, trans: float, wall) -> Instance:
     """``inst`` with candidates that would break the step budget, or that the step
     lattice cannot reach, turned into stay."""
@@ -164,15 +198,26 @@ def _refine(scene, frame, start, poses, gcfg, levels, move_time):
     return p, (pose_objective(scene, frame, p) if obj is None else obj)
 
 
-def _polish(scene, frame, start, poses, budget, slv, config, max_iter, time_limit, seed, log):
-    """The local iteration from ``poses`` within the step budget (see the module)."""
+def _polish(scene, frame, start, poses, budget, slv, config, max_iter, time_limit, seed, log,
+            fine=0):
+    """The local iteration from ``poses`` within the step budget (see the module), then
+    ``fine`` more from where it settled with the lattice's position step halved each
+    time."""
     trans = scene.d_m / 100.0
-    run = iterate_goal(scene, frame, np.array(poses, dtype=float), slv, config,
-                       max_iter=max_iter, time_limit=time_limit, seed=seed, log=log,
-                       restrict=lambda inst, current: _restricted(
-                           inst, start, current, budget, trans, scene.wall),
-                       strict=False, label="polish")
-    return run.poses, run.objective, run.history, run.converged, run.best_kept
+    p = np.array(poses, dtype=float)
+    history: list = []
+    settled = None
+    for lev in range(fine + 1):
+        cfg = config if lev == 0 else replace(config, step=config.step / 2**lev)
+        run = iterate_goal(scene, frame, p, slv, cfg,
+                           max_iter=max_iter, time_limit=time_limit, seed=seed, log=log,
+                           restrict=lambda inst, current: _restricted(
+                               inst, start, current, budget, trans, scene.wall),
+                           strict=False, label="polish" if lev == 0 else f"polish/{2**lev}")
+        p = run.poses
+        history += run.history
+        settled = run.objective if settled is None else settled
+    return run.poses, run.objective, history, run.converged, run.best_kept, settled
 
 
 def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
@@ -180,7 +225,7 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
                      solver="bnb", polish: bool = True, max_iter: int = 200, config=None,
                      time_limit: float | None = None, seed: int | None = None,
                      pair_time: float = 10.0, restarts: int = 4, keep: int = 3,
-                     polish_start: bool = True, refine: int = 3,
+                     polish_start: bool = True, refine: int = 3, fine: int = 2,
                      log: Callable[[str], None] | None = None) -> GlobalGoalResult:
     """Global goal poses for ``frame``: exact on the global instance, then polished.
 
@@ -222,6 +267,10 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     polish_start : bool
         Also polish from the start poses (the local iteration within the budget), so
         the result is never below the local goal reached from the start.
+    fine : int
+        After each polish settles, this many more with the lattice's position step
+        halved each time (0: none): the goal lies nearer the optimum of its basin
+        than the default lattice's spacing.
     log : callable, optional
         One line per stage and polish iteration.
 
@@ -249,7 +298,8 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
     if isinstance(max_iter, bool) or not isinstance(max_iter, (int, np.integer)) \
             or max_iter < 1:
         raise InvalidParameterError(f"max_iter must be an integer >= 1, got {max_iter!r}")
-    for name, val, low in (("restarts", restarts, 0), ("keep", keep, 1), ("refine", refine, 0)):
+    for name, val, low in (("restarts", restarts, 0), ("keep", keep, 1), ("refine", refine, 0),
+                           ("fine", fine, 0)):
         if isinstance(val, bool) or not isinstance(val, (int, np.integer)) or val < low:
             raise InvalidParameterError(f"{name} must be an integer >= {low}, got {val!r}")
     if not (np.isfinite(pair_time) and pair_time >= 0):
@@ -301,12 +351,7 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
             log(f"moves on the global instance: {exact_obj:.6g} -> "
                 f"{[round(float(evaluate(inst, s).objective), 4) for s in pool]}")
     t_moves = time.perf_counter() - t_moves
-    distinct: dict = {}
-    for s in pool:
-        ev = evaluate(inst, s)
-        if ev.feasible:
-            distinct.setdefault(tuple(int(k) for k in s), float(ev.objective))
-    ranked = sorted(distinct.items(), key=lambda kv: -kv[1])[:keep]
+    ranked = best_distinct(inst, pool, keep)
     obj_start = pose_objective(scene, frame, start, config)
     trans = scene.d_m / 100.0
     budget = float(inst.budget)
@@ -322,14 +367,14 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
             p, r_obj = _refine(scene, frame, start, p, gcfg, refine, pair_time)
         if polish:
             out = _polish(scene, frame, start, p, budget, pslv, config, max_iter,
-                          time_limit, seed, log)
+                          time_limit, seed, log, fine)
         else:
-            out = (p, g_obj, [], True, False)
+            out = (p, g_obj, [], True, False, g_obj)
         tried.append((kind, p, g_obj) + tuple(out) + (r_obj,))
         if log is not None:
             log(f"{kind} seed: {g_obj:.6g} -> refined {r_obj:.6g} -> polished {out[1]:.6g}")
     best = max(range(len(tried)), key=lambda t: (tried[t][4], -t))
-    kind, _, _, final, final_obj, history, converged, best_kept, _ = tried[best]
+    kind, _, _, final, final_obj, history, converged, best_kept, _, _ = tried[best]
     # the global stage's result: the best grid selection
     gposes, g_obj = cand[np.arange(n_c), np.array(ranked[0][0])], tried[0][2]
     steps = unit_steps(start, final[:, None, :], trans)[:, 0]
@@ -360,9 +405,10 @@ def find_global_goal(scene, frame: int, start_poses=None, *, global_config=None,
         "build_time_s": float(t_build),
         "pair_moves_time_s": float(t_moves),
         "restarts": int(restarts) if not proven else 0,
+        "fine_levels": int(fine) if polish else 0,
         "refine_levels": int(refine),
-        "kept": [{"seed": t[0], "global": float(t[2]), "refined": float(t[8]),
-                  "polished": float(t[4])} for t in tried],
+        "kept": [{"seed": t[0], "global": float(t[2]), "refined": float(t[9]),
+                  "settled": float(t[8]), "polished": float(t[4])} for t in tried],
         "chosen": kind,
         "objectives": {"start": float(obj_start), "global_solver": exact_obj,
                        "global": float(g_obj),

@@ -81,6 +81,8 @@ def main() -> None:
     ap.add_argument("--refine", type=int, default=None,
                     help="refinement levels of the kept grid selections (default: "
                          "find_global_goal's)")
+    ap.add_argument("--fine", type=int, default=None,
+                    help="polish levels at finer lattices (default: find_global_goal's)")
     ap.add_argument("--cache", help="JSON file keeping the local goals between runs")
     ap.add_argument("--locals-only", action="store_true", help="only the local goals")
     ap.add_argument("--json", help="write the rows here")
@@ -93,7 +95,7 @@ def main() -> None:
     cache = json.loads(cache_path.read_text()) if cache_path and cache_path.is_file() else {}
     opts = {k: v for k, v in (("global_time_limit", args.global_time_limit),
                               ("restarts", args.restarts), ("keep", args.keep),
-                              ("refine", args.refine))
+                              ("refine", args.refine), ("fine", args.fine))
             if v is not None}
     rows = []
     print(f"{'scene':<30} {'start':>7} {'local':>7} {'best loc':>8} {'global':>7} "

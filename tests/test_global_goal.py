@@ -9,6 +9,7 @@ from coverage_opt.cli import main
 from coverage_opt.errors import InvalidFileError, InvalidParameterError
 from coverage_opt.global_goal import (
     GridMoves,
+    best_distinct,
     find_global_goal,
     local_search_block,
     pair_moves,
@@ -185,10 +186,12 @@ def test_goal_global_command(tmp_path, capsys):
     out = tmp_path / "goal.json"
     rc = main(["goal", "--scene", str(scene_path), "--frame", "199", "--solver", "greedy",
                "--global", "--position-step", "100", "--n-rot", "2", "--reserve", "30",
-               "--global-time-limit", "2", "--quiet", "-o", str(out)])
+               "--global-time-limit", "2", "--fine", "1", "--quiet", "-o", str(out)])
     assert rc == 0
     data = read_json(out)
     assert data["search"]["method"] == "global" and data["search"]["reserve"] == 30
+    assert data["search"]["fine_levels"] == 1
+    assert all(k["polished"] >= k["settled"] for k in data["search"]["kept"])
     assert data["search"]["densities"]["n_rot"] == 2
     assert load_poses(out).shape == (6, 5)
     assert "global" in capsys.readouterr().out
@@ -242,6 +245,42 @@ def test_grid_moves_restarts_are_seeded_feasible_and_never_lose(scene):
     for seed in range(3):
         sel = GridMoves(tight).construct(np.random.default_rng(seed))
         assert sel is None or evaluate(tight, sel).feasible
+
+
+def test_best_distinct_drops_swaps_and_prefers_fewer_steps():
+    p, q, r = [0, 0, 270, 0, 0], [40, 0, 270, 0, 0], [-40, 0, 270, 0, 0]
+    cand = [[p, q, r], [q, p, r]]
+    a = np.zeros((2, 3, 3))
+    a[:, :, 0] = 1.0                       # every pair covers point 0
+    a[0, 2, 1] = a[1, 2, 1] = 1.0          # both at r cover point 1 as well
+    m = np.array([[0.0, 5.0, 9.0], [0.0, 1.0, 9.0]])
+    inst = Instance(a, np.array([1.0, 2.0, 4.0]), m, budget=30.0,
+                    metadata={"candidates": cand})
+    # [0, 0] and [1, 1] place p and q (a swap); [1, 1] costs 6 steps, [0, 0] none
+    ranked = best_distinct(inst, [[1, 1], [0, 0], [2, 2], [0, 2]], 5)
+    assert ranked[0] == ((2, 2), 3.0)
+    assert [k for k, _ in ranked] == [(2, 2), (0, 0), (0, 2)]
+    assert len(best_distinct(inst, [[1, 1], [0, 0], [2, 2], [0, 2]], 1)) == 1
+    # infeasible selections are left out
+    tight = Instance(a, inst.weights, m, budget=3.0, metadata={"candidates": cand})
+    assert [k for k, _ in best_distinct(tight, [[2, 2], [1, 1], [0, 0]], 5)] == [(0, 0)]
+
+
+def test_fine_polish_never_loses_and_can_be_turned_off(scene):
+    frame = scene.n_frames - 1
+    kw = dict(global_config=COARSE, global_time_limit=1.0, solver="greedy", pair_time=1.0,
+              restarts=1, keep=1, refine=0, seed=3)
+    res = find_global_goal(scene, frame, fine=2, **kw)
+    assert res.search["fine_levels"] == 2
+    for k in res.search["kept"]:
+        assert k["polished"] >= k["settled"] - 1e-12 * abs(k["settled"])
+    assert res.objective_goal == pytest.approx(pose_objective(scene, frame, res.poses), abs=1e-9)
+    assert res.search["total_steps"] <= res.search["budget_steps"]
+    off = find_global_goal(scene, frame, fine=0, **kw)
+    assert off.search["fine_levels"] == 0
+    assert all(k["polished"] == k["settled"] for k in off.search["kept"])
+    with pytest.raises(InvalidParameterError, match="fine"):
+        find_global_goal(scene, frame, fine=-1, **kw)
 
 
 def test_global_goal_is_seeded(scene):

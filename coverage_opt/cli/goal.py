@@ -72,6 +72,9 @@ def add_global_args(p) -> None:
                    help="best grid selections polished (default 3)")
     g.add_argument("--refine", type=nonneg_int, default=3, metavar="N",
                    help="refinement levels of each kept grid selection (default 3)")
+    g.add_argument("--fine", type=nonneg_int, default=2, metavar="N",
+                   help="polish levels at finer lattices, the position step halved each "
+                        "time (default 2)")
     g.add_argument("--no-polish", action="store_true",
                    help="keep the global stage's poses as they are")
 
@@ -131,7 +134,7 @@ def _cmd_global(args, scene, poses, solver, log) -> int:
                            solver=solver, polish=not args.no_polish, max_iter=args.max_iter,
                            time_limit=args.time_limit, seed=args.seed,
                            restarts=args.restarts, keep=args.keep, refine=args.refine,
-                           log=log)
+                           fine=args.fine, log=log)
     data = poses_to_dict(res.poses, frame=res.frame, solver=res.solver,
                          objective=res.objective_goal, extra=res.summary())
     emit_json(data, args.output)
