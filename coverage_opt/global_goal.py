@@ -206,7 +206,6 @@ def _polish(scene, frame, start, poses, budget, slv, config, max_iter, time_limi
     trans = scene.d_m / 100.0
     p = np.array(poses, dtype=float)
     history: list = []
-    settled = None
     for lev in range(fine + 1):
         cfg = config if lev == 0 else replace(config, step=config.step / 2**lev)
         run = iterate_goal(scene, frame, p, slv, cfg,
@@ -216,7 +215,8 @@ def _polish(scene, frame, start, poses, budget, slv, config, max_iter, time_limi
                            strict=False, label="polish" if lev == 0 else f"polish/{2**lev}")
         p = run.poses
         history += run.history
-        settled = run.objective if settled is None else settled
+        if lev == 0:
+            settled = run.objective  # at the default lattice
     return run.poses, run.objective, history, run.converged, run.best_kept, settled
 
 

@@ -283,6 +283,29 @@ def test_fine_polish_never_loses_and_can_be_turned_off(scene):
         find_global_goal(scene, frame, fine=-1, **kw)
 
 
+def test_fine_levels_move_the_settled_poses_by_finer_steps(scene):
+    from dataclasses import replace
+
+    from coverage_opt.global_goal import _polish
+    from problems.instances import InstanceConfig
+
+    frame = scene.n_frames - 1
+    res = find_global_goal(scene, frame, global_config=COARSE, global_time_limit=1.0,
+                           solver="greedy", pair_time=1.0, restarts=1, keep=1, refine=0,
+                           seed=3, fine=0)
+    cfg = replace(InstanceConfig(), avoid_collisions=True)
+    poses, obj, _, _, _, settled = _polish(
+        scene, frame, res.start_poses, res.poses, res.search["budget_steps"],
+        make_solver("greedy"), cfg, 200, None, 3, None, fine=2)
+    # the poses had settled at the 10 mm lattice: only the 5 and 2.5 mm levels move them
+    assert settled == pytest.approx(res.objective_goal, abs=1e-12)
+    assert obj > settled
+    d = (poses[:, :2] - res.poses[:, :2]).ravel()
+    assert np.allclose(d / 2.5, np.rint(d / 2.5), atol=1e-9)
+    assert np.any(~np.isclose(d / 10.0, np.rint(d / 10.0), atol=1e-9))
+    assert obj == pytest.approx(pose_objective(scene, frame, poses), abs=1e-9)
+
+
 def test_global_goal_is_seeded(scene):
     kw = dict(global_config=COARSE, global_time_limit=1.0, solver="greedy", pair_time=2.0,
               restarts=2, keep=2, polish_start=False, seed=5)
