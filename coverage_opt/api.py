@@ -17,7 +17,7 @@ __all__ = ["solve"]
 
 def solve(instance: Instance, solver: str | Solver = "bnb", *,
           time_limit: float | None = None, seed: int | np.random.Generator | None = None,
-          **options: Any) -> Solution:
+          work_limit: int | None = None, **options: Any) -> Solution:
     """Solve ``instance`` with a solver given by name or as an object.
 
     Parameters
@@ -31,6 +31,11 @@ def solve(instance: Instance, solver: str | Solver = "bnb", *,
         Seconds for the whole solve (presolve, back-end, verification); None: no limit.
     seed : int or numpy.random.Generator, optional
         Seeds the solver's random choices (for solvers that make any).
+    work_limit : int, optional
+        The work the search may do, in the solver's unit (``bnb`` and ``milp-highs``:
+        nodes; ``cpsat``: deterministic seconds): a search stopped by it gives the
+        same answer on any machine and load, and says so in
+        ``stats["stopped_by"] == "work"``; ``time_limit`` then stays a guard.
     **options
         Passed to the solver's constructor; only with a name (an object is already
         built).
@@ -74,4 +79,4 @@ def solve(instance: Instance, solver: str | Solver = "bnb", *,
     else:
         raise InvalidParameterError(
             f"solver must be a registered name or a Solver object, got {solver!r}")
-    return slv.solve(instance, time_limit=time_limit, seed=seed)
+    return slv.solve(instance, time_limit=time_limit, seed=seed, work_limit=work_limit)

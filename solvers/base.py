@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike
 from coverage_opt import tolerance
 from coverage_opt.errors import InvalidParameterError, UnsupportedInstanceError
 from coverage_opt.model import Instance, Solution, SolveStatus, evaluate
-from solvers.core.deadline import Deadline, check_time_limit
+from solvers.core.deadline import Deadline, check_time_limit, check_work_limit
 from solvers.core.presolve import Presolved, presolve_for
 
 __all__ = ["Solver", "finish", "infeasible_solution", "module_available"]
@@ -90,6 +90,10 @@ class Solver:
     #: the back-end sees the instance as it is, through the identity map. A solver
     #: whose reductions depend on its options makes this a property.
     reductions: ClassVar[frozenset[str]] = frozenset()
+    #: The unit of the solver's ``work_limit`` (``"nodes"``, ``"deterministic
+    #: seconds"``), or None for a solver that takes none: a search stopped by its
+    #: work limit gives the same answer on any machine and load.
+    work_unit: ClassVar[str | None] = None
 
     @classmethod
     def available(cls) -> tuple[bool, str]:
@@ -118,7 +122,8 @@ class Solver:
         return f"{type(self).__name__}({params})"
 
     def solve(self, instance: Instance, *, time_limit: float | None = None,
-              seed: int | np.random.Generator | None = None) -> Solution:
+              seed: int | np.random.Generator | None = None,
+              work_limit: int | None = None) -> Solution:
         """Solve ``instance`` and return a :class:`~coverage_opt.model.Solution`.
 
         Parameters
@@ -131,6 +136,12 @@ class Solver:
             if none was found).
         seed : int or numpy.random.Generator, optional
             For solvers that use randomness; the same seed gives the same answer.
+        work_limit : int, optional
+            The work the search may do, in the solver's :attr:`work_unit`; past it
+            the best selection comes back with status ``time_limit`` and
+            ``stats["stopped_by"] == "work"``, the same on any machine and load. The
+            time limit stays a guard (``stopped_by == "time"`` when it ended the
+            search). Refused by a solver without a work unit.
 
         Returns
         -------
@@ -143,6 +154,10 @@ class Solver:
                 f"solve() needs an Instance, got {type(instance).__name__}"
             )
         tl = check_time_limit(time_limit)
+        wl = check_work_limit(work_limit)
+        if wl is not None and self.work_unit is None:
+            raise InvalidParameterError(
+                f"solver {self.name!r} takes no work limit (bnb, milp-highs and cpsat do)")
         if instance.semantics not in self.semantics:
             raise InvalidParameterError(
                 f"solver {self.name!r} supports semantics {self.semantics}, "
@@ -152,13 +167,16 @@ class Solver:
             raise UnsupportedInstanceError(
                 f"solver {self.name!r} does not handle pairwise conflicts; use one of the "
                 "exact solvers that do (bnb, milp-highs, cpsat, exhaustive)")
-        deadline = Deadline(tl)
+        deadline = Deadline(tl, wl)
         if not instance.is_feasible:
             return infeasible_solution(self.name, instance, deadline.elapsed())
         self.check_instance(instance)
         pre = presolve_for(instance, self.reductions, deadline=deadline)
         sel, status, bound, stats = self.solve_presolved(pre, deadline, seed)
         sel = None if sel is None else pre.to_original(sel)
+        stats = dict(stats or {})
+        if SolveStatus(status) == SolveStatus.TIME_LIMIT:
+            stats.setdefault("stopped_by", "time")
         return finish(self.name, instance, sel, status, bound, deadline.elapsed(),
                       {**pre.stats, **(stats or {})})
 

@@ -309,14 +309,14 @@ def test_fine_levels_move_the_settled_poses_by_finer_steps(scene):
 
 
 def test_global_goal_is_seeded(scene):
-    kw = dict(global_config=COARSE, global_time_limit=0.5, solver="greedy", pair_time=2.0,
+    kw = dict(global_config=COARSE, global_time_limit=30, solver="greedy", pair_time=30,
               restarts=2, keep=2, polish_start=False, seed=5)
     one = find_global_goal(scene, scene.n_frames - 1, **kw)
-    # the exact stage may stop at a different node under its clock; the restarts and
-    # moves from the same seed agree whenever it hands back the same selection
+    # every stage stops on its work (nodes, rounds), not on the clock: the same seed
+    # gives the same poses whatever the machine's load (tests/test_reproducible.py)
     two = find_global_goal(scene, scene.n_frames - 1, **kw)
-    if one.search["objectives"]["global_solver"] == two.search["objectives"]["global_solver"]:
-        assert np.allclose(one.poses, two.poses)
+    assert np.array_equal(one.poses, two.poses)
+    assert one.search["stages"]["reproducible"] is True
     assert [k["seed"] for k in one.search["kept"]] == ["grid"] * len(one.search["kept"])
 
 

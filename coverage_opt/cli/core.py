@@ -14,6 +14,7 @@ from coverage_opt.cli.common import (
     parse_vector,
     poses_from_arg,
     positive_float,
+    positive_int,
     require_output_folder,
     scene_from_args,
 )
@@ -67,7 +68,11 @@ def register(sub) -> None:
     p = sub.add_parser("solve", help="solve an instance file with one solver")
     p.add_argument("instance", metavar="INSTANCE.json")
     p.add_argument("--solver", required=True, metavar="NAME")
-    p.add_argument("--time-limit", type=positive_float, metavar="S")
+    p.add_argument("--time-limit", type=positive_float, metavar="S",
+                   help="seconds (a guard when --work-limit is given)")
+    p.add_argument("--work-limit", type=positive_int, metavar="N",
+                   help="work of the search in the solver's unit (bnb, milp-highs: nodes; "
+                        "cpsat: deterministic seconds): the same answer on any machine")
     p.add_argument("--seed", type=nonneg_int)
     p.add_argument("-o", "--output", metavar="OUT.json")
     p.set_defaults(func=cmd_solve)
@@ -150,8 +155,8 @@ def cmd_solve(args) -> int:
     Parameters
     ----------
     args : argparse.Namespace
-        The parsed command line: ``instance``, ``solver``, ``time_limit``, ``seed``,
-        ``output``.
+        The parsed command line: ``instance``, ``solver``, ``time_limit``,
+        ``work_limit``, ``seed``, ``output``.
 
     Returns
     -------
@@ -171,7 +176,8 @@ def cmd_solve(args) -> int:
     solver = make_solver(args.solver)  # an unknown name fails before the file is read
     inst = load_instance(args.instance)
     inst.check_feasible()  # a clear error, and no output file, for an infeasible budget
-    sol = solve(inst, solver, time_limit=args.time_limit, seed=args.seed)
+    sol = solve(inst, solver, time_limit=args.time_limit, seed=args.seed,
+                work_limit=args.work_limit)
     if sol.selection is None and sol.status.value == "infeasible":
         raise InfeasibleError(f"{args.instance}: {sol.stats.get('reason', 'infeasible')}")
     if args.output:

@@ -69,8 +69,16 @@ def add_global_args(p) -> None:
     g.add_argument("--global-solver", default="bnb", metavar="NAME",
                    help="exact solver of the global stage (default bnb; also milp-highs, cpsat)")
     g.add_argument("--global-time-limit", type=positive_float, default=60.0, metavar="S",
-                   help="seconds for the global stage (default 60); past it the best "
-                        "selection is used and its gap reported")
+                   help="seconds for the global stage (default 60), a guard behind "
+                        "--global-work-limit; past it the best selection is used and its "
+                        "gap reported")
+    g.add_argument("--global-work-limit", type=positive_int, metavar="N",
+                   help="work of the global stage in the solver's unit (bnb, milp-highs: "
+                        "nodes, default 300; cpsat: deterministic seconds, default 10): "
+                        "the same goal on any machine and load")
+    g.add_argument("--pair-rounds", type=nonneg_int, default=20, metavar="N",
+                   help="rounds of single and pair moves for each grid selection and "
+                        "refinement level (default 20)")
     g.add_argument("--position-step", type=positive_float, default=50.0, metavar="MM",
                    help="spacing of the grid of positions (default 50 mm)")
     g.add_argument("--n-rot", type=positive_int, default=3, metavar="N",
@@ -164,7 +172,10 @@ def _cmd_global(args, scene, poses, solver, log) -> int:
                            solver=solver, polish=not args.no_polish, max_iter=args.max_iter,
                            time_limit=args.time_limit, seed=args.seed,
                            restarts=args.restarts, keep=args.keep, refine=args.refine,
-                           fine=args.fine, log=log)
+                           fine=args.fine, log=log,
+                           global_work_limit=("auto" if args.global_work_limit is None
+                                              else args.global_work_limit),
+                           pair_rounds=args.pair_rounds)
     _write_goal(res, args.output)
     if args.output:
         s = res.search

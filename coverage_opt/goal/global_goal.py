@@ -236,8 +236,9 @@ def _restricted(inst: Instance, start, current, budget: float, trans: float, wal
                     metadata=meta)
 
 
-def _refine(scene, frame, start, poses, gcfg, levels, move_time):
-    """``poses`` moved by single and pair moves on ever finer instances around them."""
+def _refine(scene, frame, start, poses, gcfg, levels, move_time, rounds, stops):
+    """``poses`` moved by single and pair moves on ever finer instances around them
+    (``stops`` gets what ended the moves of each level)."""
     from problems.global_instance import refined_instance
 
     p = np.array(poses, dtype=float)
@@ -246,11 +247,36 @@ def _refine(scene, frame, start, poses, gcfg, levels, move_time):
         inst = refined_instance(scene, frame, start, p, gcfg.position_step / 2**lev,
                                 gcfg.rot_spacing / 2**lev, gcfg)
         zero = np.zeros(inst.n_cameras, dtype=np.int64)
-        sel = GridMoves(inst).improve(zero, time_limit=move_time) if move_time > 0 else zero
+        if move_time > 0 and rounds != 0:
+            moves = GridMoves(inst)
+            sel = moves.improve(zero, time_limit=move_time, max_rounds=rounds)
+            stops.append(_moves_stop(moves))
+        else:
+            sel = zero
         cand = np.array(inst.metadata["candidates"], dtype=float)
         p = cand[np.arange(inst.n_cameras), sel]
         obj = float(evaluate(inst, sel).objective)
     return p, (pose_objective(scene, frame, p) if obj is None else obj)
+
+
+def _reproducible(proven: bool, sol: Any, stops: list[dict[str, Any]],
+                  polish_stop: str) -> bool:
+    """Whether no stage of a global goal was ended by the clock (then the same inputs
+    and seed give the same goal on any machine)."""
+    global_ok = proven or sol.stats.get("stopped_by") == "work"
+    return bool(global_ok and all(s["stopped_by"] != "time" for s in stops)
+                and polish_stop != "time")
+
+
+def _moves_stop(moves: GridMoves) -> dict[str, Any]:
+    """What ended a run of :meth:`GridMoves.improve`, for the goal file."""
+    return {"stopped_by": moves.stopped_by, "rounds": int(moves.rounds)}
+
+
+#: The work limit of the global stage by the solver's work unit (``global_work_limit=
+#: "auto"``): about 3 s of ``bnb`` on the built-in scene's global instance on a
+#: 2-core machine; the result is the same on any machine and load.
+GLOBAL_WORK_LIMITS = {"nodes": 300, "deterministic seconds": 10}
 
 
 def _polish(scene: Scene, frame: int, start: np.ndarray, poses: ArrayLike, budget: float,
@@ -284,8 +310,10 @@ def find_global_goal(scene: Scene, frame: int, start_poses: ArrayLike | None = N
                      polish: bool = True, max_iter: int = 200,
                      config: InstanceConfig | None = None,
                      time_limit: float | None = None, seed: int | None = None,
-                     pair_time: float = 10.0, restarts: int = 4, keep: int = 3,
+                     pair_time: float = 60.0, restarts: int = 4, keep: int = 3,
                      polish_start: bool = True, refine: int = 3, fine: int = 2,
+                     global_work_limit: int | str | None = "auto",
+                     pair_rounds: int | None = 20,
                      log: Callable[[str], None] | None = None) -> GlobalGoalResult:
     """Global goal poses for ``frame``: exact on the global instance, then polished.
 
@@ -300,8 +328,9 @@ def find_global_goal(scene: Scene, frame: int, start_poses: ArrayLike | None = N
     global_solver : str or Solver
         An exact solver that handles conflicts (``bnb``, ``milp-highs``, ``cpsat``).
     global_time_limit : float or None
-        Seconds for the global stage; past it the best selection found is used and its
-        gap reported.
+        Seconds for the global stage: a guard behind ``global_work_limit``; past it
+        the best selection found is used and its gap reported (and the result then
+        depends on the machine's speed: the goal file's ``stages`` say so).
     solver : str or Solver
         Solver of the polish (any registered one).
     polish : bool
@@ -310,7 +339,8 @@ def find_global_goal(scene: Scene, frame: int, start_poses: ArrayLike | None = N
         Of the polish, as in :func:`coverage_opt.goal.find_goal_poses`.
     pair_time : float
         Seconds of single and pair moves (:class:`GridMoves`) for each grid selection
-        that is not a proven optimum (0: none).
+        that is not a proven optimum, and for each level of refinement (0: none): a
+        guard behind ``pair_rounds``.
     restarts : int
         Seeded greedy starts on the global instance (:meth:`GridMoves.construct`,
         drawn from ``seed``, 0 when None), each improved by moves, beside the exact
@@ -331,12 +361,23 @@ def find_global_goal(scene: Scene, frame: int, start_poses: ArrayLike | None = N
         After each polish settles, this many more with the lattice's position step
         halved each time (0: none): the goal lies nearer the optimum of its basin
         than the default lattice's spacing.
+    global_work_limit : int, "auto" or None
+        The work of the global stage in the solver's unit (``bnb`` and ``milp-highs``:
+        nodes, ``cpsat``: deterministic seconds; "auto": :data:`GLOBAL_WORK_LIMITS`;
+        None: the clock alone). With it and ``pair_rounds`` the same inputs and seed
+        give the same poses on any machine and load.
+    pair_rounds : int or None
+        Rounds of moves (:meth:`GridMoves.improve`) for each grid selection and each
+        level of refinement (None: until none gains or ``pair_time``).
     log : callable, optional
         One line per stage and polish iteration.
 
     Returns
     -------
     GlobalGoalResult
+        Its ``search["stages"]`` says which limit ended each stage: ``"done"`` (the
+        stage finished: a proof, moves that no longer gain), ``"work"``, ``"rounds"``
+        (a count: reproducible) or ``"time"`` (the clock guard: not reproducible).
 
     Examples
     --------
@@ -360,8 +401,21 @@ def find_global_goal(scene: Scene, frame: int, start_poses: ArrayLike | None = N
                            ("fine", fine, 0)):
         check_int(val, name, min=low)
     check_number(pair_time, "pair_time", min=0, unit=" s")
+    if pair_rounds is not None:
+        check_int(pair_rounds, "pair_rounds", min=0)
     gcfg = GlobalConfig() if global_config is None else global_config
     gslv = global_solver if isinstance(global_solver, Solver) else make_solver(str(global_solver))
+    if isinstance(global_work_limit, str):
+        if global_work_limit != "auto":
+            raise InvalidParameterError(
+                f"global_work_limit must be an integer >= 1, 'auto' or None, got "
+                f"{global_work_limit!r}")
+        work = GLOBAL_WORK_LIMITS.get(gslv.work_unit) if gslv.work_unit else None
+    elif global_work_limit is not None:
+        check_int(global_work_limit, "global_work_limit", min=1)
+        work = int(global_work_limit)
+    else:
+        work = None
     pslv = solver if isinstance(solver, Solver) else make_solver(str(solver))
     if not gslv.supports_conflicts:
         raise InvalidParameterError(
@@ -380,7 +434,7 @@ def find_global_goal(scene: Scene, frame: int, start_poses: ArrayLike | None = N
         log(f"global instance: {inst.n_cameras} cameras x {inst.n_candidates} candidates x "
             f"{inst.n_points} points, {n_conflicts} conflicts, budget "
             f"{inst.budget:g} steps ({t_build:.1f} s)")
-    sol = gslv.solve(inst, time_limit=global_time_limit, seed=seed)
+    sol = gslv.solve(inst, time_limit=global_time_limit, seed=seed, work_limit=work)
     if sol.selection is None or sol.objective is None:  # both or neither (solvers.base)
         raise InfeasibleError(
             f"global stage: solver {gslv.name!r} found no selection (status {sol.status.value})")
@@ -398,12 +452,17 @@ def find_global_goal(scene: Scene, frame: int, start_poses: ArrayLike | None = N
     # greedy restarts, each improved by single and pair moves
     t_moves = time.perf_counter()
     pool = [np.array(sol.selection, dtype=np.int64)]
+    move_stops: list[dict[str, Any]] = []
     if not proven:
         moves = GridMoves(inst)
         rng = np.random.default_rng(0 if seed is None else seed)
         pool += [s for s in (moves.construct(rng) for _ in range(restarts)) if s is not None]
-        if pair_time > 0:
-            pool = [moves.improve(s, time_limit=pair_time) for s in pool]
+        if pair_time > 0 and pair_rounds != 0:
+            improved = []
+            for s in pool:
+                improved.append(moves.improve(s, time_limit=pair_time, max_rounds=pair_rounds))
+                move_stops.append(_moves_stop(moves))
+            pool = improved
         if log is not None:
             log(f"moves on the global instance: {exact_obj:.6g} -> "
                 f"{[round(float(evaluate(inst, s).objective), 4) for s in pool]}")
@@ -418,11 +477,13 @@ def find_global_goal(scene: Scene, frame: int, start_poses: ArrayLike | None = N
     if polish and polish_start:
         seeds.append(("start", start))
     tried: list[tuple[Any, ...]] = []
+    refine_stops: list[dict[str, Any]] = []
     for kind, p in seeds:
         g_obj = pose_objective(scene, frame, p, config)
         r_obj = g_obj
         if kind == "grid" and refine and polish:
-            p, r_obj = _refine(scene, frame, start, p, gcfg, refine, pair_time)
+            p, r_obj = _refine(scene, frame, start, p, gcfg, refine, pair_time, pair_rounds,
+                               refine_stops)
         if polish:
             out = _polish(scene, frame, start, p, budget, pslv, config, max_iter,
                           time_limit, seed, log, fine)
@@ -443,6 +504,9 @@ def find_global_goal(scene: Scene, frame: int, start_poses: ArrayLike | None = N
     else:
         bound, bound_source = float(inst.weights.sum()), "total weight"
     gap = relative_gap(bound, ranked[0][1]) if ranked else sol.gap
+    # a polish solve that hit its time limit makes the polish depend on the clock
+    polish_stop = "time" if any(it.status == "time_limit" for t in tried for it in t[5]) \
+        else "done"
     search = {
         "method": "global",
         "densities": gcfg.densities(),
@@ -458,6 +522,17 @@ def find_global_goal(scene: Scene, frame: int, start_poses: ArrayLike | None = N
         "global_bound_source": bound_source,
         "global_gap": gap,
         "global_time_s": float(sol.wall_time_s),
+        "stages": {
+            "global": {"stopped_by": "done" if proven else str(
+                           sol.stats.get("stopped_by", "time")),
+                       "work_limit": work, "work_unit": gslv.work_unit,
+                       "time_limit_s": global_time_limit},
+            "moves": move_stops,
+            "refine": refine_stops,
+            "polish": {"stopped_by": polish_stop, "time_limit_s": time_limit},
+            "reproducible": _reproducible(proven, sol, move_stops + refine_stops,
+                                          polish_stop),
+        },
         "build_time_s": float(t_build),
         "pair_moves_time_s": float(t_moves),
         "restarts": int(restarts) if not proven else 0,

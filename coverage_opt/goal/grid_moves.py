@@ -13,6 +13,7 @@ import numpy as np
 
 from coverage_opt import tolerance
 from coverage_opt.model import Instance
+from coverage_opt.validation import check_int
 
 __all__ = ["GridMoves", "pair_moves"]
 
@@ -40,6 +41,30 @@ class GridMoves:
         self.conf = {(i, t): inst.conflict_matrix(i, t) for i in range(self.n_c)
                      for t in range(self.n_c) if t != i} if inst.has_conflicts else {}
         self.binary = inst.semantics == "binary"
+        #: each camera's best value at each point (N_C, N_P)
+        self.u = self.a.max(axis=1)
+        #: what ended the last :meth:`improve`: "converged", "rounds" or "time"
+        self.stopped_by = "converged"
+        #: rounds of moves the last :meth:`improve` ran
+        self.rounds = 0
+
+    def value_at(self, base, block, w):
+        """Binary coverage value of ``base + block`` on a subset of the points.
+
+        Parameters
+        ----------
+        base : ndarray (P',)
+            Sums of the other cameras at those points.
+        block : ndarray (K, P')
+            One camera's candidates at those points.
+        w : ndarray (P',)
+            Their weights.
+
+        Returns
+        -------
+        ndarray (K,)
+        """
+        return tolerance.covered(base[None, :] + block) @ w
 
     def value(self, sums):
         """Eq. 3 of per-point coverage sums in the instance's semantics.
@@ -125,12 +150,23 @@ class GridMoves:
         best = (cur + tolerance.gain_tol(cur), None)
         for i in range(self.n_c):
             for i2 in range(i + 1, self.n_c):
-                if time.perf_counter() >= t_end:
+                if t_end is not None and time.perf_counter() >= t_end:
+                    self.stopped_by = "time"
                     return best
                 rest = sums - a[i, sel[i]] - a[i2, sel[i2]]
                 left = self.budget - (spent - cost[i, sel[i]] - cost[i2, sel[i2]])
                 ok1 = self.allowed(sel, i, skip=(i2,)) & (cost[i] <= left)
                 single = np.where(ok1, self.value(rest + a[i2, sel[i2]] + a[i]), -np.inf)
+                live = None
+                if self.binary:
+                    # points covered whatever the pair does count as a constant; those
+                    # it cannot cover count nothing (float addition is monotone, so
+                    # both tests agree with the full sums)
+                    done = tolerance.covered(rest)
+                    live = ~done & tolerance.covered((rest + self.u[i]) + self.u[i2])
+                    const = float(self.w[done].sum())
+                    rest_l, w_l = rest[live], self.w[live]
+                    a_il, a_i2l = a[i][:, live], a[i2][:, live]
                 for k in np.argsort(-single, kind="stable")[:top]:
                     if not np.isfinite(single[k]):
                         break
@@ -139,34 +175,58 @@ class GridMoves:
                     ok2 = self.allowed(trial, i2) & (cost[i2] <= left - cost[i, k])
                     if not ok2.any():
                         continue
-                    vals = np.where(ok2, self.value(rest[None, :] + a[i, k][None, :] + a[i2]),
-                                    -np.inf)
+                    if live is None:
+                        pv = self.value(rest[None, :] + a[i, k][None, :] + a[i2])
+                    else:
+                        # only the points the pair can still change (binary)
+                        pv = const + self.value_at(rest_l + a_il[k], a_i2l, w_l)
+                    vals = np.where(ok2, pv, -np.inf)
                     k2 = int(np.argmax(vals))
                     if vals[k2] > best[0]:
                         best = (float(vals[k2]), (i, int(k), i2, k2))
         return best
 
-    def improve(self, selection, *, time_limit: float = 10.0, top: int = 24):
-        """``selection`` improved by single and pair moves until none gains or
-        ``time_limit`` seconds; never worse than ``selection``.
+    def improve(self, selection, *, time_limit: float | None = 10.0, top: int = 24,
+                max_rounds: int | None = None):
+        """``selection`` improved by single and pair moves until none gains, or
+        ``max_rounds`` rounds of pair moves, or ``time_limit`` seconds; never worse
+        than ``selection``.
+
+        A round is the single moves until none gains, then the best pair move. With
+        ``max_rounds`` the result depends only on the inputs (the rounds are counted,
+        not timed); ``time_limit`` is then a guard. :attr:`stopped_by` says what ended
+        the last call: ``"converged"``, ``"rounds"`` or ``"time"``, and
+        :attr:`rounds` how many rounds it ran.
 
         Parameters
         ----------
         selection : array_like of int (N_C,)
             A feasible selection.
-        time_limit : float
-            Seconds of moves.
+        time_limit : float or None
+            Seconds of moves (None: no clock).
         top : int
             Candidates of the first camera of a pair tried against the second's.
+        max_rounds : int or None
+            Rounds of moves (None: no count).
 
         Returns
         -------
         ndarray of int64 (N_C,)
         """
+        if max_rounds is not None:
+            check_int(max_rounds, "max_rounds", min=0)
         sel = np.array(selection, dtype=np.int64)
-        t_end = time.perf_counter() + time_limit
+        t_end = None if time_limit is None else time.perf_counter() + time_limit
         cur = self.objective(sel)
-        while time.perf_counter() < t_end:
+        self.stopped_by, self.rounds = "converged", 0
+        while True:
+            if max_rounds is not None and self.rounds >= max_rounds:
+                self.stopped_by = "rounds"
+                break
+            if t_end is not None and time.perf_counter() >= t_end:
+                self.stopped_by = "time"
+                break
+            self.rounds += 1
             sel, cur = self._single(sel, cur)
             gain, move = self._pair_round(sel, cur, t_end, top)
             if move is None:
@@ -212,7 +272,8 @@ class GridMoves:
         return sel
 
 
-def pair_moves(inst: Instance, selection, *, time_limit: float = 10.0, top: int = 24):
+def pair_moves(inst: Instance, selection, *, time_limit: float | None = 10.0, top: int = 24,
+               max_rounds: int | None = None):
     """Improve a feasible selection of an instance with conflicts by moves of one or two
     cameras at once until none gains or ``time_limit`` (:meth:`GridMoves.improve`).
 
@@ -227,13 +288,17 @@ def pair_moves(inst: Instance, selection, *, time_limit: float = 10.0, top: int 
         The instance, its conflicts and its budget.
     selection : array_like of int (N_C,)
         A feasible selection.
-    time_limit : float
-        Seconds of moves.
+    time_limit : float or None
+        Seconds of moves (None: no clock).
     top : int
         Candidates of the first camera of a pair tried against the second's.
+    max_rounds : int or None
+        Rounds of moves (None: no count); with it the result depends only on the
+        inputs.
 
     Returns
     -------
     ndarray of int64 (N_C,)
     """
-    return GridMoves(inst).improve(selection, time_limit=time_limit, top=top)
+    return GridMoves(inst).improve(selection, time_limit=time_limit, top=top,
+                                   max_rounds=max_rounds)

@@ -104,6 +104,9 @@ class _Search(MeetInTheMiddle):
         self.nodes = 0
         self.pruned = 0
         self.timed_out = False
+        #: "work" or "time" once a limit has stopped the search
+        self.stopped_by: str | None = None
+        self.work_limit = deadline.work_limit
         self.best_obj = -np.inf
         self.best_sel: np.ndarray | None = None
         self.root_bound = None
@@ -114,6 +117,18 @@ class _Search(MeetInTheMiddle):
         # conflicts: fixing a camera bans what it conflicts with in self.cost / self.mask
         self.conf = BranchConflicts(pre, self.cost, self.mask) \
             if pre.instance.has_conflicts else None
+
+    def out_of_work(self) -> bool:
+        """Whether the node count has passed the work limit (then the search stops)."""
+        if self.work_limit is not None and self.nodes > self.work_limit:
+            self.timed_out, self.stopped_by = True, "work"
+        return self.timed_out
+
+    def clock_out(self) -> bool:
+        """Whether the wall-clock guard has passed (then the search stops)."""
+        if self.deadline.expired():
+            self.timed_out, self.stopped_by = True, "time"
+        return self.timed_out
 
     def value(self, sums, w) -> np.ndarray:
         if self.binary:
@@ -195,9 +210,11 @@ class _Search(MeetInTheMiddle):
         # nodes are small (a few thousand entries), so the number of numpy calls, not
         # the arithmetic, sets the cost: the steps below are arranged to keep it low
         self.nodes += 1
-        # big nodes (a dense goal grid) take long enough to look at the clock every time
-        if (self.nodes % 32 == 0 or A.size >= 1_000_000) and self.deadline.expired():
-            self.timed_out = True
+        # the work limit first, at every node (so the search stops at the same node on
+        # any machine); big nodes (a dense goal grid) take long enough to look at the
+        # clock every time
+        if self.out_of_work() or ((self.nodes % 32 == 0 or A.size >= 1_000_000)
+                                  and self.clock_out()):
             return
         R = len(rem)
         if R == 1 or (R == 2 and A.shape[1] ** 2 * A.shape[2] <= self.tabulate_elems):
@@ -373,6 +390,7 @@ class BranchAndBoundSolver(Solver):
     provides_bound = True
     supports_conflicts = True
     reductions = frozenset({"budget", "points", "merge", "dominance"})
+    work_unit = "nodes"
 
     def __init__(self, tabulate_elems: int = 400_000, mitm_combos: int = 4096,
                  mitm_depth: int = 1):
@@ -425,6 +443,7 @@ class BranchAndBoundSolver(Solver):
         sel = search.best_sel
         obj = search.best_obj + pre.constant
         if search.timed_out:
+            stats["stopped_by"] = search.stopped_by
             bound = None if root is None else root + pre.constant
             return sel, SolveStatus.TIME_LIMIT, bound, stats
         return sel, SolveStatus.OPTIMAL, obj, stats

@@ -62,6 +62,25 @@ def _int_weights(w: np.ndarray, units: float) -> list[int]:
     return [int(math.floor(x / total * units)) + 1 for x in w]
 
 
+def _limits(solver: Any, deadline: Deadline) -> None:
+    """The wall-clock guard and the work limit (CP-SAT's deterministic time, in its
+    deterministic seconds) on a ``CpSolver``; with a work limit, several workers
+    interleave their search, which CP-SAT runs deterministically."""
+    limit = deadline.backend_limit()
+    if limit is not None:
+        solver.parameters.max_time_in_seconds = limit
+    if deadline.work_limit is not None:
+        solver.parameters.max_deterministic_time = float(deadline.work_limit)
+        if solver.parameters.num_search_workers > 1:
+            solver.parameters.interleave_search = True
+
+
+def _stopped_by(deadline: Deadline) -> str:
+    """Which limit ended a search that did not finish: the clock once it has passed,
+    otherwise the work limit."""
+    return "time" if deadline.work_limit is None or deadline.expired() else "work"
+
+
 class CpSatSolver(Solver):
     """The coverage model solved by CP-SAT (``pip install coverage-opt[cpsat]``).
 
@@ -89,6 +108,7 @@ class CpSatSolver(Solver):
     exact = True
     provides_bound = True
     supports_conflicts = True
+    work_unit = "deterministic seconds"
 
     def __init__(self, workers: int = 1, presolve: bool = True, hint: bool = True,
                  max_solutions: int = 5000):
@@ -233,9 +253,7 @@ class CpSatSolver(Solver):
             for i in range(n_c):
                 for k in range(len(C[i])):
                     model.AddHint(C[i][k], int(k == start[i]))
-        limit = deadline.backend_limit()
-        if limit is not None:
-            solver.parameters.max_time_in_seconds = limit
+        _limits(solver, deadline)
         code = solver.Solve(model)
         stats["cpsat_status"] = solver.StatusName(code)
         rounds = 1
@@ -250,6 +268,8 @@ class CpSatSolver(Solver):
             if status == SolveStatus.ERROR:
                 stats["reason"] = f"CP-SAT status {solver.StatusName(code)}"
             stats.update(rounds=rounds, branches=int(solver.NumBranches()))
+            if status == SolveStatus.TIME_LIMIT:
+                stats["stopped_by"] = _stopped_by(deadline)
             return best_sel, status, None, stats
         # no selection scores more than every point at its full weight
         bound = max(min(real(float(solver.BestObjectiveBound())),
@@ -310,9 +330,7 @@ class CpSatSolver(Solver):
             solver = cp_model.CpSolver()
             solver.parameters.num_search_workers = 1
             solver.parameters.enumerate_all_solutions = True
-            limit = deadline.backend_limit()
-            if limit is not None:
-                solver.parameters.max_time_in_seconds = limit
+            _limits(solver, deadline)
             cb = _Verify()
             code2 = solver.Solve(model, cb)
             stats.update(enumerated=len(seen), cpsat_enum_status=solver.StatusName(code2))
@@ -324,4 +342,6 @@ class CpSatSolver(Solver):
             elif deadline.expired():
                 status = SolveStatus.TIME_LIMIT
         stats.update(rounds=rounds, branches=int(solver.NumBranches()))
+        if status == SolveStatus.TIME_LIMIT:
+            stats["stopped_by"] = _stopped_by(deadline)
         return best_sel, status, bound, stats

@@ -239,8 +239,7 @@ class MeetInTheMiddle:
             if ubx[xs[t]] <= bar:
                 break
             self.nodes += 1
-            if self.nodes % 8 == 0 and self.deadline.expired():
-                self.timed_out = True
+            if self.out_of_work() or (self.nodes % 8 == 0 and self.clock_out()):
                 break
             keep = uby[ys] > bar
             if not keep.all():

@@ -210,6 +210,7 @@ class HighsMilpSolver(Solver):
     exact = True
     provides_bound = True
     supports_conflicts = True
+    work_unit = "nodes"
 
     def __init__(self, mip_gap: float = 0.0, threads: int = 1, strengthen: bool = True,
                  presolve: bool = True, warm_start: bool = True, levels: bool = True,
@@ -433,6 +434,10 @@ def solve_highs(model: MilpModel, deadline: Deadline, *, mip_gap: float = 0.0,
     remaining = deadline.remaining()
     if remaining is not None:
         h.setOptionValue("time_limit", max(1e-3, remaining))
+    if deadline.work_limit is not None:
+        # the work limit: HiGHS's node count (its MIP search is deterministic for a
+        # given model, options and thread count; the clock stays a guard)
+        h.setOptionValue("mip_max_nodes", int(deadline.work_limit))
     if warm_start and start is not None:
         x0 = model.start_vector(start)
         h.setSolution(x0.shape[0], np.arange(x0.shape[0], dtype=np.int32), x0)
@@ -441,6 +446,12 @@ def solve_highs(model: MilpModel, deadline: Deadline, *, mip_gap: float = 0.0,
     info = h.getInfo()
     stats.update(model_status=h.modelStatusToString(status), nodes=int(info.mip_node_count))
     mapped = _status_map().get(status, SolveStatus.ERROR)
+    if status == highspy.HighsModelStatus.kSolutionLimit and deadline.work_limit is not None:
+        # HiGHS names its node limit a solution limit
+        mapped = SolveStatus.TIME_LIMIT
+        stats["stopped_by"] = "work"
+    elif mapped == SolveStatus.TIME_LIMIT:
+        stats["stopped_by"] = "time"
     has_sol = info.primal_solution_status == highspy.kSolutionStatusFeasible
     sel = None
     if has_sol:
