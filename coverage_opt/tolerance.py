@@ -58,7 +58,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 __all__ = ["COVERAGE_TOL", "COST_RTOL", "TIE_RTOL", "OPT_RTOL", "BACKEND_RTOL", "THRESHOLD",
-           "ONE_HOT_TOL", "CLARABEL_TOL", "CLARABEL_KKT_TOL", "objective_scale", "cost_scale", "cost_tol", "tie_tol", "opt_tol",
+           "ONE_HOT_TOL", "BACKEND_SUM_TOL", "SUM_ROUND_TOL", "CLARABEL_TOL", "CLARABEL_KKT_TOL", "objective_scale", "cost_scale", "cost_tol", "tie_tol", "opt_tol",
            "budget_limit", "covered", "backend_slack"]
 
 #: Binary semantics: a point counts when its coverage sum is >= ``2 - COVERAGE_TOL``.
@@ -69,6 +69,13 @@ THRESHOLD = 2.0 - COVERAGE_TOL
 COST_RTOL = 1e-9
 #: Objective ties, relative to the objective scale (the sum of the weights).
 TIE_RTOL = 1e-12
+#: A MILP back-end may count a coverage sum this far below the threshold as reaching
+#: it (HiGHS's feasibility tolerance is 1e-7 on rows of about unit scale); a point
+#: some selection puts there is settled exactly (:mod:`solvers.core.settle`).
+BACKEND_SUM_TOL = 1e-6
+#: Coverage sums this close above the threshold may round to either side of it,
+#: depending on the order of the additions.
+SUM_ROUND_TOL = 1e-12
 #: Optimality and bound checks, relative to the objective scale.
 OPT_RTOL = 1e-6
 #: Widening of the bounds of back-ends with tolerances of their own (HiGHS,

@@ -8,8 +8,8 @@
    (coverage-opt/goal-poses@1) and print a start-versus-goal table shaped like the
    paper's Table 1, with the objective at start and at goal.
 4. Derive the global goal of the same frame (every camera chooses among a grid of
-   wall poses it can reach within the horizon, solved by ``bnb`` under
-   ``--global-time-limit``; the best grid selections of ``--restarts`` seeded
+   wall poses it can reach within the horizon, solved by ``bnb`` within its work
+   limit (300 nodes; ``--global-time-limit`` is a guard); the best grid selections of ``--restarts`` seeded
    restarts and the start then polished by the local iteration), write it to
    ``out/global_goal_poses.json`` and show it in the table beside the local goal.
 
@@ -64,8 +64,9 @@ def main(argv=None) -> int:
                     help="seeded restarts of the global grid search (default 2)")
     ap.add_argument("--keep", type=int, default=2,
                     help="grid selections polished (default 2)")
-    ap.add_argument("--global-time-limit", type=float, default=15.0,
-                    help="seconds for the exact stage of the global goal (default 15)")
+    ap.add_argument("--global-time-limit", type=float, default=60.0,
+                    help="guard in seconds on the exact stage of the global goal, which "
+                         "stops after 300 nodes (default 60)")
     args = ap.parse_args(argv)
 
     t0 = time.perf_counter()

@@ -22,6 +22,7 @@ from coverage_opt.errors import InvalidParameterError, UnsupportedInstanceError
 from coverage_opt.model import Instance, Solution, SolveStatus, evaluate
 from solvers.core.deadline import Deadline, check_time_limit, check_work_limit
 from solvers.core.presolve import Presolved, presolve_for
+from solvers.core.settle import settle
 
 __all__ = ["Solver", "finish", "infeasible_solution", "module_available"]
 
@@ -94,6 +95,10 @@ class Solver:
     #: seconds"``), or None for a solver that takes none: a search stopped by its
     #: work limit gives the same answer on any machine and load.
     work_unit: ClassVar[str | None] = None
+    #: Whether the back-end's rows carry tolerances of their own (a MILP back-end):
+    #: then a small binary instance with coverage sums a hair from the threshold is
+    #: settled exactly by enumeration after it (:mod:`solvers.core.settle`).
+    settles: ClassVar[bool] = False
 
     @classmethod
     def available(cls) -> tuple[bool, str]:
@@ -175,6 +180,9 @@ class Solver:
         sel, status, bound, stats = self.solve_presolved(pre, deadline, seed)
         sel = None if sel is None else pre.to_original(sel)
         stats = dict(stats or {})
+        if self.settles:
+            sel, status, bound, stats = settle(instance, sel, SolveStatus(status), bound,
+                                               stats)
         if SolveStatus(status) == SolveStatus.TIME_LIMIT:
             stats.setdefault("stopped_by", "time")
         return finish(self.name, instance, sel, status, bound, deadline.elapsed(),

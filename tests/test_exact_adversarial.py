@@ -155,6 +155,21 @@ def fam_straddle_two(rng, sem):
     return Instance(a, rng.uniform(0.1, 1.0, n_p), m, budget=_auto_budget(rng, m), semantics=sem)
 
 
+def fam_hair_from_two(rng, sem):
+    """Values 1 and 0.5 a hair (0 to 2e-9) off, so that many selections' sums lie
+    within the coverage tolerance of 2, on either side of the threshold."""
+    n_c, n_k, n_p = int(rng.integers(2, 5)), int(rng.integers(2, 4)), int(rng.integers(1, 8))
+    hair = np.array([0.0, 1e-10, 3e-10, 5e-10, 9e-10, 1e-9, 1.1e-9, 2e-9])
+    r = rng.random((n_c, n_k, n_p))
+    a = np.where(r < 0.4, 1.0 - rng.choice(hair, r.shape), 0.0)
+    a = np.where((r >= 0.4) & (r < 0.6), 0.5 + rng.choice(np.append(hair, -1e-10), r.shape), a)
+    a = np.where((r >= 0.6) & (r < 0.7), rng.uniform(0.0, 1.0, r.shape), a)
+    m = _costs(rng, n_c, n_k)
+    budget = _auto_budget(rng, m) if rng.random() < 0.7 else None
+    w = rng.uniform(0.1, 1.0, n_p) * 10.0 ** float(rng.integers(-3, 4))
+    return Instance(np.clip(a, 0.0, 1.0), w, m, budget=budget, semantics=sem)
+
+
 def fam_budget_equal(rng, sem):
     n_c, n_k, n_p = _sizes(rng)
     m = _costs(rng, n_c, n_k)
@@ -240,7 +255,7 @@ def fam_random(rng, sem):
 
 
 FAMILIES = {f.__name__[4:]: f for f in (
-    fam_near_tie_costs, fam_straddle_two, fam_budget_equal, fam_wide_weights,
+    fam_near_tie_costs, fam_straddle_two, fam_hair_from_two, fam_budget_equal, fam_wide_weights,
     fam_one_candidate, fam_single_point, fam_zero_coverage, fam_no_budget, fam_duplicates,
     fam_scaled, fam_tight_budget, fam_random)}
 PER_FAMILY = 170
@@ -707,3 +722,45 @@ def test_paper_frames_equal_exhaustive(name, frames, paper_frames):
         assert opt.status == sol.status == SolveStatus.OPTIMAL, (sol.status, sol.stats)
         assert abs(sol.objective - opt.objective) <= _opt_tol(inst)
         assert sol.bound >= opt.objective - _opt_tol(inst)
+
+
+@pytest.mark.parametrize("name, count", [("milp-highs", 150), ("milp-cvxpy", 40)])
+def test_sums_a_hair_from_two_are_settled(name, count):
+    """Before the settling step, 17 of 300 such instances ended ``feasible`` with
+    ``milp-highs`` and 10 of 300 with ``milp-cvxpy``: HiGHS counts a sum within its
+    feasibility tolerance below the threshold as covered."""
+    solver = _solver(name)
+    rng = np.random.default_rng(20261225)
+    bad, settled = [], 0
+    for t in range(count):
+        inst = fam_hair_from_two(rng, "binary")
+        opt = brute_force(inst)
+        sol = solver.solve(inst, seed=0)
+        settled += sol.stats.get("settled") == "enumeration"
+        why = disagreement(name, inst, sol, opt)
+        if why:
+            bad.append(f"[{t}] {why}")
+    assert not bad, "\n".join(bad)
+    assert settled > 0
+
+
+def test_settle_finds_tied_points_and_leaves_clear_instances_alone():
+    from solvers.core.settle import settle, tied_points
+
+    # camera 1 brings 1 - 1e-8: the sum 2 - 1e-8 is below the threshold, within a
+    # back-end's tolerance
+    a = np.array([[[1.0, 1.0], [0.0, 0.0]], [[1.0 - 1e-8, 1.0], [0.0, 1.0]]])
+    inst = Instance(a, np.array([1.0, 1.0]), np.zeros((2, 2)))
+    assert tied_points(inst).tolist() == [True, False]
+    sel, status, bound, stats = settle(inst, np.array([1, 1]), SolveStatus.FEASIBLE, 2.0, {})
+    assert status == SolveStatus.OPTIMAL and stats["settled"] == "enumeration"
+    assert sel.tolist() == [0, 0] and bound == 1.0        # point 1 only: sums 2.0 and 2 - 1e-8
+    assert stats["backend_status"] == "feasible" and stats["backend_bound"] == 2.0
+    # 0/1 values: sums of exactly 2 are clear of the threshold; nothing is settled
+    clear = Instance(np.round(a), np.ones(2), np.zeros((2, 2)))
+    assert not tied_points(clear).any()
+    out = settle(clear, np.array([1, 1]), SolveStatus.OPTIMAL, 2.0, {"x": 1})
+    assert out[1] == SolveStatus.OPTIMAL and out[2] == 2.0 and "settled" not in out[3]
+    # soft semantics has no threshold
+    soft = Instance(a, np.ones(2), np.zeros((2, 2)), semantics="soft")
+    assert "settled" not in settle(soft, np.array([0, 0]), SolveStatus.OPTIMAL, 1.0, {})[3]

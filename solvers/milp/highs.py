@@ -211,6 +211,7 @@ class HighsMilpSolver(Solver):
     provides_bound = True
     supports_conflicts = True
     work_unit = "nodes"
+    settles = True
 
     def __init__(self, mip_gap: float = 0.0, threads: int = 1, strengthen: bool = True,
                  presolve: bool = True, warm_start: bool = True, levels: bool = True,

@@ -159,6 +159,7 @@ class CvxpyMilpSolver(Solver):
     name = "milp-cvxpy"
     exact = True
     provides_bound = True
+    settles = True
     reductions = FULL
 
     def __init__(self, mip_gap: float = 0.0, threads: int = 1):
