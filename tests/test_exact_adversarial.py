@@ -744,6 +744,7 @@ def test_sums_a_hair_from_two_are_settled(name, count):
     assert settled > 0
 
 
+@pytest.mark.fast
 def test_settle_finds_tied_points_and_leaves_clear_instances_alone():
     from solvers.core.settle import settle, tied_points
 

@@ -42,7 +42,8 @@ def find_goal_poses(scene: Scene, frame: int, start_poses: ArrayLike | None = No
     ``method="global"`` instead solves the global goal instance exactly and polishes
     the result with this iteration (:func:`coverage_opt.goal.global_goal.find_global_goal`,
     which takes ``global_options``: ``global_config``, ``global_solver``,
-    ``global_time_limit``, ``polish``); ``solver`` is then the polish's.
+    ``global_work_limit``, ``global_time_limit``, ``pair_rounds``, ``polish``, ...);
+    ``solver`` is then the polish's.
 
     Parameters
     ----------
