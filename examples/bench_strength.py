@@ -271,6 +271,8 @@ def main(argv=None) -> None:
                     help="seconds per solve of the global instance (default 60)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--baseline", metavar="DIR", help="another checkout to measure too")
+    ap.add_argument("--baseline-sections", metavar="LIST",
+                    help="sections measured on the baseline (default: --sections)")
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     here = run(args)
@@ -279,9 +281,10 @@ def main(argv=None) -> None:
         return
     _print("this checkout", here)
     if args.baseline:
-        cmd = [sys.executable, os.path.abspath(__file__), "--json"] + [
-            a for a in (argv if argv is not None else sys.argv[1:]) if a != "--baseline"
-            and a != args.baseline]
+        cmd = [sys.executable, os.path.abspath(__file__), "--json",
+               "--sections", args.baseline_sections or args.sections,
+               "--cap", str(args.cap), "--global-cap", str(args.global_cap),
+               "--repeats", str(args.repeats)] + (["--quick"] if args.quick else [])
         env = dict(os.environ, PYTHONPATH=os.path.abspath(args.baseline))
         proc = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
         _print(f"baseline {args.baseline}", json.loads(proc.stdout.strip().splitlines()[-1]))
