@@ -2,4 +2,7 @@
 
 from coverage_opt.cli import entry
 
-entry()
+# guarded: the live planner's goal worker is a spawned process, which imports this
+# module again (as __mp_main__) and must not run the command a second time
+if __name__ == "__main__":
+    entry()

@@ -18,6 +18,7 @@ __all__ = [
     "UnknownNameError",
     "ProblemTooLargeError",
     "UnsupportedInstanceError",
+    "FutureFrameError",
 ]
 
 
@@ -73,3 +74,8 @@ class ProblemTooLargeError(CoverageOptError, ValueError):
 
 class UnsupportedInstanceError(CoverageOptError, ValueError):
     """The instance uses a feature (pairwise conflicts, say) that the solver does not handle."""
+
+
+class FutureFrameError(CoverageOptError, LookupError):
+    """A live planner's interpolator read a frame that has not arrived yet (or one no
+    longer kept): it is not causal (:attr:`coverage_opt.interpolation.base.Interpolator.causal`)."""

@@ -164,7 +164,7 @@ def test_interpolators_command_lists_the_registry(capsys):
 
     assert main(["interpolators"]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0].split() == ["name", "available", "description"]
+    assert lines[0].split() == ["name", "available", "causal", "description"]
     rows = lines[1:]
     info = {r["name"]: r for r in interpolator_info()}
     assert [r.split()[0] for r in rows] == interpolator_names() == sorted(info)
@@ -173,6 +173,9 @@ def test_interpolators_command_lists_the_registry(capsys):
         assert info[name]["description"] and info[name]["description"] in row
         assert row.split()[1] == ("yes" if info[name]["available"] else "no:")
     assert {"st", "sd", "sv", "rh", "graph"} <= set(info)
+    # every built-in declares whether it reads future frames; only graph does
+    assert {n: info[n]["causal"] for n in ("st", "sd", "sv", "rh", "graph", "replan")} == {
+        "st": True, "sd": True, "sv": True, "rh": True, "graph": False, "replan": True}
 
 
 def test_method_help_is_built_from_the_registry(capsys, monkeypatch):

@@ -24,6 +24,7 @@ COMMAND_MODULES = [
     "coverage_opt.cli.sweep",
     "coverage_opt.cli.train",
     "coverage_opt.cli.interpolate",
+    "coverage_opt.cli.live",
     "coverage_opt.cli.interpolators",
     "coverage_opt.cli.view",
     "coverage_opt.cli.data",
@@ -61,9 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: Argument names that hold files a command reads; an output may be none of them.
 INPUT_ARGS = ("instance", "scene", "poses", "points", "start", "goal", "policy", "runs",
-              "init")
+              "init", "clouds", "bag", "tool_track")
 #: Argument names that hold files a command writes (plot's -o is a folder).
-OUTPUT_ARGS = ("output", "log")
+OUTPUT_ARGS = ("output", "log", "rerun")
 
 
 def _text(exc: BaseException) -> str:

@@ -12,7 +12,8 @@ def register(sub) -> None:
         The sub-command parsers of ``coverage-opt`` (``add_subparsers()``).
     """
     p = sub.add_parser("interpolators",
-                       help="list interpolation methods: available or why not, what they do")
+                       help="list interpolation methods: available or why not, causal or not, "
+                            "what they do")
     p.set_defaults(func=cmd_interpolators)
 
 
@@ -34,7 +35,9 @@ def cmd_interpolators(args) -> int:
     rows = interpolator_info()
     avail = ["yes" if r["available"] else f"no: {r['why']}" for r in rows]
     width = max(len("available"), *(len(a) for a in avail))
-    print(f"{'name':<8} {'available':<{width}} description")
-    for r, a in zip(rows, avail, strict=True):
-        print(f"{r['name']:<8} {a:<{width}} {r['description']}")
+    # causal: reads no frame after the current one (live planning takes only these)
+    causal = ["yes" if r["causal"] else ("?" if r["causal"] is None else "no") for r in rows]
+    print(f"{'name':<8} {'available':<{width}} {'causal':<6} description")
+    for r, a, c in zip(rows, avail, causal, strict=True):
+        print(f"{r['name']:<8} {a:<{width}} {c:<6} {r['description']}")
     return 0

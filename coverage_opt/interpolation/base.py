@@ -109,6 +109,14 @@ class Interpolator:
     free_moves: ClassVar[bool] = False
     #: One line for ``coverage-opt interpolators`` (default: the docstring's first line).
     description: ClassVar[str] = ""
+    #: The interpolator reads no frame after the current one (``act(frame, ...)`` uses
+    #: frames up to ``frame`` only; the horizon length ``ctx.n_frames`` is no frame).
+    #: One that reads future frames (``graph`` scores the frames where it expects to
+    #: be) sets it False and offers a causal mode; live planning
+    #: (:class:`coverage_opt.live.LivePlanner`) refuses a non-causal interpolator, and
+    #: the live scene raises on a read of a frame not seen yet. A class attribute that
+    #: an instance may override (``GraphPlanner(causal=True)``).
+    causal: bool = True
 
     @classmethod
     def available(cls) -> tuple[bool, str]:
@@ -294,6 +302,8 @@ def run_interpolation(interpolator: Interpolator | str, scene: Scene, start: Arr
             "median_step_time_s": float(np.median(series["step_time_s"])),
             "illegal_actions": int(n_f - legal_count),
             "reset_time_s": float(reset_time),
+            # whether the run used only the frames seen so far (Interpolator.causal)
+            "causal": bool(getattr(interpolator, "causal", True)),
         },
         "start": start.tolist(),
         "goal": goal.tolist(),

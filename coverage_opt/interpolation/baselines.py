@@ -30,6 +30,7 @@ class StraightTurns(PlanFollower):
     """
 
     name = "st"
+    causal = True  # reads the current frame only
     description = ("straight-line plans in (x, y, Q_X, Q_Y) cut into unit steps, "
                    "round-robin over cameras")
 
@@ -92,6 +93,7 @@ class FurthestDistance(PlanFollower):
     """
 
     name = "sd"
+    causal = True  # reads the current frame only
     description = "the camera and coordinate furthest from its goal (eq. 13, 14)"
 
     def act(self, frame, poses):
@@ -144,6 +146,7 @@ class GreedyVisibility(PlanFollower):
     """
 
     name = "sv"
+    causal = True  # reads the current frame only
     description = "among every camera's next planned step, the one maximising eq. 3"
 
     def reset(self, ctx, seed=None):

@@ -301,7 +301,11 @@ class MoveChecker:
 
     def __init__(self, scene, steps: Steps, d_col: float):
         wall = scene.wall
-        self.offsets = np.asarray(scene.wall_offset, dtype=float).tolist()
+        # a live scene (coverage_opt.live) grows frame by frame: its offsets are read
+        # where they are kept, not copied once
+        live = getattr(scene, "live_offsets", None)
+        self.offsets = (live if live is not None
+                        else np.asarray(scene.wall_offset, dtype=float).tolist())
         self.trans = float(steps.trans)
         self.d_col = float(d_col)
         # on_wall's constants, and the wall's height terms, as Python floats

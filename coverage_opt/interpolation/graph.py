@@ -11,6 +11,11 @@ route is networkx's Dijkstra path; ``lam`` is the largest (found by bisection)
 whose route still fits the camera's share of the horizon, so every route reaches
 the goal in time (``lam`` near 0 gives a shortest route).
 
+The routes read future frames (the frames where a camera is expected to pass), so
+``graph`` is not causal (:attr:`~coverage_opt.interpolation.base.Interpolator.causal`);
+``GraphPlanner(causal=True)`` is its causal mode: the frame current at reset (frame 0)
+stands for every future frame, as live planning needs.
+
 Execution is as in ``sv``: each frame, among the cameras' next route steps that are
 legal, the one with the best eq. 3 on that frame (ties as in ``sv``). A camera
 pushed off its route (a detour around another camera) is routed again from where
@@ -53,6 +58,9 @@ class GraphPlanner(PlanFollower):
         Score routes on every ``point_stride``-th point (planning only).
     lam_max : float
         Largest reward weight tried.
+    causal : bool
+        Score every lattice pose on the frame current at reset instead of the future
+        frame where its camera is expected to pass (the causal mode; default off).
 
     Examples
     --------
@@ -64,9 +72,10 @@ class GraphPlanner(PlanFollower):
     description = ("per-camera routes on the pose lattice (networkx), rewarding points the "
                    "others miss")
     free_moves = True
+    causal = False  # the routes score future frames; GraphPlanner(causal=True) does not
 
     def __init__(self, corridor=(3, 3, 0, 0), margin: int = 6, time_bins: int = 8,
-                 point_stride: int = 8, lam_max: float = 64.0):
+                 point_stride: int = 8, lam_max: float = 64.0, causal: bool = False):
         corridor = tuple(int(c) for c in corridor)
         if len(corridor) != 4 or min(corridor) < 0:
             raise InvalidParameterError(f"corridor must be 4 integers >= 0, got {corridor!r}")
@@ -75,6 +84,7 @@ class GraphPlanner(PlanFollower):
         self.point_stride = check_int(point_stride, "point_stride", min=1)
         self.lam_max = check_number(lam_max, "lam_max", min=0, min_open=True)
         self.corridor = corridor
+        self.causal = bool(causal)
 
     # -- planning ---------------------------------------------------------------
 
@@ -157,7 +167,8 @@ class GraphPlanner(PlanFollower):
         scorer = FrameScorer(sc, ctx.camera, ctx.eps, stride=self.point_stride)
         for b in np.unique(bins):
             tau = (b + 0.5) / self.time_bins
-            frame = min(int(tau * (n_f - 1)), n_f - 1)
+            # causal mode: the current frame (reset's, 0) stands for the future
+            frame = 0 if self.causal else min(int(tau * (n_f - 1)), n_f - 1)
             off = float(sc.wall_offset[frame])
             others = self._start + tau * (np.asarray(ctx.goal) - self._start)
             others = np.delete(sc.wall.place(others, off), cam, axis=0)

@@ -48,6 +48,7 @@ class RecedingHorizon(Interpolator):
     """
 
     name = "rh"
+    causal = True  # reads the current frame only
     description = ("receding-horizon greedy: the legal move maximising eq. 3 that leaves "
                    "the goal reachable")
     free_moves = True

@@ -118,12 +118,15 @@ def make_interpolator(name: str, **options: Any) -> Interpolator:
 
 
 def interpolator_info() -> list[dict[str, Any]]:
-    """One row per registered interpolator: name, available and why not, description.
+    """One row per registered interpolator: name, available and why not, whether it is
+    causal, description.
 
     Returns
     -------
     list of dict
-        Keys ``name``, ``available``, ``why`` and ``description``, sorted by name.
+        Keys ``name``, ``available``, ``why``, ``causal`` (it reads no future frame:
+        :attr:`~coverage_opt.interpolation.base.Interpolator.causal`; None when its
+        class cannot be loaded) and ``description``, sorted by name.
 
     Examples
     --------
@@ -134,13 +137,15 @@ def interpolator_info() -> list[dict[str, Any]]:
     rows = []
     for name in interpolator_names():
         description = ""
+        causal = None
         try:
             cls = get_interpolator_class(name)
             description = describe(cls)
+            causal = bool(getattr(cls, "causal", True))
             ok, why = cls.available()
         except CoverageOptError as exc:
             ok, why = False, str(exc)
-        rows.append({"name": name, "available": bool(ok), "why": why,
+        rows.append({"name": name, "available": bool(ok), "why": why, "causal": causal,
                      "description": description})
     return rows
 

@@ -101,6 +101,7 @@ class Replan(Interpolator):
     """
 
     name = "replan"
+    causal = True  # reads the current frame only
     description = ("exact re-planning: re-solve the goal on the current frame every k frames "
                    "and step toward it, keeping the final goal reachable")
     free_moves = True

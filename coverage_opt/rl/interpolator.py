@@ -70,6 +70,7 @@ class RLInterpolator(Interpolator):
     """
 
     name = "rl"
+    causal = True  # reads the current frame only
     description = "a trained double-DQN policy (numpy inference; the shipped policy by default)"
     free_moves = True
 
