@@ -64,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
 INPUT_ARGS = ("instance", "scene", "poses", "points", "start", "goal", "policy", "runs",
               "init", "clouds", "bag", "tool_track")
 #: Argument names that hold files a command writes (plot's -o is a folder).
-OUTPUT_ARGS = ("output", "log", "rerun")
+OUTPUT_ARGS = ("output", "log", "rerun", "scene_out")
 
 
 def _text(exc: BaseException) -> str:

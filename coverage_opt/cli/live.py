@@ -49,9 +49,10 @@ def register(sub) -> None:
                    help="frame rate of --scene and --clouds, and the planner's (default 33)")
     p.add_argument("--deadline-ms", type=positive_float, default=30.0, metavar="MS",
                    help="hard deadline of each decision (default 30 ms)")
-    p.add_argument("--goal-every", type=positive_float, default=1.0, metavar="S",
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--goal-every", type=positive_float, default=1.0, metavar="S",
                    help="seconds between goal solves in the worker process (default 1)")
-    p.add_argument("--no-goal-updates", action="store_true",
+    g.add_argument("--no-goal-updates", action="store_true",
                    help="keep the start-time goal for the whole run")
     p.add_argument("--goal-method", choices=("local", "global"), default="local",
                    help="goal poses by the local iteration or the global goal")
@@ -66,12 +67,15 @@ def register(sub) -> None:
     p.add_argument("--bag-out", metavar="BAG",
                    help="write a ROS 2 bag (a new folder) with a geometry_msgs/msg/PoseArray "
                         "of the camera poses per frame, stamped as the input")
+    p.add_argument("--scene-out", metavar="SCENE.npz",
+                   help="also write the frames of --clouds or --bag as a scene file, named "
+                        "in the run (so that plot and view find them)")
     p.add_argument("--rerun", metavar="FILE.rrd",
                    help="log points, cameras, tool and VR to a Rerun recording "
                         "(needs the extra 'rerun')")
     add_progress_arg(p)
     p.add_argument("-o", "--output", required=True, metavar="RUN.json")
-    p.set_defaults(func=cmd_live)
+    p.set_defaults(func=cmd_live, usage_error=p.error)
 
 
 def cmd_live(args) -> int:
@@ -96,13 +100,21 @@ def cmd_live(args) -> int:
     from coverage_opt.live.replay import cloud_frames, replay
     from problems.table1 import initial_poses
 
+    usage = getattr(args, "usage_error", None)
+
+    def refuse(msg: str) -> None:  # a usage error: exit 2, as argparse's own
+        if usage is None:
+            raise InvalidParameterError(msg)
+        usage(msg)
+
     if args.bag is not None and (args.cloud_topic is None or args.tool_topic is None):
-        raise InvalidParameterError("--bag needs --cloud-topic and --tool-topic")
+        refuse("--bag needs --cloud-topic and --tool-topic")
     if args.bag is None and (args.cloud_topic or args.tool_topic or args.tool_frame):
-        raise InvalidParameterError("--cloud-topic, --tool-topic and --tool-frame go with "
-                                    "--bag")
+        refuse("--cloud-topic, --tool-topic and --tool-frame go with --bag")
     if args.clouds is None and (args.tool_track or args.units):
-        raise InvalidParameterError("--tool-track and --units go with --clouds")
+        refuse("--tool-track and --units go with --clouds")
+    if args.scene_out is not None and args.clouds is None and args.bag is None:
+        refuse("--scene-out goes with --clouds or --bag (a scene source is a scene already)")
     writer = None
     if args.bag_out is not None:
         from coverage_opt.live.bags import PoseBagWriter
@@ -154,7 +166,7 @@ def cmd_live(args) -> int:
                      speed=None if args.no_wait else args.speed, wall=wall,
                      causal_mode=args.causal, seed=args.seed, frames=args.frames,
                      scene_info=info, progress=want_progress(args),
-                     on_command=on_command)
+                     on_command=on_command, scene_out=args.scene_out)
     except BaseException:
         if writer is not None:
             writer.abort()

@@ -56,10 +56,13 @@ def load_goal(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[Any], Came
     The quaternions and matrices are checked against the angles on reading; a file
     without a ``camera`` block gets the default ``CameraModel()``.
 
+    A run file (``coverage-opt/run@1``: ``coverage-opt interpolate`` or ``live``)
+    gives the poses after its last frame, with the default camera.
+
     Parameters
     ----------
     path : str or Path
-        A ``coverage-opt/goal-poses@1`` file.
+        A ``coverage-opt/goal-poses@1`` file, or a run file.
 
     Returns
     -------
@@ -77,7 +80,12 @@ def load_goal(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[Any], Came
     """
     from coverage_opt.io.poses import POSES_SCHEMA, poses_from_dict
     from coverage_opt.io.strict_json import read_json
+    from coverage_opt.io import RUN_SCHEMA
 
+    data = read_json(path)
+    if data.get("schema") == RUN_SCHEMA:
+        last = _run_last_poses(data, path)
+        return last, list(range(len(last))), CameraModel()
     data = read_json(path, POSES_SCHEMA)
     poses = poses_from_dict(data, path)
     ids = [c.get("id", i) for i, c in enumerate(data["cameras"])]
@@ -98,6 +106,25 @@ def load_goal(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[Any], Came
     except InvalidParameterError as exc:
         raise InvalidFileError(path, f"field 'camera': {exc}") from None
     return poses, ids, model
+
+
+def _run_last_poses(data: dict[str, Any], path: str | os.PathLike[str]) -> np.ndarray:
+    """The poses after a run's last frame, checked as a pose set."""
+    from coverage_opt.geometry import XY_BOUND, check_poses
+    from coverage_opt.io.strict_json import number_array
+
+    poses = data.get("poses")
+    if not isinstance(poses, list) or not poses:
+        raise InvalidFileError(path, "a run file needs its field 'poses'")
+    last = number_array(poses[-1], "poses", path)
+    if last.ndim != 2 or last.shape[1] != 5 or last.shape[0] < 2:
+        raise InvalidFileError(path, f"the run's last poses must have shape [N_C][5], got "
+                                     f"{list(last.shape)}")
+    try:
+        check_poses(last, XY_BOUND)
+    except InvalidParameterError as exc:
+        raise InvalidFileError(path, str(exc)) from None
+    return last
 
 
 def intrinsics(camera: CameraModel, width: int, height: int) -> tuple[float, float]:
@@ -267,7 +294,8 @@ def export_poses(goal: str | os.PathLike[str], fmt: str, output: str | os.PathLi
     Parameters
     ----------
     goal : path-like
-        A ``coverage-opt/goal-poses@1`` file.
+        A ``coverage-opt/goal-poses@1`` file, or a run file (the poses after its last
+        frame).
     fmt : {"nerfstudio", "ros", "open3d"}
         The format to write.
     output : path-like

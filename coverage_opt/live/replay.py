@@ -355,7 +355,7 @@ def replay(source: Iterable[LiveFrame] | Scene, *, method: Any = "rh",
            seed: int | None = None, frames: str | None = None, max_frames: int | None = None,
            scene_info: dict[str, Any] | None = None,
            progress: bool | None = None, on_command: Any = None,
-           **options: Any) -> LiveRun:
+           scene_out: str | os.PathLike[str] | None = None, **options: Any) -> LiveRun:
     """Replay a stream through a :class:`~coverage_opt.live.LivePlanner`: what
     ``coverage-opt live`` does.
 
@@ -401,6 +401,11 @@ def replay(source: Iterable[LiveFrame] | Scene, *, method: Any = "rh",
     on_command : callable, optional
         Called as ``on_command(frame, command)`` after each frame (outside the
         deadline; the bag writer and the Rerun logger use it).
+    scene_out : str or Path, optional
+        Also write the frames replayed as a scene file (every frame resampled to the
+        first frame's point count, as :func:`problems.sequences.scene_from_clouds`
+        does) and name it in the run, so that ``coverage-opt plot`` and ``view`` find
+        the frames of a replayed bag or folder.
     **options
         Keyword arguments of the interpolator's constructor.
 
@@ -486,7 +491,31 @@ def replay(source: Iterable[LiveFrame] | Scene, *, method: Any = "rh",
             bar.close()
         if not kept:
             raise InvalidParameterError("the source has no frames")
+        if scene_out is not None:
+            info["scene"] = _save_frames(kept, planner.wall, scene_out, seed or 0)
         data = _run_object(planner, kept, lags, info)
     return LiveRun(data)
+
+
+def _save_frames(frames: list[LiveFrame], wall: Wall, path: str | os.PathLike[str],
+                 seed: int) -> dict[str, Any]:
+    """Write the frames as a scene file; the run's ``scene`` field naming it."""
+    from pathlib import Path
+
+    from problems.scenes import Scene, save_scene
+    from problems.sequences import resample
+
+    n = frames[0].n_points
+    idx = [resample(f.n_points, n, seed, t) for t, f in enumerate(frames)]
+    tips = np.array([f.tool_tip for f in frames])
+    vel = np.vstack([np.diff(tips, axis=0), np.zeros((1, 3))]) if len(frames) > 1 else \
+        np.zeros((1, 3))
+    meta = {"source": "live replay", "points": n, "seed": int(seed), "point_identity": False}
+    scene = Scene(np.array([f.points[i] for f, i in zip(frames, idx)]),
+                  np.array([f.normals[i] for f, i in zip(frames, idx)]), tips, vel,
+                  np.zeros((len(frames), 2)), np.array([f.wall_offset for f in frames]),
+                  wall=wall, name="recorded", metadata=meta)
+    save_scene(scene, path)
+    return {"name": "recorded", "path": str(Path(path).resolve()), "metadata": meta}
 
 
