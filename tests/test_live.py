@@ -20,7 +20,7 @@ from coverage_opt.errors import FutureFrameError, InvalidParameterError
 from coverage_opt.interpolation.base import Interpolator
 from coverage_opt.interpolation.core import apply_action
 from coverage_opt.interpolation.moves import Steps
-from coverage_opt.live import GoalPolicy, LiveFrame, LivePlanner, replay
+from coverage_opt.live import GoalPolicy, LivePlanner, replay
 from coverage_opt.live.replay import load_live_run, scene_frames
 from problems import make_scene
 

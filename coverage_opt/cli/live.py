@@ -5,7 +5,13 @@ from __future__ import annotations
 
 import sys
 
-from coverage_opt.cli.common import add_scene_arg, nonneg_int, poses_from_arg, positive_float
+from coverage_opt.cli.common import (
+    add_scene_arg,
+    nonneg_int,
+    poses_from_arg,
+    positive_float,
+    positive_int,
+)
 from coverage_opt.cli.progress import add_progress_arg, want_progress
 from coverage_opt.errors import InvalidParameterError
 
@@ -43,6 +49,9 @@ def register(sub) -> None:
     p.add_argument("--method", default="rh", metavar="NAME",
                    help="the fast loop's interpolator (default rh; causal ones only: see "
                         "coverage-opt interpolators)")
+    p.add_argument("--point-stride", type=positive_int, metavar="N",
+                   help="score on every N-th point (rh, graph): faster decisions under the "
+                        "deadline, an approximate eq. 3 (default: all points)")
     p.add_argument("--causal", action="store_true",
                    help="run a method that reads future frames (graph) in its causal mode")
     p.add_argument("--rate", type=positive_float, default=33.0, metavar="HZ",
@@ -102,19 +111,28 @@ def cmd_live(args) -> int:
 
     usage = getattr(args, "usage_error", None)
 
-    def refuse(msg: str) -> None:  # a usage error: exit 2, as argparse's own
+    def _refuse(msg: str) -> None:  # a usage error: exit 2, as argparse's own
         if usage is None:
             raise InvalidParameterError(msg)
         usage(msg)
 
     if args.bag is not None and (args.cloud_topic is None or args.tool_topic is None):
-        refuse("--bag needs --cloud-topic and --tool-topic")
+        _refuse("--bag needs --cloud-topic and --tool-topic")
     if args.bag is None and (args.cloud_topic or args.tool_topic or args.tool_frame):
-        refuse("--cloud-topic, --tool-topic and --tool-frame go with --bag")
+        _refuse("--cloud-topic, --tool-topic and --tool-frame go with --bag")
     if args.clouds is None and (args.tool_track or args.units):
-        refuse("--tool-track and --units go with --clouds")
+        _refuse("--tool-track and --units go with --clouds")
     if args.scene_out is not None and args.clouds is None and args.bag is None:
-        refuse("--scene-out goes with --clouds or --bag (a scene source is a scene already)")
+        _refuse("--scene-out goes with --clouds or --bag (a scene source is a scene already)")
+    opts = {}
+    if args.point_stride is not None:
+        import inspect
+
+        from coverage_opt.interpolation.registry import get_interpolator_class
+
+        if "point_stride" not in inspect.signature(get_interpolator_class(args.method)).parameters:
+            _refuse(f"--point-stride applies to rh and graph, not {args.method}")
+        opts["point_stride"] = args.point_stride
     writer = None
     if args.bag_out is not None:
         from coverage_opt.live.bags import PoseBagWriter
@@ -154,7 +172,7 @@ def cmd_live(args) -> int:
     bound = (wall or Wall()).bound
     start = poses_from_arg(args.start, lambda: initial_poses(wall or Wall()), bound)
 
-    def on_command(frame, cmd):
+    def _on_command(frame, cmd):
         if writer is not None:
             writer.add(frame, cmd)
         if logger is not None:
@@ -166,12 +184,13 @@ def cmd_live(args) -> int:
                      speed=None if args.no_wait else args.speed, wall=wall,
                      causal_mode=args.causal, seed=args.seed, frames=args.frames,
                      scene_info=info, progress=want_progress(args),
-                     on_command=on_command, scene_out=args.scene_out)
+                     on_command=_on_command, scene_out=args.scene_out, **opts)
     except BaseException:
         if writer is not None:
             writer.abort()
         if logger is not None:
             logger.close()
+            Path(args.rerun).unlink(missing_ok=True)  # a failed run leaves no recording
         raise
     if writer is not None:
         writer.close()

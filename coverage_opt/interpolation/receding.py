@@ -40,6 +40,10 @@ class RecedingHorizon(Interpolator):
         step toward the goal is blocked by another camera).
     allow_stay : bool
         Whether staying put (action -1) is a candidate.
+    point_stride : int
+        Score on every ``point_stride``-th point only (1, the default: all points;
+        larger values cut the decision time, e.g. under a live deadline, and
+        approximate eq. 3).
 
     Examples
     --------
@@ -53,9 +57,10 @@ class RecedingHorizon(Interpolator):
                    "the goal reachable")
     free_moves = True
 
-    def __init__(self, margin: int = 8, allow_stay: bool = True):
+    def __init__(self, margin: int = 8, allow_stay: bool = True, point_stride: int = 1):
         self.margin = check_int(margin, "margin", min=0)
         self.allow_stay = bool(allow_stay)
+        self.point_stride = check_int(point_stride, "point_stride", min=1)
 
     def reset(self, ctx, seed=None):
         """Set the scene's :class:`FrameScorer` and the camera, coordinate and sign of
@@ -69,7 +74,7 @@ class RecedingHorizon(Interpolator):
             Unused (the run is deterministic).
         """
         super().reset(ctx, seed)
-        self.scorer = FrameScorer(ctx.scene, ctx.camera, ctx.eps)
+        self.scorer = FrameScorer(ctx.scene, ctx.camera, ctx.eps, stride=self.point_stride)
         n_c = ctx.start.shape[0]
         # free-coordinate index (x, y, Q_X, Q_Y) and sign of every action
         self._dof = np.tile(MOVE_DOFS, n_c)

@@ -78,9 +78,9 @@ def load_goal(path: str | os.PathLike[str]) -> tuple[np.ndarray, list[Any], Came
     InvalidFileError
         For a file that is not a valid goal-poses file or a malformed ``camera`` block.
     """
+    from coverage_opt.io import RUN_SCHEMA
     from coverage_opt.io.poses import POSES_SCHEMA, poses_from_dict
     from coverage_opt.io.strict_json import read_json
-    from coverage_opt.io import RUN_SCHEMA
 
     data = read_json(path)
     if data.get("schema") == RUN_SCHEMA:

@@ -493,7 +493,8 @@ class LivePlanner:
         if ctx is not None:
             ctx.scene.now = idx
             interp.reset(ctx, seed=self.seed)
-        interp.ctx.scene.now = idx
+        view: Any = interp.ctx.scene
+        view.now = idx
         return int(interp.act(local, poses))
 
     def _decide(self, idx: int, deadline_at: float) -> tuple[int, bool]:

@@ -468,7 +468,8 @@ def replay(source: Iterable[LiveFrame] | Scene, *, method: Any = "rh",
     with LivePlanner(camera=camera, wall=wall, start=start, method=method, goal=goal,
                      deadline_s=deadline_s, rate=rate, d_m=d_m, causal_mode=causal_mode,
                      seed=seed, **options) as planner:
-        t0 = s0 = None
+        t0: float | None = None
+        s0 = 0.0
         for fr in it:
             if speed is not None and t0 is not None:
                 now = time.perf_counter()
