@@ -180,6 +180,29 @@ def test_cli_live_replays_the_scene_and_refuses_bad_usage(tmp_path, capsys):
     assert not (tmp_path / "g.json").exists()
 
 
+# -- Rerun ----------------------------------------------------------------------------
+
+
+@pytest.mark.fast
+def test_rerun_logging_says_which_extra_it_needs(tmp_path, monkeypatch):
+    import sys
+
+    from coverage_opt.errors import SolverUnavailableError
+    from coverage_opt.live.rerun_log import RerunLogger
+
+    monkeypatch.setitem(sys.modules, "rerun", None)  # as if rerun-sdk were missing
+    with pytest.raises(SolverUnavailableError, match=r"coverage-opt\[rerun\]"):
+        RerunLogger(tmp_path / "x.rrd")
+
+
+def test_live_logs_a_rerun_recording(tmp_path, capsys):
+    pytest.importorskip("rerun")
+    rrd = tmp_path / "live.rrd"
+    assert main(["live", "--method", "st", "--frames", "0:5", "--no-wait",
+                 "--no-goal-updates", "--rerun", str(rrd), "-o", str(tmp_path / "r.json")]) == 0
+    assert rrd.stat().st_size > 0
+
+
 # -- ROS bags -------------------------------------------------------------------------
 
 rosbags = pytest.importorskip("rosbags")
