@@ -21,6 +21,8 @@ The three uses, and where each name lives:
 - goal poses and interpolation: :func:`find_goal_poses` (a :class:`GoalResult` with
   ``save``), :func:`load_goal`, :func:`interpolate` (a :class:`Run` with ``save``),
   :func:`load_run`, :func:`make_interpolator`, :func:`interpolator_names`;
+- live planning: :class:`LivePlanner` (one command a frame, under a deadline),
+  :class:`LiveFrame`, :func:`live_replay` (``coverage-opt live``), :func:`load_live_run`;
 - scenes, instances and files: :func:`make_scene`, :func:`load_scene`,
   :func:`save_scene`, :func:`load_cloud`, :func:`scene_from_clouds`,
   :func:`cloud_scene`, :func:`initial_poses`, :func:`table1_goal_poses` (the paper's
@@ -56,13 +58,15 @@ _LAZY: dict[str, tuple[str, str]] = {
         "coverage_opt.goal": ["find_goal_poses", "load_goal", "GoalResult"],
         "coverage_opt.interpolation": ["interpolate", "load_run", "Run", "make_interpolator",
                                        "interpolator_names"],
+        "coverage_opt.live": ["LivePlanner", "LiveFrame", "load_live_run"],
     }.items() for name in names
 }
 _LAZY["table1_goal_poses"] = ("problems.table1", "goal_poses")
+_LAZY["live_replay"] = ("coverage_opt.live", "replay")
 
 #: The subpackages and modules reachable as attributes (``coverage_opt.goal``, ...).
 _SUBMODULES = ("api", "cli", "errors", "files", "geometry", "goal", "interpolation", "io",
-               "limits", "model", "plotting", "rl", "schemas", "scoring", "sweep",
+               "limits", "live", "model", "plotting", "rl", "schemas", "scoring", "sweep",
                "tolerance", "validation", "viewer")
 
 __all__ = ["__version__", *_LAZY]

@@ -26,7 +26,7 @@ from problems.scenes import make_scene, save_scene
 from problems.table1 import goal_poses, initial_poses
 
 # commands that can run long: each has the progress flag
-LONG = {"compare", "goal", "interpolate", "plot", "sweep", "train", "view"}
+LONG = {"compare", "goal", "interpolate", "live", "plot", "sweep", "train", "view"}
 
 
 def _commands() -> list[str]:
@@ -76,6 +76,8 @@ def _argv(command, d, out):
                  "-o", out],
         "interpolate": ["interpolate", *scene, "--goal", "table1", "--method", "st",
                         "--frames", "4", "-o", out],
+        "live": ["live", *scene, "--method", "st", "--frames", "0:4", "--no-wait",
+                 "--no-goal-updates", "-o", out],
         "plot": ["plot", str(d / "run.json"), "--frame", "3", "-o", out],
         "sweep": ["sweep", *scene, "--frames", "0:2", "--solver", "greedy", "--workers", "0",
                   "-o", out],
@@ -84,10 +86,12 @@ def _argv(command, d, out):
     }[command]
 
 
-_OUT = {"compare": "c.json", "goal": "g.json", "interpolate": "r.json", "plot": "figs",
+_OUT = {"compare": "c.json", "goal": "g.json", "interpolate": "r.json", "live": "l.json",
+        "plot": "figs",
         "sweep": "s.jsonl", "train": "p.npz", "view": "v.html"}
 # what each command's summary on stdout starts with or contains
 _SUMMARY = {"compare": "objective", "goal": "goal frame 0 with greedy", "interpolate": "mean VR",
+            "live": "live st: 4 frames",
             "plot": "fig4", "sweep": "sweep: 2 tasks", "train": '"policy"', "view": "view: 1 run"}
 
 

@@ -7,44 +7,18 @@
 - :func:`replay` (:mod:`coverage_opt.live.replay`): a scene, a folder of clouds or
   a ROS bag replayed at wall-clock rate through a planner, a :class:`LiveRun` (a
   run file with the live record) back; what ``coverage-opt live`` does;
-- ROS bags in and out (:mod:`coverage_opt.live.bags`, the optional extra ``ros``).
+- ROS bags in and out (:mod:`coverage_opt.live.bags`; ``rosbags``, the extra ``ros``,
+  is imported only when a bag is read or written);
+- Rerun logging (:mod:`coverage_opt.live.rerun_log`, the extra ``rerun``).
 """
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
+from coverage_opt.live.bags import PoseBagWriter, bag_frames, read_pose_bag, write_cloud_bag
+from coverage_opt.live.frames import LiveFrame, LiveScene
+from coverage_opt.live.planner import Command, GoalPolicy, LivePlanner
+from coverage_opt.live.replay import LiveRun, cloud_frames, load_live_run, replay, scene_frames
 
 __all__ = ["LivePlanner", "GoalPolicy", "Command", "LiveFrame", "LiveScene", "replay",
            "LiveRun", "load_live_run", "scene_frames", "cloud_frames", "bag_frames",
-           "write_pose_bag", "read_pose_bag"]
-
-_WHERE = {
-    "LivePlanner": "planner", "GoalPolicy": "planner", "Command": "planner",
-    "LiveFrame": "frames", "LiveScene": "frames",
-    "replay": "replay", "LiveRun": "replay", "load_live_run": "replay",
-    "scene_frames": "replay", "cloud_frames": "replay",
-    "bag_frames": "bags", "write_pose_bag": "bags", "read_pose_bag": "bags",
-}
-
-
-def __getattr__(name: str) -> Any:
-    """Import a name from its module on first use (the bag readers need ``rosbags``
-    only when used).
-
-    Parameters
-    ----------
-    name : str
-        One of :data:`__all__`.
-
-    Returns
-    -------
-    object
-        The name's object.
-    """
-    mod = _WHERE.get(name)
-    if mod is None:
-        raise AttributeError(f"module 'coverage_opt.live' has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"coverage_opt.live.{mod}"), name)
-    globals()[name] = value
-    return value
+           "PoseBagWriter", "read_pose_bag", "write_cloud_bag"]
