@@ -320,3 +320,48 @@ def test_bags_of_every_storage_read_the_same_frames(tmp_path):
     # the storage file of a rosbag2 folder reads as the folder does
     db3 = next((tmp_path / "db3").glob("*.db3"))
     assert len(list(bag_frames(db3, "/points", "/tool"))) == 4
+
+
+def test_tool_from_a_tf_frame_and_other_messages():
+    from coverage_opt.live.bags import _tool_position, _typestore
+
+    ts = _typestore()
+    T = ts.types
+    vec = T["geometry_msgs/msg/Vector3"](x=0.01, y=0.02, z=0.03)
+    rot = T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+    from coverage_opt.live.bags import _header
+
+    def tf(child):
+        return T["geometry_msgs/msg/TransformStamped"](
+            header=_header(ts, 1, "world"), child_frame_id=child,
+            transform=T["geometry_msgs/msg/Transform"](translation=vec, rotation=rot))
+
+    msg = T["tf2_msgs/msg/TFMessage"](transforms=[tf("camera"), tf("psm1_tool_tip")])
+    assert np.allclose(_tool_position(msg, "tf2_msgs/msg/TFMessage", "psm1_tool_tip"),
+                       [0.01, 0.02, 0.03])
+    assert _tool_position(msg, "tf2_msgs/msg/TFMessage", "other") is None
+    with pytest.raises(InvalidParameterError, match="tool's frame"):
+        _tool_position(msg, "tf2_msgs/msg/TFMessage", None)
+    assert np.allclose(_tool_position(tf("x"), "geometry_msgs/msg/TransformStamped", None),
+                       [0.01, 0.02, 0.03])
+    with pytest.raises(InvalidParameterError, match="is not geometry_msgs"):
+        _tool_position(vec, "geometry_msgs/msg/Vector3", None)
+
+
+def test_cli_live_replays_a_folder_of_clouds(tmp_path, capsys):
+    g = np.mgrid[-60:61:10, -60:61:10].reshape(2, -1).T.astype(float)
+    clouds = tmp_path / "clouds"
+    clouds.mkdir()
+    for f in range(6):
+        z = 30 + f + 0.01 * (g ** 2).sum(axis=1)
+        np.save(clouds / f"frame{f}.npy", np.column_stack([g, z]))
+    out = tmp_path / "run.json"
+    assert main(["live", "--clouds", str(clouds), "--method", "sv", "--no-wait",
+                 "--no-goal-updates", "--frames", "1:5", "--scene-out",
+                 str(tmp_path / "s.npz"), "-o", str(out)]) == 0
+    assert "live sv: 4 frames" in capsys.readouterr().out
+    run = load_live_run(out)
+    assert run.live["normals_estimated"] == 4 and run.live["first_frame"] == 1
+    from problems.scenes import load_scene
+
+    assert load_scene(tmp_path / "s.npz").n_frames == 4

@@ -52,15 +52,15 @@ class RerunLogger:
         except ImportError:
             raise SolverUnavailableError("--rerun needs the rerun-sdk library: pip install "
                                          "'coverage-opt[rerun]'") from None
-        self.rr = rr
+        self.rr: Any = rr
         self.path = str(path)
         self.camera, self.d_m, self.eps = camera, d_m, eps
-        self.rec = rr.RecordingStream("coverage-opt-live")
+        self.rec: Any = rr.RecordingStream("coverage-opt-live")
         self.rec.save(self.path)
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
 
     def _time(self, frame: int, stamp: float) -> None:
-        rec = self.rec
+        rec: Any = self.rec  # the API moved between rerun-sdk versions
         if hasattr(rec, "set_time"):
             rec.set_time("frame", sequence=int(frame))
             rec.set_time("stamp", duration=float(stamp))
