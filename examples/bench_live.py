@@ -6,7 +6,8 @@ through :class:`coverage_opt.live.LivePlanner` for each fast method (``st``, ``s
 ``rh``, ``rl``, ``replan``) at a 30 ms deadline, the goal re-solved every second in
 the worker process, and prints per method: decision latency p50 / p95 / max, deadline
 misses, goal updates (and the longest gap between two), the largest goal age, mean
-VR and aggregate reconstructed points. Then, for ``rh`` (``--compare``): the offline
+VR and aggregate reconstructed points (``rh/2``: ``rh`` scoring every second point).
+Then, for ``rh`` and ``rh/2`` (``--compare``): the offline
 pipeline (the goal solved for the last frame, which sees the future, then
 ``coverage-opt interpolate``) and a causal run with the start-time goal (solved on
 frame 0, never re-solved). Quote the load (``uptime``) with the figures.
@@ -50,8 +51,10 @@ def main() -> None:
     ap.add_argument("--deadline-ms", type=float, default=30.0)
     ap.add_argument("--goal-every", type=float, default=1.0)
     ap.add_argument("--rate", type=float, default=33.0)
+    ap.add_argument("--compare", default="rh,rh/2",
+                    help="methods whose start-time-goal and offline runs are compared")
     ap.add_argument("--no-compare", action="store_true",
-                    help="skip the offline and start-time-goal runs of rh")
+                    help="skip the offline and start-time-goal runs")
     args = ap.parse_args()
     scene = make_scene()
     print(f"load before: {os.getloadavg()[0]:.2f} (1 min), {os.cpu_count()} cores")
@@ -72,17 +75,20 @@ def main() -> None:
         runs[m] = run
         print(_row(m, run, args.deadline_ms), f"  ({time.perf_counter() - t0:.0f} s)",
               flush=True)
-    if not args.no_compare:
-        fixed = replay(scene, method="rh", goal=GoalPolicy(every_s=None),
-                       deadline_s=args.deadline_ms / 1e3, rate=args.rate, frames=args.frames)
-        print(_row("rh start-goal", fixed, args.deadline_ms), flush=True)
+    for m in [] if args.no_compare else args.compare.split(","):
+        name, _, stride = m.partition("/")
+        opts = {"point_stride": int(stride)} if stride else {}
+        fixed = replay(scene, method=name, goal=GoalPolicy(every_s=None),
+                       deadline_s=args.deadline_ms / 1e3, rate=args.rate, frames=args.frames,
+                       **opts)
+        print(_row(f"{m} start-goal", fixed, args.deadline_ms), flush=True)
         n = fixed.n_frames
-        first = fixed.live["first_frame"]
-        if first == 0:
-            off = interpolate(scene, "rh", start=initial_poses(scene.wall), n_frames=n)
-            print(f"{'rh offline':<14} {'':>7} {'':>7} {'':>8} {'':>6} {'':>6} {'':>8} "
+        if fixed.live["first_frame"] == 0:
+            off = interpolate(scene, name, start=initial_poses(scene.wall), n_frames=n, **opts)
+            print(f"{m + ' offline':<14} {'':>7} {'':>7} {'':>8} {'':>6} {'':>6} {'':>8} "
                   f"{'':>8} {off.summary['mean_vr']:8.4f} "
-                  f"{off.summary['aggregate_reconstructed']:>10,}  (goal of frame {n - 1})")
+                  f"{off.summary['aggregate_reconstructed']:>10,}  (goal of frame {n - 1})",
+                  flush=True)
     print(f"load after: {os.getloadavg()[0]:.2f} (1 min)")
 
 

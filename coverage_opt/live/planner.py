@@ -55,6 +55,7 @@ __all__ = ["GoalPolicy", "Command", "LivePlanner", "DEFAULT_DEADLINE_S", "DEFAUL
 DEFAULT_RATE = 33.0
 DEFAULT_DEADLINE_S = 0.030
 _DEFAULT_CAMERA = CameraModel()  # frozen, so sharing it is safe
+_WORKER_START_S = 300.0  # how long the goal worker may take to start (s)
 
 
 @dataclass(frozen=True)
@@ -170,6 +171,7 @@ class _Record:
     commands: list[Command] = field(default_factory=list)
     goal_updates: list[dict[str, Any]] = field(default_factory=list)
     startup_s: float = 0.0
+    worker_start_s: float = 0.0
     normals_estimated: int = 0
     busy_frames: int = 0
     dropped_points: int = 0
@@ -303,6 +305,9 @@ class LivePlanner:
         self._last_submit: float | None = None
         self._closed = False
         self._base = 0
+        pol = self.goal_policy
+        if pol.every_s is not None or pol.initial == "start":
+            self._open_pool()
 
     # -- context manager ------------------------------------------------------------
 
@@ -366,9 +371,6 @@ class LivePlanner:
         self.live = LiveScene(self.wall, d_m, keep=KEEP_FRAMES)
         self._steps = Steps.for_scene(self.live)
         self.poses = self.wall.place(self.start, first.wall_offset)
-        pol = self.goal_policy
-        if pol.every_s is not None or pol.initial == "start":
-            self._open_pool()
         self._decider = cf.ThreadPoolExecutor(max_workers=1, thread_name_prefix="live-decide")
         self.record.startup_s = time.perf_counter() - t0
 
@@ -385,7 +387,11 @@ class LivePlanner:
             self._goal_pool = cf.ProcessPoolExecutor(max_workers=1,
                                                      mp_context=mp.get_context("spawn"),
                                                      initializer=lower_priority)
-            self._goal_pool.submit(warm_up)  # imports in the worker while frames arrive
+            # started and warmed up (its imports done) before the first frame: a live
+            # system starts its worker before the stream does
+            t0 = time.perf_counter()
+            self._goal_pool.submit(warm_up).result(timeout=_WORKER_START_S)
+            self.record.worker_start_s = time.perf_counter() - t0
         else:
             self._goal_pool = cf.ThreadPoolExecutor(max_workers=1,
                                                     thread_name_prefix="live-goal")

@@ -342,6 +342,7 @@ def _run_object(planner: LivePlanner, frames: list[LiveFrame], lags: list[float]
             "normals_estimated": int(rec.normals_estimated),
             "dropped_points": int(rec.dropped_points),
             "startup_s": float(rec.startup_s),
+            "worker_start_s": float(rec.worker_start_s),
             **info,
         },
     }
