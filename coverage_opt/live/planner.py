@@ -85,6 +85,9 @@ class GoalPolicy:
     process : bool
         Solve in a background worker process (the default); False: in a thread of
         this process (for environments that cannot start processes).
+    niceness : int
+        How much the worker process lowers its scheduling priority (``os.nice``), so
+        that the fast loop goes first on busy cores.
 
     Examples
     --------
@@ -100,12 +103,14 @@ class GoalPolicy:
     initial: str = "solve"
     warm_start: bool = True
     process: bool = True
+    niceness: int = 5
 
     def __post_init__(self) -> None:
         check_choice(self.method, "goal method", ("local", "global"))
         check_choice(self.initial, "goal initial", ("solve", "start"))
         check_number(self.every_s, "goal every_s", min=0, min_open=True, allow_none=True)
         check_int(self.max_iter, "goal max_iter", min=1)
+        check_int(self.niceness, "goal niceness", min=0, max=19)
         check_number(self.time_limit, "goal time_limit", min=0, min_open=True, allow_none=True)
         if not isinstance(self.solver, str):
             raise InvalidParameterError(f"goal solver must be a solver name, got "
@@ -386,7 +391,8 @@ class LivePlanner:
             # worker runs at a lower priority than the fast loop
             self._goal_pool = cf.ProcessPoolExecutor(max_workers=1,
                                                      mp_context=mp.get_context("spawn"),
-                                                     initializer=lower_priority)
+                                                     initializer=lower_priority,
+                                                     initargs=(self.goal_policy.niceness,))
             # started and warmed up (its imports done) before the first frame: a live
             # system starts its worker before the stream does
             t0 = time.perf_counter()
@@ -430,6 +436,7 @@ class LivePlanner:
         args, kw = self._goal_args(frame)
         out = solve_goal(*args, **kw)
         self._goal = _GoalState(out["poses"], idx, frame.stamp, out["objective"])
+        self._last_submit = frame.stamp  # the next solve is due every_s after this one
         self.record.goal_updates.append({
             "frame": idx, "solved_for": idx, "stamp": frame.stamp, "age_s": 0.0,
             "solve_s": float(time.perf_counter() - t0), "objective": out["objective"],

@@ -18,18 +18,27 @@ from coverage_opt.geometry import CameraModel, Wall
 
 __all__ = ["solve_goal", "warm_up", "lower_priority"]
 
-#: How much the worker process lowers its priority (``os.nice``): the slow loop
-#: gives way to the fast one when the cores are busy.
-WORKER_NICENESS = 10
+#: How much the worker process lowers its priority by default (``os.nice``): the
+#: slow loop gives way to the fast one when the cores are busy, without starving
+#: behind other processes (:attr:`coverage_opt.live.GoalPolicy.niceness`).
+WORKER_NICENESS = 5
 
 
-def lower_priority() -> None:
-    """Lower this process's scheduling priority by :data:`WORKER_NICENESS` (the worker
-    process's initializer; a no-op where ``os.nice`` is missing or refused)."""
+def lower_priority(niceness: int = WORKER_NICENESS) -> None:
+    """Lower this process's scheduling priority (the worker process's initializer; a
+    no-op where ``os.nice`` is missing or refused).
+
+    Parameters
+    ----------
+    niceness : int
+        How much to lower it (``os.nice``; 0: not at all).
+    """
     import os
 
+    if niceness <= 0:
+        return
     try:
-        os.nice(WORKER_NICENESS)
+        os.nice(int(niceness))
     except (AttributeError, OSError):
         pass
 
