@@ -239,7 +239,10 @@ class LivePlanner:
         The stream's nominal frame rate (Hz): it turns ``horizon_s`` into frames.
     horizon_s : float
         The horizon an interpolator is reset with, in seconds of frames (at least the
-        steps the goal needs plus a reserve).
+        steps the goal needs plus a reserve). Short, the cameras head for each new
+        goal; long, ``rh`` is free to chase the current frame's eq. 3 (on the built-in
+        scene at 33 Hz, 5 s kept the reconstructed points of the offline pipeline and
+        raised the mean VR; ``examples/bench_live.py``).
     d_m : float, optional
         The scene size D_M (mm) of the unit steps and the W score; default: the first
         frame's bounding-box diagonal.
@@ -272,7 +275,7 @@ class LivePlanner:
     def __init__(self, camera: CameraModel = _DEFAULT_CAMERA, wall: Wall | None = None,
                  start: ArrayLike | None = None, method: Any = "rh",
                  goal: GoalPolicy | None = None, deadline_s: float = DEFAULT_DEADLINE_S,
-                 rate: float = DEFAULT_RATE, horizon_s: float = 10.0,
+                 rate: float = DEFAULT_RATE, horizon_s: float = 5.0,
                  d_m: float | None = None, eps: float = 10.0, causal_mode: bool = False,
                  seed: int | None = None, normals_k: int = 16, **options: Any):
         from problems.table1 import initial_poses
