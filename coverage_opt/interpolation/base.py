@@ -226,7 +226,7 @@ def run_interpolation(interpolator: Interpolator | str, scene: Scene, start: Arr
     >>> scene = make_scene(frames=10, points=200)
     >>> run = run_interpolation(make_interpolator("st"), scene, initial_poses(), goal_poses())
     >>> run["schema"], run["n_frames"], len(run["vr"]), sorted(run["summary"])[:3]
-    ('coverage-opt/run@1', 10, 10, ['aggregate_reconstructed', 'final_pose_error', 'goal_frame'])
+    ('coverage-opt/run@1', 10, 10, ['aggregate_reconstructed', 'causal', 'final_pose_error'])
     >>> run_interpolation("st", scene, initial_poses(), goal_poses())["vr"] == run["vr"]
     True
     """
