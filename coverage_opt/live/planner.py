@@ -11,8 +11,9 @@ its causal mode (``GraphPlanner(causal=True)``) taken instead when asked.
 
 **Two rates.** The fast loop is :meth:`LivePlanner.step`: the interpolator chooses
 the frame's action, in a decision thread, and the planner waits for it until the
-deadline (``deadline_s`` after :meth:`~LivePlanner.step` was called, normal
-estimation included). A decision that is not ready by then is replaced by the safe
+deadline (``deadline_s`` after :meth:`~LivePlanner.step` was called, or after the
+normal estimate of a frame that came without normals: that is perception, timed
+apart as ``prep_s``). A decision that is not ready by then is replaced by the safe
 action, stay, and counted as a deadline miss; the late decision is dropped when it
 comes, and while it runs the next frames stay too (counted), so no frame ever
 waits for it. The slow loop re-solves the goal poses
@@ -137,12 +138,16 @@ class Command:
     refused : bool
         The interpolator's action was illegal and was replaced by stay.
     latency_s : float
-        Seconds from the call of :meth:`~LivePlanner.step` to the command.
+        Seconds from the frame being ready (the call of :meth:`~LivePlanner.step`, or
+        the end of the normal estimate of a frame without normals) to the command:
+        what the deadline bounds.
     goal_age_s : float or None
         The frame's stamp less the stamp of the frame its goal was solved for (None
         while no goal has been solved).
     goal_changed : bool
         A new goal was handed over on this frame.
+    prep_s : float
+        Seconds spent estimating the frame's normals (0 when it had them).
     """
 
     frame: int
@@ -154,6 +159,7 @@ class Command:
     latency_s: float
     goal_age_s: float | None
     goal_changed: bool
+    prep_s: float = 0.0
 
     @property
     def camera(self) -> int | None:
@@ -234,7 +240,8 @@ class LivePlanner:
     goal : GoalPolicy, optional
         The slow loop (default ``GoalPolicy()``: local goal with hybrid every second).
     deadline_s : float
-        The hard deadline of each decision (s), from the call of :meth:`step`.
+        The hard deadline of each decision (s), from the call of :meth:`step` (after
+        the normal estimate of a frame without normals).
     rate : float
         The stream's nominal frame rate (Hz): it turns ``horizon_s`` into frames.
     horizon_s : float
@@ -573,10 +580,16 @@ class LivePlanner:
         if cmds and not frame.stamp > cmds[-1].stamp:
             raise InvalidParameterError(f"frame stamps must increase: {frame.stamp} after "
                                         f"{cmds[-1].stamp}")
+        prep = 0.0
         if frame.normals is None:
+            # perception, not decision: a reconstruction usually gives normals; the
+            # estimate's time is recorded (prep_s) and the deadline starts after it
             frame.normals = estimate_normals(frame.points, k=min(self.normals_k,
                                                                  frame.n_points))
             self.record.normals_estimated += 1
+            t_ready = time.perf_counter()
+            prep = t_ready - t_in
+            t_in, deadline_at = t_ready, t_ready + self.deadline_s
         self.record.dropped_points += int(frame.dropped)
         changed = False
         if self.live is None:  # the first frame: start-up, not under the deadline
@@ -608,6 +621,6 @@ class LivePlanner:
         g = self._goal
         age = None if g.stamp is None else float(frame.stamp - g.stamp)
         cmd = Command(idx, frame.stamp, int(action), new.copy(), bool(late), refused,
-                      time.perf_counter() - t_in, age, changed)
+                      time.perf_counter() - t_in, age, changed, prep)
         cmds.append(cmd)
         return cmd

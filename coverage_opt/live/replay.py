@@ -335,6 +335,7 @@ def _run_object(planner: LivePlanner, frames: list[LiveFrame], lags: list[float]
             "late": [bool(c.late) for c in cmds],
             "refused": [bool(c.refused) for c in cmds],
             "goal_age_s": ages,
+            "prep_s": [float(c.prep_s) for c in cmds],
             "lag_s": [float(v) for v in lags],
             "deadline_misses": int(planner.deadline_misses),
             "busy_frames": int(rec.busy_frames),
