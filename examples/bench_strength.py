@@ -225,8 +225,8 @@ def section_goal(args):
 
     scene = make_scene()
     rows, poses = [], []
-    for label in ("idle", "two busy cores beside it"):
-        procs = _burn() if label != "idle" else []
+    for label in ("as the machine is", "two more busy processes beside it"):
+        procs = _burn() if label != "as the machine is" else []
         try:
             t = time.perf_counter()
             res = find_global_goal(scene, 561, seed=0)
