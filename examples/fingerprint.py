@@ -4,8 +4,9 @@ Writes one JSON line per result: the selection, objective, status and bound of e
 solver on the benchmark frames (built-in scene, seed 0, Table 1 initial poses), the
 local goal of the last frame, and the per-frame VR and summary of the classical
 interpolators over the first 80 frames. Timings are left out, so two fingerprints of
-the same code are identical on any machine and under any load. The global goal is
-left out too: its exact stage stops on the clock.
+the same code are identical on any machine and under any load. ``--global-goal`` adds
+the global goal of frame 561 at its defaults (about 20 s; its stages stop on counted
+work since the release after 0.1.0, so it too is the same under any load).
 
 Usage:
 
@@ -34,7 +35,7 @@ def _round(x, digits=9):
     return None if x is None else round(float(x), digits)
 
 
-def fingerprint(frames, solvers, methods):
+def fingerprint(frames, solvers, methods, global_goal=False):
     from coverage_opt.goal import find_goal_poses
     from coverage_opt.interpolation import make_interpolator, run_interpolation
     from problems import build_instance, goal_poses, initial_poses, make_scene
@@ -62,6 +63,14 @@ def fingerprint(frames, solvers, methods):
         summary = {k: v for k, v in run["summary"].items() if not k.endswith("_time_s")}
         yield {"method": m, "vr": np.round(run["vr"], 9).tolist(),
                "summary": json.loads(json.dumps(summary, default=str))}
+    if global_goal:
+        from coverage_opt.goal.global_goal import find_global_goal
+
+        res = find_global_goal(scene, 561, seed=0)
+        yield {"global_goal_frame": 561, "poses": np.round(res.poses, 9).tolist(),
+               "obj": _round(res.objective_goal),
+               "kept": [{k: _round(v) if isinstance(v, float) else v for k, v in row.items()}
+                        for row in res.search["kept"]]}
 
 
 def compare(path_a, path_b) -> int:
@@ -81,6 +90,8 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", default="0:562:20", help="A:B:STEP (default 0:562:20)")
     ap.add_argument("--quick", action="store_true", help="frames 0:562:140, fast solvers")
     ap.add_argument("--compare", nargs=2, metavar=("A", "B"), help="compare two files")
+    ap.add_argument("--global-goal", action="store_true",
+                    help="add the global goal of frame 561 (about 20 s)")
     args = ap.parse_args(argv)
     if args.compare:
         return compare(*args.compare)
@@ -88,7 +99,7 @@ def main(argv=None) -> int:
     solvers = ["exhaustive", "bnb", "greedy", "hybrid"] if args.quick else SOLVERS
     out = open(args.output, "w") if args.output else sys.stdout
     n = 0
-    for record in fingerprint(list(range(a, b, step)), solvers, METHODS):
+    for record in fingerprint(list(range(a, b, step)), solvers, METHODS, args.global_goal):
         out.write(json.dumps(record, sort_keys=True) + "\n")
         n += 1
     if args.output:
