@@ -18,6 +18,7 @@ __all__ = [
     "UnknownNameError",
     "ProblemTooLargeError",
     "UnsupportedInstanceError",
+    "InvalidEnvironmentError",
 ]
 
 
@@ -73,3 +74,22 @@ class ProblemTooLargeError(CoverageOptError, ValueError):
 
 class UnsupportedInstanceError(CoverageOptError, ValueError):
     """The instance uses a feature (pairwise conflicts, say) that the solver does not handle."""
+
+
+class InvalidEnvironmentError(CoverageOptError, ValueError):
+    """An environment variable of coverage-opt holds a value that does not parse.
+
+    The message names the variable.
+
+    Parameters
+    ----------
+    name : str
+        The variable; kept as ``self.name``.
+    problem : str
+        What is wrong with its value; kept as ``self.problem``.
+    """
+
+    def __init__(self, name: str, problem: str) -> None:
+        self.name = name
+        self.problem = problem
+        super().__init__(f"environment variable {name}: {problem}")

@@ -24,6 +24,8 @@ pipes are read in blocks up to the same limit.
 from __future__ import annotations
 
 import contextlib
+import errno
+import hashlib
 import os
 import stat
 import tempfile
@@ -31,13 +33,16 @@ from collections.abc import Callable, Collection, Iterable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from coverage_opt.environment import MAX_MIB, env_number
 from coverage_opt.errors import InvalidFileError
+from coverage_opt.interrupts import deferred_signals
 
 if TYPE_CHECKING:
     import numpy as np
 
 __all__ = ["atomic_path", "atomic_write", "read_bytes", "check_output", "read_limit",
-           "MAX_READ_BYTES", "output_target", "load_npz", "require_folder"]
+           "MAX_READ_BYTES", "output_target", "load_npz", "require_folder", "temp_prefix",
+           "sibling_temp", "write_error", "remove_quietly", "NAME_MAX"]
 
 #: Default size limit of a file read by coverage-opt (bytes): 2 GiB.
 MAX_READ_BYTES = 2 << 30
@@ -47,27 +52,28 @@ _BLOCK = 1 << 20
 def read_limit() -> int:
     """The read limit in bytes: ``COVERAGE_OPT_MAX_READ_MB`` (MiB) or the default.
 
-    A value of the environment variable that is not a positive number is ignored.
+    The variable is parsed strictly (:func:`coverage_opt.environment.env_number`):
+    ``inf``, ``nan``, a negative or zero value is refused with a message naming it.
 
     Returns
     -------
     int
         The most bytes a read of coverage-opt takes from one file.
 
+    Raises
+    ------
+    InvalidEnvironmentError
+        When ``COVERAGE_OPT_MAX_READ_MB`` is set to something else than a number > 0.
+
     Examples
     --------
     >>> read_limit() > 0
     True
     """
-    text = os.environ.get("COVERAGE_OPT_MAX_READ_MB")
-    if text:
-        try:
-            mb = float(text)
-        except ValueError:
-            mb = -1.0
-        if mb > 0:
-            return int(mb * (1 << 20))
-    return MAX_READ_BYTES
+    mb = env_number("COVERAGE_OPT_MAX_READ_MB", maximum=MAX_MIB)
+    if mb is None:
+        return MAX_READ_BYTES
+    return max(1, int(mb * (1 << 20)))
 
 
 def size_text(n: float) -> str:
@@ -179,6 +185,11 @@ def read_bytes(path: str | os.PathLike[str], *, limit: int | None = None,
                 data = b"".join(parts)
         except OSError as exc:
             raise InvalidFileError(path, f"cannot be read ({exc.strerror or exc})") from None
+        except MemoryError:
+            raise InvalidFileError(path, f"too large to read into this machine's memory "
+                                         f"({_mib(st.st_size) if is_reg else 'a stream'}; "
+                                         "lower COVERAGE_OPT_MAX_READ_MB to refuse such "
+                                         "files up front)") from None
     if len(data) > limit:
         raise InvalidFileError(path, f"is larger than the read limit of {_mib(limit)} (set "
                                      "COVERAGE_OPT_MAX_READ_MB to raise it)")
@@ -300,14 +311,149 @@ def check_output(path: str | os.PathLike[str],
     return target
 
 
+#: Longest file name (bytes) when the file system does not say (POSIX NAME_MAX).
+NAME_MAX = 255
+#: errno values of a write that failed for lack of room, quota or a read-only disk.
+_WRITE_ERRNOS = frozenset(getattr(errno, n) for n in ("ENOSPC", "EDQUOT", "EFBIG", "EROFS",
+                                                      "EIO") if hasattr(errno, n))
+
+
+def _name_max(folder: Path) -> int:
+    try:
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (OSError, ValueError, AttributeError):
+        return NAME_MAX
+
+
+def temp_prefix(target: str | os.PathLike[str], suffix: str = ".tmp") -> str:
+    """The start of a temporary file's name beside ``target``, within the name limit.
+
+    ``.NAME.`` when ``.NAME.`` + 8 random characters + ``suffix`` fits the file
+    system's limit on a name (NAME_MAX, 255 bytes); else the name is cut and a hash of
+    the whole name keeps temporaries of different targets apart, so that a legal
+    255-byte output name can be written.
+
+    Parameters
+    ----------
+    target : str or Path
+        The file to be written.
+    suffix : str
+        The ending the temporary file will have.
+
+    Returns
+    -------
+    str
+        The prefix for :func:`tempfile.mkstemp`.
+
+    Examples
+    --------
+    >>> temp_prefix("out.json")
+    '.out.json.'
+    >>> len(temp_prefix("x" * 255).encode()) + 8 + len(".tmp") <= 255
+    True
+    """
+    target = Path(target)
+    name = target.name
+    limit = _name_max(target.parent if str(target.parent) else Path("."))
+    room = limit - 8 - len(os.fsencode(suffix))
+    prefix = f".{name}."
+    if len(os.fsencode(prefix)) <= room:
+        return prefix
+    tag = hashlib.sha1(os.fsencode(name)).hexdigest()[:12]
+    keep = os.fsencode(name)[: max(0, room - len(tag) - 3)].decode("utf-8", "ignore")
+    return f".{keep}~{tag}."
+
+
+def sibling_temp(target: str | os.PathLike[str], suffix: str = ".tmp",
+                 folder: str | os.PathLike[str] | None = None) -> tuple[int, str]:
+    """Create a temporary file beside ``target`` (:func:`temp_prefix`); its fd and path.
+
+    Parameters
+    ----------
+    target : str or Path
+        The file the temporary belongs to (named in a failure).
+    suffix : str
+        The ending of the temporary's name.
+    folder : str or Path, optional
+        Where to create it (default: the folder of ``target``).
+
+    Returns
+    -------
+    fd : int
+        The open file descriptor (the caller closes it).
+    path : str
+        The temporary file.
+
+    Raises
+    ------
+    InvalidFileError
+        When it cannot be created (a read-only or full folder), naming ``target``.
+    """
+    t = Path(target)
+    where = Path(folder) if folder is not None else (t.parent if str(t.parent) else Path("."))
+    try:
+        return tempfile.mkstemp(prefix=temp_prefix(t, suffix), suffix=suffix, dir=where)
+    except OSError as exc:
+        raise write_error(target, exc) from None
+
+
+def write_error(path: str | os.PathLike[str], exc: OSError) -> InvalidFileError:
+    """The one-line error of a write to ``path`` that failed with ``exc``.
+
+    Parameters
+    ----------
+    path : str or Path
+        The output the user named (not the temporary file).
+    exc : OSError
+        What the write raised (``ENOSPC``: the disk is full).
+
+    Returns
+    -------
+    InvalidFileError
+        ``PATH: cannot be written (No space left on device: the file system is full)``.
+
+    Examples
+    --------
+    >>> print(write_error("rows.jsonl", OSError(errno.ENOSPC, "No space left on device")))
+    rows.jsonl: cannot be written (No space left on device: the file system is full)
+    """
+    why = exc.strerror or str(exc) or type(exc).__name__
+    if exc.errno == errno.ENOSPC:
+        why += ": the file system is full"
+    elif exc.errno == getattr(errno, "EDQUOT", None):
+        why += ": the disk quota is used up"
+    elif exc.errno == errno.ENAMETOOLONG:
+        why += ": the name is longer than the file system allows"
+    return InvalidFileError(path, f"cannot be written ({why})")
+
+
+def remove_quietly(*paths: str | os.PathLike[str] | None) -> None:
+    """Remove files, ignoring those already gone; signals wait until it is done.
+
+    Parameters
+    ----------
+    *paths : str or Path or None
+        The files (None entries are skipped).
+    """
+    with deferred_signals():
+        for p in paths:
+            if p is None:
+                continue
+            with contextlib.suppress(OSError):
+                os.unlink(p)
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str], suffix: str = ".tmp") -> Iterator[str]:
     """Yield a temporary path beside ``path``; on success rename it over ``path``.
 
     For writers that need a file name rather than a handle (e.g. HiGHS's
-    ``writeModel``, which picks the format from ``suffix``). On any error the
-    temporary file is removed and ``path`` is left as it was. A symlink is followed
-    (its target is replaced); a folder, device, pipe or socket is refused.
+    ``writeModel``, which picks the format from ``suffix``). On any error, and on
+    an interrupt (SIGINT, or SIGTERM under :func:`coverage_opt.interrupts.signal_handlers`),
+    the temporary file is removed and ``path`` is left as it was. A symlink is
+    followed (its target is replaced); a folder, device, pipe or socket is refused.
+    A write that fails for lack of room (``ENOSPC``), quota or a read-only disk is an
+    :class:`InvalidFileError` naming ``path``.
 
     Parameters
     ----------
@@ -322,29 +468,28 @@ def atomic_path(path: str | os.PathLike[str], suffix: str = ".tmp") -> Iterator[
         The temporary file to write to, in the folder of the target.
     """
     target = output_target(path)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=suffix,
-                                   dir=target.parent if str(target.parent) else ".")
-    except OSError as exc:
-        raise InvalidFileError(path, f"cannot be written ({exc.strerror or exc})") from None
+    fd, tmp = sibling_temp(target, suffix)
     os.close(fd)
     try:
-        yield tmp
+        try:
+            yield tmp
+        except OSError as exc:
+            if exc.errno in _WRITE_ERRNOS or exc.filename in (None, tmp):
+                raise write_error(path, exc) from None
+            raise
         # mkstemp creates 0600; give the file the permissions open() would have
         umask = os.umask(0)
         os.umask(umask)
         os.chmod(tmp, 0o666 & ~umask)
         try:
-            os.replace(tmp, target)
+            with deferred_signals():  # renamed, or not: never half-way
+                os.replace(tmp, target)
         except IsADirectoryError:  # became a folder meanwhile
             raise InvalidFileError(path, "is a folder; give a file name") from None
         except OSError as exc:
-            raise InvalidFileError(path, f"cannot be written ({exc.strerror or exc})") from None
+            raise write_error(path, exc) from None
     except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
+        remove_quietly(tmp)
         raise
 
 
@@ -366,7 +511,7 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[Any], object], *
             with open(tmp, "wb" if binary else "w") as fh:
                 write(fh)
         except OSError as exc:  # disk full, quota: name the output, not the temp file
-            raise InvalidFileError(path, f"cannot be written ({exc.strerror or exc})") from None
+            raise write_error(path, exc) from None
 
 
 def load_npz(path: str | os.PathLike[str], keys: Collection[str], *,
@@ -422,6 +567,9 @@ def load_npz(path: str | os.PathLike[str], keys: Collection[str], *,
     try:
         with np.load(path, allow_pickle=False) as z:
             return {k: np.array(z[k]) for k in list(keys) + [k for k in optional if k in names]}
+    except MemoryError:
+        raise InvalidFileError(path, f"too large to load into this machine's memory ("
+                                     f"{size_text(total)} uncompressed)") from None
     except Exception as exc:  # noqa: BLE001 - zip, pickle refusal, short reads: one line
         raise InvalidFileError(path, f"not a readable .npz ({type(exc).__name__}: "
                                      f"{str(exc).splitlines()[0] if str(exc) else 'corrupt'})"

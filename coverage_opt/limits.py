@@ -13,10 +13,11 @@ import resource
 from collections.abc import Collection, Iterable
 from typing import Any
 
+from coverage_opt.environment import MAX_MIB, env_number
 from coverage_opt.errors import InvalidFileError, ProblemTooLargeError
 
 __all__ = ["MAX_DEPTH", "check_depth", "available_memory", "check_dense_memory",
-           "DENSE_COPIES"]
+           "DENSE_COPIES", "memory_override"]
 
 #: Deepest nesting of lists and objects a reader accepts.
 MAX_DEPTH = 64
@@ -116,6 +117,24 @@ def _rlimit_available() -> int | None:
     return max(0, soft - used)
 
 
+def memory_override() -> int | None:
+    """The bytes ``COVERAGE_OPT_MEMORY_MB`` sets, or None when it is not set.
+
+    Returns
+    -------
+    int or None
+        The memory, in bytes, the builders plan with instead of the machine's.
+
+    Raises
+    ------
+    InvalidEnvironmentError
+        When the variable holds something else than a number of MiB > 0 (``inf``,
+        ``nan``, a negative value), naming it.
+    """
+    mb = env_number("COVERAGE_OPT_MEMORY_MB", maximum=MAX_MIB)
+    return None if mb is None else max(1, int(mb * (1 << 20)))
+
+
 def available_memory() -> int | None:
     """Bytes this process can still allocate (the least of free memory, the cgroup's
     limit and ``ulimit -v``), or None when unknown. ``COVERAGE_OPT_MEMORY_MB``
@@ -132,12 +151,9 @@ def available_memory() -> int | None:
     >>> m is None or m >= 0
     True
     """
-    text = os.environ.get("COVERAGE_OPT_MEMORY_MB")
-    if text:
-        try:
-            return int(float(text) * (1 << 20))
-        except ValueError:
-            pass
+    mb = memory_override()
+    if mb is not None:
+        return mb
     vals = [v for v in (_meminfo_available(), _cgroup_available(), _rlimit_available())
             if v is not None]
     return min(vals) if vals else None
@@ -186,7 +202,7 @@ def check_dense_memory(n_c: int, n_k: int, n_p: int, *, what: str = "instance",
     """
     cells = int(n_c) * int(n_k) * int(n_p)
     need = 8 * cells * int(copies)
-    if need <= SMALL_BUILD_BYTES and not os.environ.get("COVERAGE_OPT_MEMORY_MB"):
+    if need <= SMALL_BUILD_BYTES and memory_override() is None:
         return need  # reading the limits costs more than such a build risks
     avail = available_memory()
     if avail is not None and need > fraction * avail:

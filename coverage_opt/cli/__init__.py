@@ -124,7 +124,12 @@ def main(argv=None) -> int:
     """Entry point of ``coverage-opt``; returns the exit status.
 
     0 success, 1 an error the input or the environment caused (one line on stderr
-    naming the file), 2 a usage error, 3 an internal fault (a bug), 130 interrupted.
+    naming the file, flag or variable), 2 a usage error, 3 an internal fault (a bug),
+    130 interrupted (SIGINT), 143 terminated (SIGTERM; 129 SIGHUP). The environment
+    variables are checked first (:func:`coverage_opt.environment.check_environment`);
+    the signals are turned into exceptions for the whole run
+    (:func:`coverage_opt.interrupts.signal_handlers`), so an interrupted command
+    leaves its earlier output as it was and no temporary file behind.
 
     Parameters
     ----------
@@ -136,26 +141,38 @@ def main(argv=None) -> int:
     int
         The exit status.
     """
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        check_outputs(args)
-        rc = args.func(args)
-    except CoverageOptError as exc:
-        print(f"coverage-opt: error: {_text(exc)}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("coverage-opt: interrupted", file=sys.stderr)
-        return 130
-    except (MemoryError, OSError) as exc:
-        print(f"coverage-opt: error: {_text(exc)}", file=sys.stderr)
-        return 1
-    except Exception as exc:  # noqa: BLE001 - last line of defence: never a traceback
-        if os.environ.get("COVERAGE_OPT_DEBUG"):
-            raise
-        print(f"coverage-opt: internal error: {type(exc).__name__}: {_text(exc)} "
-              "(set COVERAGE_OPT_DEBUG=1 for a traceback)", file=sys.stderr)
-        return 3
+    from coverage_opt.environment import check_environment, env_flag
+    from coverage_opt.interrupts import deferred_signals, exit_status, signal_handlers, signal_name
+
+    with signal_handlers():
+        try:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            check_environment()
+            check_outputs(args)
+            rc = args.func(args)
+        except CoverageOptError as exc:
+            print(f"coverage-opt: error: {_text(exc)}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt as exc:  # SIGINT, and SIGTERM / SIGHUP (Terminated)
+            with deferred_signals():
+                print(f"coverage-opt: {signal_name(exc)}",
+                      file=sys.stderr)
+                sys.stderr.flush()
+            return exit_status(exc)
+        except (MemoryError, OSError) as exc:
+            print(f"coverage-opt: error: {_text(exc)}", file=sys.stderr)
+            return 1
+        except Exception as exc:  # noqa: BLE001 - last line of defence: never a traceback
+            try:
+                debug = env_flag("COVERAGE_OPT_DEBUG")
+            except CoverageOptError:
+                debug = False
+            if debug:
+                raise
+            print(f"coverage-opt: internal error: {type(exc).__name__}: {_text(exc)} "
+                  "(set COVERAGE_OPT_DEBUG=1 for a traceback)", file=sys.stderr)
+            return 3
     return int(rc or 0)
 
 

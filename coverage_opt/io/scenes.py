@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 import zipfile
 from collections.abc import Callable, Iterable
 from pathlib import Path
@@ -17,7 +16,14 @@ from typing import IO, Any
 import numpy as np
 
 from coverage_opt.errors import InvalidFileError
-from coverage_opt.files import atomic_path, atomic_write, load_npz
+from coverage_opt.files import (
+    atomic_path,
+    atomic_write,
+    load_npz,
+    remove_quietly,
+    sibling_temp,
+    write_error,
+)
 from coverage_opt.geometry import Wall
 from coverage_opt.io.strict_json import loads_strict
 from coverage_opt.validation import is_number
@@ -146,8 +152,7 @@ def stream_scene_npz(path: str | os.PathLike[str], shape: tuple[int, int], frame
     hi = np.full(3, -np.inf)
     full = (int(shape[0]), int(shape[1]), 3)
     with atomic_path(output, suffix=".npz") as tmp:
-        fd, tmp_normals = tempfile.mkstemp(prefix=f".{output.name}.", suffix=".normals",
-                                           dir=Path(tmp).parent)
+        fd, tmp_normals = sibling_temp(output, ".normals", folder=Path(tmp).parent)
         try:
             with zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as zf, \
                     os.fdopen(fd, "wb") as nfh:
@@ -171,8 +176,12 @@ def stream_scene_npz(path: str | os.PathLike[str], shape: tuple[int, int], frame
                             fh, np.ascontiguousarray(arrays[name], dtype="<f8"))
                 with zf.open("header.npy", "w") as fh:
                     np.lib.format.write_array(fh, np.array(json.dumps(header)))
+        except OSError as exc:  # disk full while streaming: name the output
+            if exc.filename not in (None, tmp, tmp_normals):
+                raise
+            raise write_error(path, exc) from None
         finally:
-            os.unlink(tmp_normals)
+            remove_quietly(tmp_normals)
     return output
 
 

@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import tempfile
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -41,6 +40,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike
 
+from coverage_opt.environment import env_folder
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.validation import check_choice
 
@@ -135,8 +135,8 @@ def default_cache_dir() -> Path:
     Path
         ``$COVERAGE_OPT_CACHE``, else ``<tmp>/coverage-opt-scenarios``.
     """
-    return Path(os.environ.get("COVERAGE_OPT_CACHE")
-                or Path(tempfile.gettempdir()) / "coverage-opt-scenarios")
+    return env_folder("COVERAGE_OPT_CACHE") or Path(tempfile.gettempdir()) / \
+        "coverage-opt-scenarios"
 
 
 def sample_start(rng: np.random.Generator, scene: Scene, n_cameras: int = 6, *,

@@ -6,6 +6,7 @@ import importlib.util
 import logging
 import os
 
+from coverage_opt.environment import MAX_SECONDS, env_number
 from coverage_opt.errors import CoverageOptError
 from coverage_opt.sweep.worker import THREAD_VARS, error_text
 from coverage_opt.validation import check_int
@@ -50,10 +51,8 @@ def connect(address):
         from distributed import Client
     except ImportError as exc:  # pragma: no cover - dask is a declared extra
         raise CoverageOptError(f"scheduler=... needs dask.distributed ({exc})") from None
-    try:
-        timeout = float(os.environ.get("COVERAGE_OPT_CONNECT_TIMEOUT", str(CONNECT_TIMEOUT_S)))
-    except ValueError:
-        timeout = CONNECT_TIMEOUT_S
+    timeout = env_number("COVERAGE_OPT_CONNECT_TIMEOUT", maximum=MAX_SECONDS) \
+        or CONNECT_TIMEOUT_S
     try:
         return Client(str(address), set_as_default=False, timeout=f"{timeout}s")
     except (OSError, TimeoutError, ValueError) as exc:

@@ -1,0 +1,221 @@
+"""One signal handler for every command: SIGINT and SIGTERM end the work cleanly.
+
+Python turns SIGINT into :class:`KeyboardInterrupt`, but SIGTERM (and SIGHUP) end
+the process at once, without running a single ``finally``: temporary files stay,
+worker processes are orphaned. :func:`signal_handlers` makes every one of them an
+exception raised in the main thread (:class:`Terminated`, a kind of
+:class:`KeyboardInterrupt`), so the cleanup of the atomic writers
+(:mod:`coverage_opt.files`), of the sweep's cluster and of the solvers runs the same
+way for all of them; the command line then exits with ``128 + signal`` (130 for
+SIGINT, 143 for SIGTERM, 129 for SIGHUP).
+
+The first signal raises; a second one while the work unwinds is noted and ignored,
+so that it cannot cut the cleanup short; a third ends the process at once (the
+default action), for a cleanup that hangs.
+
+Back-ends that run long in native code (the CP-SAT search) do not return to Python
+until they stop; :func:`call_interruptibly` runs them in a thread, and on a signal
+asks them to stop and raises.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import threading
+from collections.abc import Callable, Iterator
+from typing import Any, TypeVar
+
+__all__ = ["Terminated", "signal_handlers", "exit_status", "call_interruptibly",
+           "HANDLED_SIGNALS", "deferred_signals"]
+
+T = TypeVar("T")
+
+#: The signals :func:`signal_handlers` turns into exceptions.
+HANDLED_SIGNALS = tuple(s for s in (getattr(signal, "SIGINT", None),
+                                    getattr(signal, "SIGTERM", None),
+                                    getattr(signal, "SIGHUP", None)) if s is not None)
+#: A third signal while unwinding ends the process at once.
+_FORCE_AFTER = 3
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread when the process receives SIGTERM or SIGHUP.
+
+    A :class:`KeyboardInterrupt`, so every cleanup written for Ctrl-C runs for it too.
+
+    Parameters
+    ----------
+    signum : int
+        The signal received; kept as ``self.signum``.
+    """
+
+    def __init__(self, signum: int) -> None:
+        self.signum = int(signum)
+        super().__init__(f"terminated by {signal.Signals(signum).name}")
+
+
+_state: dict[str, Any] = {"count": 0, "first": None}
+
+
+def _handler(signum: int, frame: object) -> None:
+    _state["count"] += 1
+    if _state["first"] is None:
+        _state["first"] = signum
+    if _state["count"] == 1:
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise Terminated(signum)
+    if _state["count"] >= _FORCE_AFTER:  # the cleanup hangs: the default action now
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+
+
+def exit_status(exc: BaseException) -> int:
+    """The exit status of a command ended by ``exc``: ``128 + signal``.
+
+    Parameters
+    ----------
+    exc : BaseException
+        A :class:`KeyboardInterrupt` (SIGINT, 130) or a :class:`Terminated` (its
+        signal's number plus 128: 143 for SIGTERM).
+
+    Returns
+    -------
+    int
+        130, 143, 129, ...
+
+    Examples
+    --------
+    >>> exit_status(KeyboardInterrupt()), exit_status(Terminated(signal.SIGTERM))
+    (130, 143)
+    """
+    if isinstance(exc, Terminated):
+        return 128 + exc.signum
+    return 128 + int(signal.SIGINT)
+
+
+def signal_name(exc: BaseException) -> str:
+    """How the one-line message says what ended the command.
+
+    Parameters
+    ----------
+    exc : BaseException
+        As in :func:`exit_status`.
+
+    Returns
+    -------
+    str
+        ``"interrupted (SIGINT)"`` or ``"terminated (SIGTERM)"``.
+    """
+    if isinstance(exc, Terminated):
+        return f"terminated ({signal.Signals(exc.signum).name})"
+    return "interrupted (SIGINT)"
+
+
+@contextlib.contextmanager
+def signal_handlers() -> Iterator[None]:
+    """Turn SIGINT, SIGTERM and SIGHUP into exceptions inside the block.
+
+    Outside the main thread (where Python cannot set handlers) the block runs
+    unchanged. The handlers in place before are put back after it.
+
+    Yields
+    ------
+    None
+        The block runs with the handlers of this module.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {}
+    _state.update(count=0, first=None)
+    for s in HANDLED_SIGNALS:
+        try:
+            old[s] = signal.signal(s, _handler)
+        except (OSError, ValueError):  # pragma: no cover - an exotic platform
+            pass
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            with contextlib.suppress(OSError, ValueError, TypeError):
+                signal.signal(s, h)
+
+
+@contextlib.contextmanager
+def deferred_signals() -> Iterator[None]:
+    """Hold the handled signals back while the block runs (cleanup that must finish).
+
+    A signal that arrives meanwhile is delivered, and raises, right after the block.
+
+    Yields
+    ------
+    None
+        The block runs with the signals blocked (where the platform can block them).
+    """
+    mask = getattr(signal, "pthread_sigmask", None)
+    if mask is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = mask(signal.SIG_BLOCK, HANDLED_SIGNALS)
+    try:
+        yield
+    finally:
+        mask(signal.SIG_SETMASK, old)
+
+
+def call_interruptibly(fn: Callable[[], T], stop: Callable[[], object]) -> T:
+    """``fn()`` run in a thread so that a signal can stop it: then ``stop()`` and raise.
+
+    For native back-ends that hold the main thread for the whole search; ``stop``
+    must be safe to call from another thread (CP-SAT's ``StopSearch``).
+
+    Parameters
+    ----------
+    fn : callable
+        The work, without arguments.
+    stop : callable
+        Asks ``fn`` to return soon.
+
+    Returns
+    -------
+    object
+        What ``fn`` returns.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        When a signal arrived meanwhile (after ``fn`` returned); or what ``fn`` raises.
+
+    Examples
+    --------
+    >>> call_interruptibly(lambda: 2 + 3, lambda: None)
+    5
+    """
+    if threading.current_thread() is not threading.main_thread():
+        return fn()
+    box: dict[str, Any] = {}
+
+    def run() -> None:
+        """Call ``fn`` and keep its result or its exception."""
+        try:
+            box["value"] = fn()
+        except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+            box["error"] = exc
+
+    t = threading.Thread(target=run, name="coverage-opt-solve", daemon=True)
+    t.start()
+    try:
+        while t.is_alive():
+            t.join(0.25)
+    except BaseException:
+        stop()
+        while t.is_alive():
+            with contextlib.suppress(BaseException):
+                t.join()
+        raise
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
