@@ -14,7 +14,7 @@ import math
 import os
 import sys
 
-from coverage_opt.sweep.cluster import connect, local_cluster
+from coverage_opt.sweep.cluster import connect, local_cluster, quiet_shutdown
 from coverage_opt.sweep.context import failed_row
 from coverage_opt.sweep.worker import error_text, run_chunk
 from problems.scenes import Scene
@@ -218,6 +218,9 @@ def execute(todo, scene_ref, ctx, workers, scheduler, chunk_size, retries, recor
         n_workers = max(1, len(client.nthreads()) or (workers or 1))
         run_dask(client, todo, scene_ref, ctx,
                  chunk_size or auto_chunk_size(len(todo), n_workers), retries, record)
+    except KeyboardInterrupt:  # SIGINT or SIGTERM: close the cluster without its logs
+        quiet_shutdown()
+        raise
     finally:
         if own and client is not None:
             client.close()

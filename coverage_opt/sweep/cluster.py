@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import logging
 import os
 
 from coverage_opt.environment import MAX_SECONDS, env_number
 from coverage_opt.errors import CoverageOptError
+from coverage_opt.interrupts import deferred_signals
 from coverage_opt.sweep.worker import THREAD_VARS, error_text
 from coverage_opt.validation import check_int
 
-__all__ = ["WORKER_ENV", "local_cluster", "connect", "CONNECT_TIMEOUT_S"]
+__all__ = ["WORKER_ENV", "local_cluster", "connect", "CONNECT_TIMEOUT_S", "quiet_shutdown"]
 
 #: Environment of the worker processes that :func:`local_cluster` starts.
 WORKER_ENV = {
@@ -102,10 +104,65 @@ def local_cluster(n_workers: int, **kwargs):
         # solvers would otherwise get (it feeds a dashboard a sweep does not show).
         with dask.config.set({"distributed.nanny.pre-spawn-environ": env,
                               "distributed.worker.profile.enabled": False}):
-            return LocalCluster(n_workers=n_workers, **opts)
+            before = _clusters()
+            try:
+                return LocalCluster(n_workers=n_workers, **opts)
+            except BaseException:  # Ctrl-C, SIGTERM or a failure half-way through the start
+                _abandon(_clusters() - before)
+                raise
     finally:
         for k, v in saved.items():
             if v is None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
+
+
+def _clusters() -> set:
+    """The clusters of this process that distributed will close at exit."""
+    from distributed.deploy.spec import SpecCluster
+
+    return set(SpecCluster._instances)
+
+
+def _abandon(clusters) -> None:
+    """Close clusters whose start was cut short, quietly, and end their processes.
+
+    distributed closes every cluster it knows at exit and prints a traceback for one
+    that never finished starting (a worker still in ``Status.init``); such a cluster is
+    closed here, taken off that list, and its worker processes are ended.
+
+    Parameters
+    ----------
+    clusters : iterable of distributed.SpecCluster
+        The clusters created by the start that failed.
+    """
+    import multiprocessing
+
+    from distributed.deploy.spec import SpecCluster
+
+    quiet_shutdown()
+    with deferred_signals():
+        for c in clusters:
+            with contextlib.suppress(BaseException):
+                c.close(timeout=5)
+            with contextlib.suppress(BaseException):
+                c.shutdown_on_close = False
+            SpecCluster._instances.discard(c)
+        for child in multiprocessing.active_children():
+            with contextlib.suppress(BaseException):
+                child.terminate()
+                child.join(5)
+                if child.is_alive():
+                    child.kill()
+
+
+def quiet_shutdown() -> None:
+    """Silence the logs of distributed, tornado and asyncio for the rest of the process.
+
+    Called when a sweep is interrupted: closing a cluster half-way through its start
+    (or through a task) logs tracebacks of nannies that could not register and of
+    futures nobody waits for any more, none of which is news to the user, who gets
+    the command's one line.
+    """
+    logging.disable(logging.CRITICAL)

@@ -19,7 +19,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 
 from coverage_opt.errors import InvalidFileError
-from coverage_opt.files import atomic_write, read_bytes
+from coverage_opt.files import atomic_write, read_bytes, remove_quietly, temp_prefix, write_error
 from coverage_opt.io import jsonable, loads_strict
 from coverage_opt.sweep.tasks import task_key
 from coverage_opt.tolerance import COST_RTOL
@@ -216,21 +216,31 @@ def output_lock(path) -> Iterator[None]:
         When the lock file cannot be created or another sweep holds the lock.
     """
     path = Path(path)
-    lock = path.parent / f".{path.name}.lock"
-    try:
-        fh = open(lock, "a")
-    except OSError as exc:
-        raise InvalidFileError(path, f"cannot create the lock file {lock} "
-                                     f"({exc.strerror or exc})") from None
-    try:
+    lock = path.parent / f"{temp_prefix(path, 'lock')}lock"
+    while True:
+        try:
+            fh = open(lock, "a")
+        except OSError as exc:
+            raise InvalidFileError(path, f"cannot create the lock file {lock} "
+                                         f"({exc.strerror or exc})") from None
         try:
             fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:
+            fh.close()
             raise InvalidFileError(path, "another sweep is writing this file (it holds "
                                          f"{lock.name}); wait for it to finish or choose "
                                          "another output file") from None
+        try:  # the holder before us may have removed the file we locked: lock anew
+            same = os.path.samestat(os.fstat(fh.fileno()), os.stat(lock))
+        except OSError:
+            same = False
+        if same:
+            break
+        fh.close()
+    try:
         yield
     finally:
+        remove_quietly(lock)  # removed while still held: no sweep leaves it behind
         fh.close()
 
 
@@ -317,6 +327,7 @@ class RowAppender:
         # finishes (an unreachable cluster) leaves no file behind.
         self.path = path
         self.fh = None
+        self.start = 0  # the file's size after the last whole batch
         self.synced = time.monotonic()
 
     def write(self, rows: Iterable[dict]) -> None:
@@ -327,17 +338,46 @@ class RowAppender:
         rows : iterable of dict
             The rows of a finished chunk.
         """
+        try:
+            if self.fh is None:
+                self.fh = open(self.path, "a", encoding="utf-8")
+                self.start = self.fh.tell()
+            text = "".join(row_line(r) for r in rows)
+            self.fh.write(text)
+            self.fh.flush()
+            self.start += len(text.encode("utf-8"))
+            if time.monotonic() - self.synced > FSYNC_INTERVAL_S:
+                os.fsync(self.fh.fileno())
+                self.synced = time.monotonic()
+        except OSError as exc:  # disk full: cut the partial batch, name the file
+            self._cut()
+            raise write_error(self.path, exc) from None
+        except BaseException:  # interrupted mid-batch: no partial line stays
+            self._cut()
+            raise
+
+    def _cut(self) -> None:
+        """Drop what a failed write left after the last whole batch."""
         if self.fh is None:
-            self.fh = open(self.path, "a", encoding="utf-8")
-        self.fh.write("".join(row_line(r) for r in rows))
-        self.fh.flush()
-        if time.monotonic() - self.synced > FSYNC_INTERVAL_S:
-            os.fsync(self.fh.fileno())
-            self.synced = time.monotonic()
+            return
+        with contextlib.suppress(OSError, ValueError):
+            self.fh.close()
+        with contextlib.suppress(OSError):
+            os.truncate(self.path, self.start)
 
     def close(self) -> None:
-        """Flush, fsync and close the file (if it was opened)."""
+        """Flush, fsync and close the file (if it was opened).
+
+        Raises
+        ------
+        InvalidFileError
+            When the last flush fails (a full disk), naming the file.
+        """
         if self.fh is not None and not self.fh.closed:
-            self.fh.flush()
-            os.fsync(self.fh.fileno())
-            self.fh.close()
+            try:
+                self.fh.flush()
+                os.fsync(self.fh.fileno())
+                self.fh.close()
+            except OSError as exc:
+                self._cut()
+                raise write_error(self.path, exc) from None
