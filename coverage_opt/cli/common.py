@@ -20,6 +20,11 @@ __all__ = ["add_scene_arg", "scene_from_args", "poses_from_arg", "emit_json",
            "flag_wording", "flags_in_errors"]
 
 
+#: Largest integer a flag takes (2**62): every count, range and array size stays a C
+#: integer (``0:10**21`` overflowed ``len(range)``, ``--steps 10**21`` a progress bar).
+MAX_FLAG_INT = 1 << 62
+
+
 def positive_float(text: str) -> float:
     """Argument type of a number > 0 (argparse ``type=``).
 
@@ -108,6 +113,8 @@ def nonneg_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
     if v < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    if v > MAX_FLAG_INT:  # beyond a C integer: counts, ranges and arrays would overflow
+        raise argparse.ArgumentTypeError(f"expected an integer <= 2**62, got {text!r}")
     return v
 
 

@@ -213,11 +213,33 @@ def cmd_scene(args) -> int:
         check_int(args.frames, "--frames", min=1)
     if args.points is not None:
         check_int(args.points, "--points", min=1)
+    _check_scene_memory(args.frames, args.points)
     scene = make_scene(args.name, seed=args.seed, frames=args.frames, points=args.points)
     save_scene(scene, args.output)
     print(f"scene {scene.name} seed {args.seed}: {scene.n_frames} frames x {scene.n_points} "
           f"points, d_M {scene.d_m:.1f} mm -> {args.output}")
     return 0
+
+
+#: Float64 (F, N, 3) arrays a built-in scene holds at its peak: points, normals and
+#: the work arrays of the deformation and of the compressed writer.
+SCENE_COPIES = 6
+
+
+def _check_scene_memory(frames, points) -> None:
+    """Refuse, before allocating, ``--frames`` x ``--points`` that cannot fit in memory."""
+    from coverage_opt.files import size_text
+    from coverage_opt.limits import available_memory
+    from problems.scenes import DEFAULT_FRAMES, DEFAULT_POINTS
+
+    n_f = DEFAULT_FRAMES if frames is None else int(frames)
+    n_p = DEFAULT_POINTS if points is None else int(points)
+    need = 8 * 3 * SCENE_COPIES * n_f * n_p
+    avail = available_memory()
+    if avail is not None and need > 0.8 * avail:
+        raise InvalidParameterError(
+            f"--frames {n_f:,} x --points {n_p:,} needs about {size_text(need)} of memory, "
+            f"but only {size_text(avail)} is available; give fewer frames or points")
 
 
 def _scene_from_clouds(args) -> int:

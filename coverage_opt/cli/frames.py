@@ -4,7 +4,10 @@ from __future__ import annotations
 
 from coverage_opt.errors import InvalidParameterError
 
-__all__ = ["parse_frames"]
+__all__ = ["parse_frames", "MAX_FRAMES"]
+
+#: Most frames (and highest frame number) ``--frames`` takes without a scene to bound it.
+MAX_FRAMES = 10**9
 
 
 def parse_frames(text: str, n_frames: int | None = None) -> range:
@@ -61,10 +64,15 @@ def parse_frames(text: str, n_frames: int | None = None) -> range:
             stop = n_frames
     if start < 0 or step < 1:
         raise InvalidParameterError(f"--frames {text!r}: need A >= 0 and STEP >= 1")
-    frames = range(start, stop, step)
-    if len(frames) == 0:
+    # counted with Python integers: len(range) overflows above sys.maxsize (0:10**21)
+    count = max(0, (stop - start + step - 1) // step)
+    if count == 0:
         raise InvalidParameterError(f"--frames {text!r} selects no frame")
-    if n_frames is not None and frames[-1] >= n_frames:
+    last = start + (count - 1) * step
+    if n_frames is not None and last >= n_frames:
         raise InvalidParameterError(f"--frames {text!r} goes past the last frame "
                                     f"{n_frames - 1} of the scene")
-    return frames
+    if count > MAX_FRAMES or last > MAX_FRAMES:
+        raise InvalidParameterError(f"--frames {text!r} selects {count:,} frames up to "
+                                    f"{last:,}; at most {MAX_FRAMES:,} are supported")
+    return range(start, stop, step)

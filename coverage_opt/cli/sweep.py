@@ -6,6 +6,7 @@ import sys
 
 from coverage_opt.cli.common import (
     add_scene_arg,
+    MAX_FLAG_INT,
     flags_in_errors,
     nonneg_int,
     poses_from_arg,
@@ -68,6 +69,14 @@ def _list(text, what, conv):
     return out
 
 
+def _count(text: str) -> int:
+    """An integer of a list flag, within what the sweep file can hold (<= 2**62)."""
+    v = int(text)
+    if abs(v) > MAX_FLAG_INT:
+        raise ValueError(text)
+    return v
+
+
 def _budget(text: str):
     if text.lower() == "none":
         return None
@@ -104,6 +113,10 @@ def cmd_sweep(args) -> int:
     require_output_folder(args.output)
     if args.chunk_size is not None:
         check_int(args.chunk_size, "--chunk-size", min=1)
+    if args.workers is not None:
+        from coverage_opt.sweep.cluster import max_local_workers
+
+        check_int(args.workers, "--workers", min=0, max=max_local_workers())
     ref, n_frames, wall = resolve_scene(args.scene or SceneSpec(seed=args.scene_seed))
     bound = wall.bound
     frames = parse_frames(args.frames, n_frames)
@@ -111,9 +124,9 @@ def cmd_sweep(args) -> int:
     n_pose = DEFAULT_CAMERAS if poses is None else len(poses)
     tasks = build_tasks(
         frames, args.solver,
-        cameras=_list(args.cameras, "--cameras", int) or [n_pose],
+        cameras=_list(args.cameras, "--cameras", _count) or [n_pose],
         budgets=_list(args.budgets, "--budgets", _budget) or [DEFAULT_BUDGET],
-        seeds=_list(args.seeds, "--seeds", int) or [0],
+        seeds=_list(args.seeds, "--seeds", _count) or [0],
     )
     stats: dict = {}
     with flags_in_errors("scheduler", "workers", "chunk_size", "time_limit", "poses",

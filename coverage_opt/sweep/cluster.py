@@ -62,6 +62,20 @@ def connect(address):
                                f"{error_text(exc)}") from None
 
 
+def max_local_workers() -> int:
+    """The most worker processes :func:`local_cluster` starts: 8 per core (at least 64).
+
+    Each worker process takes about 100 MiB before any task; far more than the cores
+    only costs memory (a huge count ran out of it before naming the flag).
+
+    Returns
+    -------
+    int
+        The limit.
+    """
+    return max(64, 8 * (os.cpu_count() or 1))
+
+
 def local_cluster(n_workers: int, **kwargs):
     """A ``LocalCluster`` of single-threaded worker processes set up for sweeps.
 
@@ -85,7 +99,7 @@ def local_cluster(n_workers: int, **kwargs):
     import dask
     from distributed import LocalCluster
 
-    check_int(n_workers, "workers", min=1)
+    check_int(n_workers, "workers", min=1, max=max_local_workers())
     n_workers = int(n_workers)
     # The scheduler's HTTP server always starts; a free port spares the warning when
     # 8787 is taken by another cluster. The dashboard needs bokeh (the [dask] extra
