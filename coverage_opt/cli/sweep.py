@@ -5,8 +5,8 @@ from __future__ import annotations
 import sys
 
 from coverage_opt.cli.common import (
-    add_scene_arg,
     MAX_FLAG_INT,
+    add_scene_arg,
     flags_in_errors,
     nonneg_int,
     poses_from_arg,
