@@ -57,9 +57,10 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from coverage_opt.errors import InvalidParameterError
+from coverage_opt.errors import InvalidFileError, InvalidParameterError
 from coverage_opt.geometry import CameraModel, Wall
 from coverage_opt.io.scenes import SCENE_SCHEMA, stream_scene_npz
+from coverage_opt.tolerance import ZERO_LENGTH
 from coverage_opt.validation import check_choice, check_int
 from problems.clouds import check_tip_near_cloud
 from problems.formats import UNITS, read_cloud, read_tool_track, resolve_units, sequence_files
@@ -68,9 +69,15 @@ from problems.normals import MIN_POINTS, estimate_normals
 if TYPE_CHECKING:
     from problems.scenes import Scene
 
-__all__ = ["scene_from_clouds", "resample", "iter_frames"]
+__all__ = ["scene_from_clouds", "resample", "iter_frames", "check_frame_motion", "check_tool_motion",
+           "MAX_EXTENT_RATIO"]
 
 RECORDED_SCENE = "recorded"
+
+
+#: Most an extent may change between two frames of a recording (the tissue breathes by
+#: a fraction of its size; mm among m is a factor 1000).
+MAX_EXTENT_RATIO = 10.0
 
 
 def resample(n: int, n_points: int, seed: int, frame: int) -> np.ndarray:
@@ -146,6 +153,7 @@ def iter_frames(files: Iterable[str | os.PathLike[str]], *, n_points: int | None
     unit: str | None = None
     factor = 1.0
     n_out = 0  # the points per frame, set on the first frame
+    last: tuple[np.ndarray, float] | None = None  # the previous frame's centroid, extent
     for f, path in enumerate(files):
         points, normals = read_cloud(path)
         if unit is None:
@@ -153,13 +161,106 @@ def iter_frames(files: Iterable[str | os.PathLike[str]], *, n_points: int | None
             n_out = points.shape[0] if n_points is None else n_points
         elif units is None:  # the default checks every frame against mm
             resolve_units(path, points, None, camera)
+        elif units == "auto":  # every frame in the unit of the first
+            own, _ = _frame_unit(path, f, points, camera)
+            if own != unit:
+                raise InvalidFileError(path, f"frame {f}: its extent fits {own}, but the "
+                                             f"sequence is in {unit} (resolved on frame 0); "
+                                             "one frame in another unit is a glitch of the "
+                                             "recording: convert or remove it")
         points = points * factor if factor != 1.0 else points
+        last = check_frame_motion(path, f, points, last)
         given = normals is not None
         if normals is None:
             normals = estimate_normals(points, k=k)
         idx = resample(points.shape[0], n_out, seed, f)
         yield {"points": points[idx], "normals": normals[idx], "count": points.shape[0],
                "normals_given": given, "unit": unit, "file": str(path)}
+
+
+def _frame_unit(path, f: int, points: np.ndarray, camera) -> tuple[str, float]:
+    """The unit ``"auto"`` finds for frame ``f``; its error names the frame."""
+    try:
+        return resolve_units(path, points, "auto", camera)
+    except InvalidFileError as exc:
+        raise InvalidFileError(path, f"frame {f}: {exc.problem}") from None
+
+
+def check_frame_motion(path: str | os.PathLike[str], f: int, points: np.ndarray,
+                       last: tuple[np.ndarray, float] | None) -> tuple[np.ndarray, float]:
+    """Refuse a frame whose cloud jumps or changes size beyond what tissue motion allows.
+
+    Between two frames the tissue breathes and deforms by a fraction of its size; a
+    cloud whose centroid moves by more than the larger of the two bounding-box
+    diagonals, or whose diagonal changes more than :data:`MAX_EXTENT_RATIO` fold, is a
+    glitch of the recording (a frame displaced by a kilometre, a frame in another
+    unit read with ``units='mm'``), never motion.
+
+    Parameters
+    ----------
+    path : path-like
+        The frame's file, named in the error.
+    f : int
+        The frame's number.
+    points : ndarray (N, 3)
+        The frame's points (mm).
+    last : tuple of (ndarray, float) or None
+        The previous frame's centroid and diagonal (None for the first frame).
+
+    Returns
+    -------
+    tuple of (ndarray, float)
+        This frame's centroid and diagonal, for the next call.
+
+    Raises
+    ------
+    InvalidFileError
+        Naming the file and the frame.
+    """
+    centroid = points.mean(axis=0)
+    diag = float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+    if last is not None:
+        c0, d0 = last
+        jump = float(np.linalg.norm(centroid - c0))
+        if jump > max(d0, diag):
+            raise InvalidFileError(path, f"frame {f}: the cloud's centre moved {jump:.3g} mm "
+                                         f"from frame {f - 1}, more than the cloud's extent "
+                                         f"({max(d0, diag):.3g} mm): a displaced frame (a "
+                                         "glitch of the recording), not tissue motion")
+        ratio = max(diag, d0) / max(min(diag, d0), ZERO_LENGTH)
+        if ratio > MAX_EXTENT_RATIO:
+            raise InvalidFileError(path, f"frame {f}: the cloud's extent is {diag:.3g} mm, "
+                                         f"frame {f - 1}'s {d0:.3g} mm ({ratio:.3g} times "
+                                         "apart): a frame in another unit or a glitch of the "
+                                         "recording, not tissue motion")
+    return centroid, diag
+
+
+def check_tool_motion(track_path: str | os.PathLike[str], f: int, tip: np.ndarray,
+                      extent: float) -> None:
+    """Refuse a tool tip that jumps from frame ``f - 1`` to ``f`` by more than ``extent``.
+
+    Parameters
+    ----------
+    track_path : path-like
+        The tool track, named in the error.
+    f : int
+        The frame (>= 1).
+    tip : ndarray (F, 3)
+        The track's tips (mm).
+    extent : float
+        The larger bounding-box diagonal of frames ``f - 1`` and ``f`` (mm).
+
+    Raises
+    ------
+    InvalidFileError
+        Naming the track and the frame.
+    """
+    jump = float(np.linalg.norm(tip[f] - tip[f - 1]))
+    if jump > extent:
+        raise InvalidFileError(track_path, f"frame {f}: the tool tip moved {jump:.3g} mm from "
+                                           f"frame {f - 1}, more than the scene's extent "
+                                           f"({extent:.3g} mm): a glitch of the track")
 
 
 def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLike[str]], *,
@@ -225,7 +326,8 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
 
     files = sequence_files(clouds)
     if output is not None:  # a scene written into the folder of its clouds is no frame
-        files = [f for f in files if f.resolve() != Path(output).resolve()] or files
+        out = os.path.realpath(output)  # never raises on a symbolic-link loop
+        files = [f for f in files if os.path.realpath(f) != out] or files
     check_int(seed, "seed", min=0)
     seed = int(seed)
     if points is not None:
@@ -251,6 +353,7 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
     counts = []
     given = []
     centroids = []
+    diags: list[float] = []
 
     def frames_all() -> Iterator[dict]:
         """Every frame: the first one (already read), then the others."""
@@ -267,6 +370,10 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
         done : int
             Frames processed so far, this one included.
         """
+        diags.append(float(np.linalg.norm(fr["points"].max(axis=0)
+                                          - fr["points"].min(axis=0))))
+        if track is not None and done > 1:
+            check_tool_motion(tool_track, done - 1, track[0], max(diags[-2:]))
         if track is not None and tool_track_units is None:
             check_tip_near_cloud(track[0][done - 1], fr["points"], fr["unit"],
                                  what=f"{tool_track}: frame {done - 1} of the tool track",

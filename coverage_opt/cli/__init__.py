@@ -61,7 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: Argument names that hold files a command reads; an output may be none of them.
 INPUT_ARGS = ("instance", "scene", "poses", "points", "start", "goal", "policy", "runs",
-              "init")
+              "init", "files", "tool_track")
 #: Argument names that hold files a command writes (plot's -o is a folder).
 OUTPUT_ARGS = ("output", "log")
 
@@ -77,6 +77,35 @@ def _text(exc: BaseException) -> str:
     if isinstance(exc, OSError) and exc.filename and str(exc.filename) not in msg:
         msg = f"{exc.filename}: {msg}"
     return msg or type(exc).__name__
+
+
+def _cloud_frames(args) -> list[str]:
+    """The frame files of ``--clouds`` (inputs too), except a scene file among them.
+
+    A scene written into the folder of its clouds (``DIR/scene.npz``) is no frame of
+    the next run; any other file of the sequence is.
+    """
+    clouds = getattr(args, "clouds", None)
+    if clouds is None:
+        return []
+    import zipfile
+
+    from problems.formats import sequence_files
+
+    try:
+        files = sequence_files(clouds)
+    except CoverageOptError:
+        return []  # reported, with its reason, when the command reads them
+    out = []
+    for f in files:
+        try:
+            with zipfile.ZipFile(f) as zf:
+                if "header.npy" in zf.namelist() and "tool_tip.npy" in zf.namelist():
+                    continue  # a scene file, not a cloud
+        except (OSError, zipfile.BadZipFile, ValueError):
+            pass
+        out.append(str(f))
+    return out
 
 
 def check_outputs(args) -> None:
@@ -104,6 +133,7 @@ def check_outputs(args) -> None:
             continue
         given.extend(v if isinstance(v, (list, tuple)) else [v])
     inputs = [str(v) for v in given if isinstance(v, (str, os.PathLike))]
+    inputs += _cloud_frames(args)
     for name in OUTPUT_ARGS:
         out = getattr(args, name, None)
         if not isinstance(out, (str, os.PathLike)):

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import os
 import re
-from pathlib import Path
 
 import numpy as np
 
 from coverage_opt.errors import InvalidFileError
+from coverage_opt.files import read_bytes
 from problems.formats.checks import _normal_columns, _one_line
 from problems.formats.text import _NUMBER_CHARS, _numbers, _rows, _uniform_width, is_number
 
@@ -30,7 +30,7 @@ def _pcd_int(path: str | os.PathLike[str], header: dict[str, list[str]], key: st
 
 
 def _load_pcd(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray | None]:
-    data = Path(path).read_bytes()
+    data = read_bytes(path)
     header: dict[str, list[str]] = {}
     no: dict[str, int] = {}
     pos = 0

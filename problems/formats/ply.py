@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import re
 import warnings
-from pathlib import Path
 
 import numpy as np
 
 from coverage_opt.errors import InvalidFileError
+from coverage_opt.files import read_bytes
 from problems.formats.checks import _normal_columns, _one_line
 from problems.formats.text import _NUMBER_CHARS, is_number
 
@@ -61,7 +61,7 @@ def _check_ascii_ply_body(path, body: str, first_line: int, n_lines: int):
 def _load_ply(path):
     import plyfile
 
-    data = Path(path).read_bytes()
+    data = read_bytes(path)
     offset = _ply_header_end(path, data)
     head = data[:offset].decode("latin-1")
     _check_ply_header(path, head)

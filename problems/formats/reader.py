@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from coverage_opt.errors import InvalidFileError
+from coverage_opt.files import read_limit, size_text
 from coverage_opt.geometry import CameraModel
 from coverage_opt.validation import check_choice
 from problems.formats.arrays import _load_npy, _load_npz
@@ -27,6 +28,25 @@ UNITS = {"mm": 1.0, "m": 1000.0}
 _LOADERS = {".npz": _load_npz, ".npy": _load_npy, ".ply": _load_ply, ".pcd": _load_pcd,
             ".csv": _load_csv, ".txt": _load_csv, ".xyz": _load_xyz, ".xyzn": _load_xyzn,
             ".pts": _load_pts, ".obj": _load_obj}
+
+
+def _check_read_limit(path, size: int, ext: str) -> None:
+    """Refuse a cloud file above the read limit (``COVERAGE_OPT_MAX_READ_MB``), before
+    reading it; an ``.npz`` by its uncompressed size."""
+    limit = read_limit()
+    if ext == ".npz":
+        import zipfile
+
+        try:
+            with zipfile.ZipFile(path) as zf:
+                size = max(size, sum(i.file_size for i in zf.infolist()))
+        except (OSError, zipfile.BadZipFile, ValueError, EOFError):
+            pass  # the reader says what is wrong with it
+    if size > limit:
+        raise InvalidFileError(path, f"is {size_text(size)}"
+                                     f"{' uncompressed' if ext == '.npz' else ''}, larger "
+                                     f"than the read limit of {size_text(limit)} (set "
+                                     "COVERAGE_OPT_MAX_READ_MB to raise it)")
 
 
 def read_cloud(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray | None]:
@@ -55,15 +75,22 @@ def read_cloud(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray | N
         raise InvalidFileError(path, f"unknown point-cloud extension {p.suffix or '(none)'!r}; "
                                      f"expected one of {', '.join(CLOUD_EXTENSIONS)}")
     if not p.exists():
+        if p.is_symlink():
+            raise InvalidFileError(path, "is a symbolic link that leads nowhere (a loop of "
+                                         "links, or its target is missing)")
         raise InvalidFileError(path, "no such file")
     if not p.is_file():
         raise InvalidFileError(path, "not a regular file")
-    if p.stat().st_size == 0:
+    size = p.stat().st_size
+    if size == 0:
         raise InvalidFileError(path, "empty file")
+    _check_read_limit(path, size, ext)
     try:
         points, normals = _LOADERS[ext](p)
     except PermissionError:
         raise InvalidFileError(path, "permission denied") from None
+    except OSError as exc:  # a link loop made meanwhile, an I/O error
+        raise InvalidFileError(path, f"cannot be read ({exc.strerror or exc})") from None
     except MemoryError:
         raise InvalidFileError(path, "too large to load into memory") from None
     return _check_cloud(path, points, normals)

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import numpy as np
 
 from coverage_opt.errors import InvalidFileError
+from coverage_opt.files import read_bytes
 from problems.formats.checks import _normal_columns
 
 __all__ = ["is_number"]
@@ -22,7 +22,7 @@ _NAME_START = re.compile(r"[\"']?[A-Za-z_]")
 
 def _text(path) -> str:
     try:
-        return Path(path).read_text(encoding="utf-8-sig")
+        return read_bytes(path).decode("utf-8-sig")
     except UnicodeDecodeError:
         raise InvalidFileError(path, "not a text file (not UTF-8)") from None
 

@@ -10,14 +10,18 @@ from __future__ import annotations
 
 import os
 import re
-from pathlib import Path
 
 import numpy as np
 
 from coverage_opt.errors import InvalidFileError
+from coverage_opt.files import read_bytes
+from problems.formats.checks import MAX_COORDINATE
 from problems.formats.text import is_number
 
-__all__ = ["read_tool_track"]
+__all__ = ["read_tool_track", "MAX_ROTATION"]
+
+#: Largest tool rotation (rad) a track may hold: one full turn either way.
+MAX_ROTATION = 2 * np.pi
 
 
 def read_tool_track(path: str | os.PathLike[str], n_frames: int, factor: float = 1.0
@@ -48,10 +52,8 @@ def read_tool_track(path: str | os.PathLike[str], n_frames: int, factor: float =
         that does not parse, or frames missing, repeated or out of range.
     """
     try:
-        text = Path(path).read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise InvalidFileError(path, "no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
+        text = read_bytes(path).decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
         raise InvalidFileError(path, f"cannot be read ({exc})") from None
     rows = [(i + 1, ln.strip()) for i, ln in enumerate(text.splitlines())]
     rows = [(i, ln) for i, ln in rows if ln and not ln.startswith("#")]
@@ -110,6 +112,14 @@ def read_tool_track(path: str | os.PathLike[str], n_frames: int, factor: float =
         nums = np.array([float(v) for v in vals[1:]])
         if not np.all(np.isfinite(nums)):
             raise InvalidFileError(path, f"line {lineno}: NaN or infinite value")
+        if np.any(np.abs(nums[:3]) > MAX_COORDINATE):  # 1e308: finite, but no scene
+            raise InvalidFileError(path, f"line {lineno}: frame {vals[0]}: a tip coordinate "
+                                         f"of magnitude {float(np.max(np.abs(nums[:3]))):.3g}, "
+                                         f"above the limit {MAX_COORDINATE:.0e}")
+        if rot and np.any(np.abs(nums[3:5]) > MAX_ROTATION):
+            raise InvalidFileError(path, f"line {lineno}: frame {vals[0]}: a rotation of "
+                                         f"{float(np.max(np.abs(nums[3:5]))):.3g} rad, above "
+                                         f"{MAX_ROTATION:g} rad (radians, not degrees?)")
         tip[f] = nums[:3] * factor
         if rot:
             rotation[f] = nums[3:5]

@@ -33,6 +33,7 @@ import numpy as np
 
 from coverage_opt import tolerance
 from coverage_opt.errors import SolverUnavailableError
+from coverage_opt.interrupts import call_interruptibly
 from coverage_opt.model import SolveStatus, evaluate
 from coverage_opt.validation import check_int
 from solvers.base import Solver, module_available
@@ -236,7 +237,11 @@ class CpSatSolver(Solver):
         limit = deadline.backend_limit()
         if limit is not None:
             solver.parameters.max_time_in_seconds = limit
-        code = solver.Solve(model)
+        # CP-SAT's own SIGINT handler would stop the search and return its best as if
+        # it had finished (the command then wrote its output and exited 0): the
+        # search runs in a thread instead, and a signal stops it and raises
+        solver.parameters.catch_sigint_signal = False
+        code = call_interruptibly(lambda: solver.Solve(model), solver.StopSearch)
         stats["cpsat_status"] = solver.StatusName(code)
         rounds = 1
         if code == cp_model.INFEASIBLE and instance.has_conflicts:
@@ -310,11 +315,12 @@ class CpSatSolver(Solver):
             solver = cp_model.CpSolver()
             solver.parameters.num_search_workers = 1
             solver.parameters.enumerate_all_solutions = True
+            solver.parameters.catch_sigint_signal = False
             limit = deadline.backend_limit()
             if limit is not None:
                 solver.parameters.max_time_in_seconds = limit
             cb = _Verify()
-            code2 = solver.Solve(model, cb)
+            code2 = call_interruptibly(lambda: solver.Solve(model, cb), solver.StopSearch)
             stats.update(enumerated=len(seen), cpsat_enum_status=solver.StatusName(code2))
             if cb.met:
                 status = SolveStatus.OPTIMAL
