@@ -24,6 +24,21 @@ def _ply_header_end(path, data: bytes) -> int:
     return len(data) if nl < 0 else nl + 1
 
 
+def _ascii_comments(data: bytes, offset: int) -> tuple[bytes, int]:
+    """The file with non-ASCII bytes of its ``comment`` and ``obj_info`` header lines
+    replaced by ``?`` (plyfile decodes the header as ASCII; a scanner's comment in
+    UTF-8 made every vertex unreadable), and the new end of the header."""
+    head = data[:offset]
+    if head.isascii():
+        return data, offset
+    lines = head.split(b"\n")
+    for i, line in enumerate(lines):
+        if line.lstrip().startswith((b"comment", b"obj_info")) and not line.isascii():
+            lines[i] = bytes(c if c < 128 else 63 for c in line)
+    new = b"\n".join(lines)
+    return new + data[offset:], len(new)
+
+
 def _check_ply_header(path, head: str):
     """Checks plyfile leaves to chance: numeric counts, a known format line."""
     for no, line in enumerate(head.splitlines(), 1):
@@ -63,6 +78,7 @@ def _load_ply(path):
 
     data = read_bytes(path)
     offset = _ply_header_end(path, data)
+    data, offset = _ascii_comments(data, offset)
     head = data[:offset].decode("latin-1")
     _check_ply_header(path, head)
     ascii_body = "format ascii" in head

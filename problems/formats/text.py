@@ -41,7 +41,8 @@ def _splitter(first: str):
     delim = "," if "," in first else (";" if ";" in first else None)
     if delim is None:
         return str.split
-    return lambda line: [c.strip() for c in line.split(delim)]
+    # a delimiter that ends the line (``1,2,3,``, as spreadsheets write) opens no column
+    return lambda line: [c.strip() for c in line.rstrip().removesuffix(delim).split(delim)]
 
 
 def is_number(token: str) -> bool:
@@ -141,6 +142,13 @@ def _load_xyz_like(path, *, exact=None, count_line=False):
                                              "data rows")
     split = _splitter(rows[0][1])
     toks = [split(ln) for _, ln in rows]
+    if exact is None:  # x, y, z first; further columns (intensity, colour) are skipped
+        for (lineno, _), t in zip(rows, toks, strict=True):
+            if len(t) < 3:
+                least = "at least " if lineno == rows[0][0] else ""
+                raise InvalidFileError(path, f"line {lineno}: expected {least}3 columns, got "
+                                             f"{len(t)} (x, y, z; further ones are skipped)")
+        toks = [t[:3] for t in toks]
     width = _uniform_width(path, rows, toks, exact, minimum=3)
     if declared is not None and declared != len(rows):
         raise InvalidFileError(path, f"the file declares {declared} points but holds "
