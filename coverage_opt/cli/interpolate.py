@@ -127,6 +127,13 @@ def cmd_interpolate(args) -> int:
         raise InvalidParameterError(
             f"start poses ({args.start or 'Table 1 initial'}) have {start.shape[0]} cameras "
             f"but goal poses ({args.goal or 'solved'}) have {goal.shape[0]}")
+    trained = getattr(getattr(interp, "policy", None), "n_cameras", None)
+    if trained is not None and int(trained) != start.shape[0]:  # files that belong together
+        raise InvalidParameterError(
+            f"the policy ({args.policy or 'the built-in one'}) was trained for {trained} "
+            f"cameras, but the start poses ({args.start or 'Table 1 initial'}) have "
+            f"{start.shape[0]}; give a policy trained for {start.shape[0]} cameras "
+            "(coverage-opt train) or poses for its cameras")
     _warn_collisions(scene, start, f"start poses ({args.start or 'Table 1 initial'})", 0)
     _warn_collisions(scene, goal, f"goal poses ({args.goal or 'solved for the last frame'})",
                      scene.n_frames - 1)
@@ -259,6 +266,10 @@ def cmd_plot(args) -> int:
     if scene.n_frames < n_f:
         raise InvalidParameterError(f"the scene has {scene.n_frames} frames but {longest} has "
                                     f"{n_f}; pass the runs' scene with --scene")
+    from coverage_opt.viewer.data import check_run_scene
+
+    for path, r in zip(args.runs, runs, strict=True):  # as view does: the runs' own scene
+        check_run_scene(r, scene, str(path))
     if args.frame is not None and args.frame >= min(int(r["n_frames"]) for r in runs):
         raise InvalidParameterError(f"--frame {args.frame} is beyond the runs' frames")
     out = Path(args.output)

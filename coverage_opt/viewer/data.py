@@ -20,6 +20,7 @@ from coverage_opt.tolerance import covered
 from coverage_opt.validation import check_int
 
 __all__ = ["RunView", "GoalView", "sample_frames", "point_terms", "cone_vertices",
+           "check_run_scene",
            "view_data", "MAX_FRAMES", "MAX_POINTS"]
 
 #: Default cap on the frames the slider visits.
@@ -98,6 +99,47 @@ def sample_frames(n_frames: int, max_frames: int = MAX_FRAMES) -> tuple[list[int
     if frames[-1] != n_frames - 1:
         frames.append(n_frames - 1)
     return frames, k
+
+
+def check_run_scene(run: dict, scene, source: str, camera: CameraModel = CameraModel(),
+                    frames=None) -> None:
+    """Refuse a scene that is not the one a run was made on (``plot``, ``view``).
+
+    The reconstructed-point count the run file holds for a frame is recomputed from
+    its poses on ``scene``; another scene (another seed, other points) gives other
+    counts.
+
+    Parameters
+    ----------
+    run : dict
+        The run object (``poses``, ``reconstructed``).
+    scene : problems.scenes.Scene
+        The scene given with the run.
+    source : str
+        The run's file, named in the error.
+    camera : CameraModel
+        The camera model of the run.
+    frames : iterable of int, optional
+        The frames compared (default: the first, middle and last of the run).
+
+    Raises
+    ------
+    InvalidParameterError
+        When a count differs, naming the run file and the frame.
+    """
+    poses_all = np.asarray(run["poses"], dtype=float)
+    n_run = min(poses_all.shape[0], len(run["reconstructed"]), scene.n_frames)
+    if n_run == 0:
+        return
+    todo = sorted({0, n_run // 2, n_run - 1}) if frames is None else frames
+    for f in todo:
+        _, recon = point_terms(poses_all[f], scene.points[f], scene.normals[f], camera)
+        want, got = int(run["reconstructed"][f]), int(np.count_nonzero(recon))
+        if got != want:
+            raise InvalidParameterError(
+                f"{source}: the scene does not match the run: frame {f} has {want} "
+                f"reconstructed points in the run file but {got} on this scene; pass the "
+                "run's scene with --scene")
 
 
 def point_terms(poses, points, normals, camera: CameraModel = CameraModel()):
