@@ -368,6 +368,195 @@ CASES = [
                 r"points fit"),
 ]
 
+# --------------------------------------------------------------------------- issue 27
+# Environment values, flags at the edge, outputs that are inputs, recording glitches,
+# text readers and files that belong together (signals and full disks:
+# tests/test_hostile_signals.py, through a real process).
+
+_B21 = "1" + "0" * 21  # 10**21
+
+
+def _frames_dir(d: Path, n: int = 4, scale: float = 1.0, change=None, ext: str = "xyz") -> Path:
+    """A recorded sequence of ``n`` small clouds (mm, or m with ``scale=1e-3``) in d/seq;
+    ``change(f, points)`` may alter frame f."""
+    seq = d / "seq"
+    seq.mkdir(exist_ok=True)
+    g = np.mgrid[-60:61:20, -60:61:20].reshape(2, -1).T.astype(float)
+    for f in range(n):
+        p = np.column_stack([g, 30 + 5 * f + 0.01 * (g ** 2).sum(axis=1)]) * scale
+        if change is not None:
+            p = change(f, p)
+        np.savetxt(seq / f"frame_{f}.{ext}", p)
+    return seq
+
+
+def _track(d: Path, rows: list[str], name: str = "t.csv") -> Path:
+    return _write(d / name, "frame,x,y,z\n" + "".join(r + "\n" for r in rows))
+
+
+def _scene_clouds(seq: Path, out: Path, *extra) -> list[str]:
+    return ["scene", "--clouds", str(seq), *extra, "-o", str(out)]
+
+
+def _same_bytes(path: Path, data: bytes):
+    return lambda d: path.read_bytes() == data
+
+
+def _policy_pair(d: Path, b: Path) -> list[str]:
+    save_poses(initial_poses()[:5], d / "start5.json")
+    save_poses(goal_poses()[:5], d / "goal5.json")
+    return ["interpolate", "--scene", str(b / "scene.npz"), "--method", "rl", "--frames", "2",
+            "--start", str(d / "start5.json"), "--goal", str(d / "goal5.json"),
+            "-o", str(d / "r.json")]
+
+
+def _other_scene(d: Path) -> Path:
+    from problems.scenes import make_scene, save_scene
+
+    save_scene(make_scene(frames=3, points=80, seed=7), d / "other.npz")
+    return d / "other.npz"
+
+
+def _loop(d: Path) -> Path:
+    seq = _frames_dir(d)
+    os.symlink("loop_b.xyz", seq / "loop_a.xyz")
+    os.symlink("loop_a.xyz", seq / "loop_b.xyz")
+    return seq
+
+
+def _ply_comment(d: Path) -> Path:
+    head = ("ply\nformat ascii 1.0\ncomment scan caf\u00e9 \u00b5m\n".encode()
+            + b"comment raw \xff\xfe\nelement vertex 3\nproperty float x\n"
+            b"property float y\nproperty float z\nend_header\n")
+    return _bytes(d / "c.ply", head + b"0 0 0\n100 0 0\n0 100 0\n")
+
+
+def _cloud_inst(cloud: Path, d: Path) -> list[str]:
+    return ["instance", "--points", str(cloud), "--tool-tip", "0,0,85", "--frame", "0",
+            "-o", str(d / "inst.json")]
+
+
+CASES += [
+    # -- environment values: parsed strictly, one line naming the variable ---------------
+    *[Case(f"env-{var.lower()}-{val}", lambda d, b: _solve(b / "inst.json"),
+           env={var: val}, names=var, message="environment variable .*must be")
+      for var, val in (("COVERAGE_OPT_MAX_READ_MB", "inf"), ("COVERAGE_OPT_MAX_READ_MB", "nan"),
+                       ("COVERAGE_OPT_MAX_READ_MB", "-5"), ("COVERAGE_OPT_MAX_READ_MB", "0"),
+                       ("COVERAGE_OPT_MAX_READ_MB", "1e400"), ("COVERAGE_OPT_MAX_READ_MB", "2GB"),
+                       ("COVERAGE_OPT_MEMORY_MB", "inf"), ("COVERAGE_OPT_MEMORY_MB", "-1"),
+                       ("COVERAGE_OPT_MEMORY_MB", "1e300"),
+                       ("COVERAGE_OPT_CONNECT_TIMEOUT", "nan"),
+                       ("COVERAGE_OPT_CONNECT_TIMEOUT", "-3"),
+                       ("COVERAGE_OPT_DEBUG", "maybe"))],
+    Case("env-cache-is-a-file", lambda d, b: _solve(b / "inst.json"),
+         env={"COVERAGE_OPT_CACHE": "/dev/null"}, names="COVERAGE_OPT_CACHE",
+         message="must be a folder"),
+    Case("env-memory-negative-instance", lambda d, b: [
+        "instance", "--frame", "0", "--scene", str(b / "scene.npz")],
+        env={"COVERAGE_OPT_MEMORY_MB": "-0.5"}, names="COVERAGE_OPT_MEMORY_MB",
+        message="must be a number"),
+    Case("env-read-limit-on-clouds", lambda d, b: _cloud_inst(_write(
+        d / "c.xyz", "0 0 0\n100 0 0\n0 100 0\n" * 200), d),
+        env={"COVERAGE_OPT_MAX_READ_MB": "0.001"}, names="c.xyz", message="read limit"),
+    Case("env-read-limit-on-tool-track", lambda d, b: _scene_clouds(
+        _frames_dir(d), d / "s.npz", "--tool-track", str(_track(
+            d, [f"{f},0,0,40" for f in range(4)] + ["# padding " * 600]))),
+        env={"COVERAGE_OPT_MAX_READ_MB": "0.004"}, names="t.csv", message="read limit"),
+    # -- numbers at the edge of the flags -------------------------------------------------
+    Case("sweep-frames-10^21", lambda d, b: _sweep(d, b)[:3] + ["--frames", f"0:{_B21}"]
+         + _sweep(d, b)[5:], names="--frames", message="goes past the last frame"),
+    Case("sweep-frames-10^21-step", lambda d, b: _sweep(d, b) + ["--frames", f"{_B21}:"],
+         names="--frames", message="selects no frame|past the last"),
+    Case("sweep-workers-huge", lambda d, b: [a for a in _sweep(d, b) if a not in (
+        "--workers", "0")] + ["--workers", "100000000000"], names="--workers",
+        message="must be an integer in"),
+    Case("sweep-seeds-10^21", lambda d, b: _sweep(d, b, "--seeds", _B21), names="--seeds",
+         message="cannot read", check=lambda d: not (d / "rows.jsonl").exists()),
+    Case("usage-train-steps-10^21", lambda d, b: ["train", "--steps", _B21, "-o",
+                                                   str(d / "p.npz")], rc=2,
+         names="--steps", message="expected an integer <= 2\\*\\*62"),
+    Case("usage-scene-frames-10^21", lambda d, b: ["scene", "--frames", _B21, "-o",
+                                                    str(d / "s.npz")], rc=2,
+         names="--frames", message="expected an integer"),
+    Case("scene-points-too-many-for-memory", lambda d, b: [
+        "scene", "--points", "100000000000", "-o", str(d / "s.npz")], names="--points",
+        message="needs about .* of memory"),
+    # -- an output that is an input --------------------------------------------------------
+    Case("out-view-onto-run", lambda d, b: ["view", str(_copy(b / "run.json", d / "run.json")),
+                                            "-o", str(d / "run.json")],
+         message="is also an input", check=lambda d: "run@1" in (d / "run.json").read_text()),
+    Case("out-scene-onto-tool-track", lambda d, b: _scene_clouds(
+        _frames_dir(d), d / "t.csv", "--tool-track",
+        str(_track(d, [f"{f},0,0,40" for f in range(4)]))), message="is also an input",
+        check=lambda d: (d / "t.csv").read_text().startswith("frame,x,y,z")),
+    Case("out-scene-onto-frame", lambda d, b: _scene_clouds(
+        _frames_dir(d), d / "seq" / "frame_0.xyz"), message="is also an input",
+        check=lambda d: len(np.loadtxt(d / "seq" / "frame_0.xyz")) == 49),
+    Case("out-scene-onto-frame-glob", lambda d, b: _scene_clouds(
+        str(_frames_dir(d)) + "/frame_*.xyz", d / "seq" / "frame_2.xyz"),
+        message="is also an input"),
+    # -- recording glitches ----------------------------------------------------------------
+    Case("scene-clouds-mm-frame-among-m", lambda d, b: _scene_clouds(
+        _frames_dir(d, 5, 1e-3, lambda f, p: p * 1000 if f == 3 else p), d / "s.npz",
+        "--units", "auto"), names="frame_3.xyz", message="frame 3: .*fits mm.*in m",
+        check=lambda d: not (d / "s.npz").exists()),
+    Case("scene-clouds-m-frame-among-mm", lambda d, b: _scene_clouds(
+        _frames_dir(d, 5, 1.0, lambda f, p: p / 1000 if f == 2 else p), d / "s.npz",
+        "--units", "auto"), names="frame_2.xyz", message="frame 2: .*fits m"),
+    Case("scene-clouds-m-frame-among-mm-insisted", lambda d, b: _scene_clouds(
+        _frames_dir(d, 5, 1.0, lambda f, p: p / 1000 if f == 2 else p), d / "s.npz",
+        "--units", "mm"), names="frame_2.xyz", message="frame 2: the cloud's extent"),
+    Case("scene-clouds-frame-displaced-1km", lambda d, b: _scene_clouds(
+        _frames_dir(d, 5, change=lambda f, p: p + [1e6, 0, 0] if f == 2 else p), d / "s.npz"),
+        names="frame_2.xyz", message="frame 2: the cloud's centre moved 1e\\+06 mm"),
+    Case("scene-clouds-frame-displaced-m", lambda d, b: _scene_clouds(
+        _frames_dir(d, 5, 1e-3, lambda f, p: p + [0, 0, 5] if f == 4 else p), d / "s.npz",
+        "--units", "m"), names="frame_4.xyz", message="frame 4: the cloud's centre moved"),
+    Case("scene-clouds-symlink-loop", lambda d, b: _scene_clouds(_loop(d), d / "s.npz"),
+         names="loop_a.xyz", message="symbolic link that leads nowhere"),
+    Case("scene-tool-track-1e308", lambda d, b: _scene_clouds(
+        _frames_dir(d), d / "s.npz", "--tool-track", str(_track(
+            d, ["0,0,0,40", "1,0,0,1e308", "2,0,0,40", "3,0,0,40"]))), names="t.csv",
+        message="frame 1: a tip coordinate of magnitude 1e\\+308",
+        check=lambda d: not (d / "s.npz").exists()),
+    Case("scene-tool-track-1e308-mm", lambda d, b: _scene_clouds(
+        _frames_dir(d), d / "s.npz", "--tool-track", str(_track(
+            d, ["0,0,0,40", "1,0,-1e308,40", "2,0,0,40", "3,0,0,40"])),
+        "--tool-track-units", "mm"), names="t.csv", message="above the limit"),
+    Case("scene-tool-track-jump", lambda d, b: _scene_clouds(
+        _frames_dir(d), d / "s.npz", "--tool-track", str(_track(
+            d, ["0,0,0,40", "1,0,0,40", "2,900,0,40", "3,0,0,40"])),
+        "--tool-track-units", "mm"), names="t.csv", message="frame 2: the tool tip moved"),
+    Case("scene-tool-track-rotation-degrees", lambda d, b: _scene_clouds(
+        _frames_dir(d), d / "s.npz", "--tool-track", str(_write(
+            d / "t.csv", "frame,x,y,z,rot_x,rot_y\n" + "".join(
+                f"{f},0,0,40,90,0\n" for f in range(4))))), names="t.csv",
+        message="radians, not degrees"),
+    # -- text readers ------------------------------------------------------------------
+    Case("text-ply-comment-non-ascii", lambda d, b: _cloud_inst(_ply_comment(d), d), rc=0,
+         stream="out", names="", message="instance",
+         check=lambda d: (d / "inst.json").exists()),
+    Case("text-xyz-trailing-comma", lambda d, b: _cloud_inst(_write(
+        d / "c.xyz", "0,0,0,\n100,0,0,\n0,100,0,\n"), d), rc=0, stream="out", names="",
+        message="instance", check=lambda d: (d / "inst.json").exists()),
+    Case("text-xyz-further-columns-skipped", lambda d, b: _cloud_inst(_write(
+        d / "c.xyz", "0 0 0 red\n100 0 0 green 7\n0 100 0 blue\n"), d), rc=0, stream="out",
+        names="", message="instance"),
+    Case("text-csv-trailing-comma", lambda d, b: _cloud_inst(_write(
+        d / "c.csv", "x,y,z,\n0,0,0,\n100,0,0,\n0,100,0,\n"), d), rc=0, stream="out",
+        names="", message="instance"),
+    # -- files that belong together ----------------------------------------------------
+    Case("run-plot-with-another-scene", lambda d, b: _plot(b / "run.json", d) + [
+        "--scene", str(_other_scene(d))], names="run.json",
+        message="the scene does not match the run"),
+    Case("run-view-with-another-scene", lambda d, b: [
+        "view", str(b / "run.json"), "--scene", str(_other_scene(d)), "-o",
+        str(d / "v.html")], names="run.json", message="the scene does not match the run"),
+    Case("poses-policy-6-cameras-poses-5", lambda d, b: _policy_pair(d, b),
+         names="start5.json", message="policy .*6 cameras.*start poses .*have 5"),
+]
+
+
 
 def _bytes(path: Path, data: bytes) -> Path:
     path.write_bytes(data)
