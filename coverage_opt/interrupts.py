@@ -200,6 +200,11 @@ def call_interruptibly(fn: Callable[[], T], stop: Callable[[], object]) -> T:
 
     def run() -> None:
         """Call ``fn`` and keep its result or its exception."""
+        # the signals go to the main thread only: the back-end's threads (started from
+        # this one, with its mask) never see them (CP-SAT aborted on a signal there)
+        mask = getattr(signal, "pthread_sigmask", None)
+        if mask is not None:
+            mask(signal.SIG_BLOCK, HANDLED_SIGNALS)
         try:
             box["value"] = fn()
         except BaseException as exc:  # noqa: BLE001 - handed to the main thread
@@ -215,7 +220,27 @@ def call_interruptibly(fn: Callable[[], T], stop: Callable[[], object]) -> T:
         while t.is_alive():
             with contextlib.suppress(BaseException):
                 t.join()
+        _thread_gone(t)
         raise
+    _thread_gone(t)
     if "error" in box:
         raise box["error"]
     return box["value"]
+
+
+def _thread_gone(t: threading.Thread, patience: float = 5.0) -> None:
+    """Wait until the system thread of the joined ``t`` has really ended.
+
+    ``join`` returns when the Python part of the thread is done; its native part
+    (C++ thread-locals of the back-end) may still run, and a process that exits at
+    that moment aborts ("terminate called without an active exception", CP-SAT).
+    """
+    import time
+
+    task = f"/proc/self/task/{t.native_id}"
+    if t.native_id is None or not os.path.isdir("/proc/self/task"):
+        return
+    end = time.monotonic() + patience
+    with deferred_signals():
+        while os.path.exists(task) and time.monotonic() < end:
+            time.sleep(0.001)
