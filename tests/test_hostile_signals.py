@@ -175,7 +175,9 @@ def test_signal_during_an_atomic_write(tmp_path, sig):
     assert _dot_files(tmp_path) == []
 
 
-@SIGNALS
+@pytest.mark.parametrize("sig", [signal.SIGINT, pytest.param(signal.SIGTERM,
+                                                              marks=pytest.mark.slow)],
+                         ids=["SIGINT", "SIGTERM"])
 def test_signal_while_sweep_starts_its_cluster(tmp_path, sig):
     """Ctrl-C while the local dask cluster starts printed an atexit traceback of
     distributed and could leave worker processes behind."""
