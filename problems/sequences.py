@@ -372,7 +372,7 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
         """
         diags.append(float(np.linalg.norm(fr["points"].max(axis=0)
                                           - fr["points"].min(axis=0))))
-        if track is not None and done > 1:
+        if track is not None and tool_track is not None and done > 1:
             check_tool_motion(tool_track, done - 1, track[0], max(diags[-2:]))
         if track is not None and tool_track_units is None:
             check_tip_near_cloud(track[0][done - 1], fr["points"], fr["unit"],
