@@ -56,7 +56,11 @@ class Terminated(KeyboardInterrupt):
         super().__init__(f"terminated by {signal.Signals(signum).name}")
 
 
-_state: dict[str, Any] = {"count": 0, "first": None}
+_state: dict[str, Any] = {"count": 0, "first": None, "defer": 0, "pending": None}
+
+
+def _exception(signum: int) -> KeyboardInterrupt:
+    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
 
 
 def _handler(signum: int, frame: object) -> None:
@@ -64,9 +68,10 @@ def _handler(signum: int, frame: object) -> None:
     if _state["first"] is None:
         _state["first"] = signum
     if _state["count"] == 1:
-        if signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        raise Terminated(signum)
+        if _state["defer"] > 0:  # inside deferred_signals: raised when it ends
+            _state["pending"] = signum
+            return
+        raise _exception(signum)
     if _state["count"] >= _FORCE_AFTER:  # the cleanup hangs: the default action now
         signal.signal(signum, signal.SIG_DFL)
         os.kill(os.getpid(), signum)
@@ -130,7 +135,7 @@ def signal_handlers() -> Iterator[None]:
         yield
         return
     old = {}
-    _state.update(count=0, first=None)
+    _state.update(count=0, first=None, defer=0, pending=None)
     for s in HANDLED_SIGNALS:
         try:
             old[s] = signal.signal(s, _handler)
@@ -148,22 +153,30 @@ def signal_handlers() -> Iterator[None]:
 def deferred_signals() -> Iterator[None]:
     """Hold the handled signals back while the block runs (cleanup that must finish).
 
-    A signal that arrives meanwhile is delivered, and raises, right after the block.
+    A signal that arrives meanwhile (in any thread) is held and raises right after
+    the block, unless the block raises itself.
 
     Yields
     ------
     None
-        The block runs with the signals blocked (where the platform can block them).
+        The block runs with the signals blocked in this thread and the handler of
+        :func:`signal_handlers` holding them back.
     """
     mask = getattr(signal, "pthread_sigmask", None)
-    if mask is None or threading.current_thread() is not threading.main_thread():
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    old = mask(signal.SIG_BLOCK, HANDLED_SIGNALS)
+    old = mask(signal.SIG_BLOCK, HANDLED_SIGNALS) if mask is not None else None
+    _state["defer"] += 1
     try:
         yield
     finally:
-        mask(signal.SIG_SETMASK, old)
+        _state["defer"] -= 1
+        if old is not None and mask is not None:
+            mask(signal.SIG_SETMASK, old)  # a signal blocked meanwhile is handled here
+    if _state["defer"] == 0 and _state["pending"] is not None:
+        signum, _state["pending"] = _state["pending"], None
+        raise _exception(signum)
 
 
 def call_interruptibly(fn: Callable[[], T], stop: Callable[[], object]) -> T:

@@ -119,9 +119,22 @@ def local_cluster(n_workers: int, **kwargs):
         with dask.config.set({"distributed.nanny.pre-spawn-environ": env,
                               "distributed.worker.profile.enabled": False}):
             before = _clusters()
+            cluster = None
             try:
-                return LocalCluster(n_workers=n_workers, **opts)
-            except BaseException:  # Ctrl-C, SIGTERM or a failure half-way through the start
+                # a signal during the start waits until the cluster is up (a second or
+                # two): cut short, distributed leaves tracebacks of half-started nannies
+                # and of its atexit hook, and processes spawned half-way
+                with deferred_signals():
+                    cluster = LocalCluster(n_workers=n_workers, **opts)
+                return cluster
+            except KeyboardInterrupt:  # held back until the start was done
+                quiet_shutdown()
+                if cluster is not None:
+                    with deferred_signals(), contextlib.suppress(Exception):
+                        cluster.close()
+                _abandon(_clusters() - before)
+                raise
+            except BaseException:  # a failure half-way through the start
                 _abandon(_clusters() - before)
                 raise
     finally:
@@ -151,24 +164,20 @@ def _abandon(clusters) -> None:
     clusters : iterable of distributed.SpecCluster
         The clusters created by the start that failed.
     """
-    import multiprocessing
-
     from distributed.deploy.spec import SpecCluster
 
     quiet_shutdown()
     with deferred_signals():
+        # first the processes: one spawned half-way (its parent interrupted while
+        # handing it its start data) is no Process object yet, and would print an
+        # EOFError traceback once the parent is gone
+        _end_children()
         for c in clusters:
             with contextlib.suppress(BaseException):
                 c.close(timeout=5)
             with contextlib.suppress(BaseException):
                 c.shutdown_on_close = False
             SpecCluster._instances.discard(c)
-        for child in multiprocessing.active_children():
-            with contextlib.suppress(BaseException):
-                child.terminate()
-                child.join(5)
-                if child.is_alive():
-                    child.kill()
 
 
 def quiet_shutdown() -> None:
@@ -176,7 +185,59 @@ def quiet_shutdown() -> None:
 
     Called when a sweep is interrupted: closing a cluster half-way through its start
     (or through a task) logs tracebacks of nannies that could not register and of
-    futures nobody waits for any more, none of which is news to the user, who gets
-    the command's one line.
+    futures nobody waits for any more, and multiprocessing warns of semaphores its
+    killed workers held; none of it is news to the user, who gets the command's one
+    line. Warnings are silenced too.
     """
+    import warnings
+
     logging.disable(logging.CRITICAL)
+    warnings.filterwarnings("ignore")  # the resource tracker's "leaked semaphore" notes
+
+
+def _end_children(patience: float = 5.0) -> None:
+    """Kill this process's child processes (the cluster's), except the resource tracker.
+
+    Parameters
+    ----------
+    patience : float
+        Seconds to wait for them to be gone.
+    """
+    import signal
+    import time
+
+    kids: set[int] = set()
+    try:
+        for t in os.listdir("/proc/self/task"):
+            with contextlib.suppress(OSError, ValueError):
+                with open(f"/proc/self/task/{t}/children") as fh:
+                    kids.update(int(x) for x in fh.read().split())
+    except OSError:  # no /proc: the Process objects multiprocessing knows
+        import multiprocessing
+
+        kids = {c.pid for c in multiprocessing.active_children() if c.pid}
+    from multiprocessing import resource_tracker
+
+    tracker = getattr(getattr(resource_tracker, "_resource_tracker", None), "_pid", None)
+    kids.discard(tracker)  # type: ignore[arg-type]
+    for pid in list(kids):
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as fh:
+                if b"resource_tracker" in fh.read():
+                    kids.discard(pid)  # it cleans up after the others; it ends by itself
+                    continue
+        except OSError:
+            pass
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
+    end = time.monotonic() + patience
+    while kids and time.monotonic() < end:
+        for pid in list(kids):
+            try:
+                done, _ = os.waitpid(pid, os.WNOHANG)
+            except ChildProcessError:
+                done = pid  # reaped elsewhere (multiprocessing)
+            if done:
+                kids.discard(pid)
+        if kids:
+            time.sleep(0.01)
