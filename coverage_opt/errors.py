@@ -19,6 +19,7 @@ __all__ = [
     "ProblemTooLargeError",
     "UnsupportedInstanceError",
     "FutureFrameError",
+    "InvalidEnvironmentError",
 ]
 
 
@@ -79,3 +80,22 @@ class UnsupportedInstanceError(CoverageOptError, ValueError):
 class FutureFrameError(CoverageOptError, LookupError):
     """A live planner's interpolator read a frame that has not arrived yet (or one no
     longer kept): it is not causal (:attr:`coverage_opt.interpolation.base.Interpolator.causal`)."""
+
+
+class InvalidEnvironmentError(CoverageOptError, ValueError):
+    """An environment variable of coverage-opt holds a value that does not parse.
+
+    The message names the variable.
+
+    Parameters
+    ----------
+    name : str
+        The variable; kept as ``self.name``.
+    problem : str
+        What is wrong with its value; kept as ``self.problem``.
+    """
+
+    def __init__(self, name: str, problem: str) -> None:
+        self.name = name
+        self.problem = problem
+        super().__init__(f"environment variable {name}: {problem}")

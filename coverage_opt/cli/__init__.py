@@ -62,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 #: Argument names that hold files a command reads; an output may be none of them.
 INPUT_ARGS = ("instance", "scene", "poses", "points", "start", "goal", "policy", "runs",
-              "init", "clouds", "bag", "tool_track")
+              "init", "clouds", "bag", "files", "tool_track")
 #: Argument names that hold files a command writes (plot's -o is a folder).
 OUTPUT_ARGS = ("output", "log", "rerun", "scene_out")
 
@@ -78,6 +78,35 @@ def _text(exc: BaseException) -> str:
     if isinstance(exc, OSError) and exc.filename and str(exc.filename) not in msg:
         msg = f"{exc.filename}: {msg}"
     return msg or type(exc).__name__
+
+
+def _cloud_frames(args) -> list[str]:
+    """The frame files of ``--clouds`` (inputs too), except a scene file among them.
+
+    A scene written into the folder of its clouds (``DIR/scene.npz``) is no frame of
+    the next run; any other file of the sequence is.
+    """
+    clouds = getattr(args, "clouds", None)
+    if clouds is None:
+        return []
+    import zipfile
+
+    from problems.formats import sequence_files
+
+    try:
+        files = sequence_files(clouds)
+    except CoverageOptError:
+        return []  # reported, with its reason, when the command reads them
+    out = []
+    for f in files:
+        try:
+            with zipfile.ZipFile(f) as zf:
+                if "header.npy" in zf.namelist() and "tool_tip.npy" in zf.namelist():
+                    continue  # a scene file, not a cloud
+        except (OSError, zipfile.BadZipFile, ValueError):
+            pass
+        out.append(str(f))
+    return out
 
 
 def check_outputs(args) -> None:
@@ -105,6 +134,7 @@ def check_outputs(args) -> None:
             continue
         given.extend(v if isinstance(v, (list, tuple)) else [v])
     inputs = [str(v) for v in given if isinstance(v, (str, os.PathLike))]
+    inputs += _cloud_frames(args)
     for name in OUTPUT_ARGS:
         out = getattr(args, name, None)
         if not isinstance(out, (str, os.PathLike)):
@@ -125,7 +155,12 @@ def main(argv=None) -> int:
     """Entry point of ``coverage-opt``; returns the exit status.
 
     0 success, 1 an error the input or the environment caused (one line on stderr
-    naming the file), 2 a usage error, 3 an internal fault (a bug), 130 interrupted.
+    naming the file, flag or variable), 2 a usage error, 3 an internal fault (a bug),
+    130 interrupted (SIGINT), 143 terminated (SIGTERM; 129 SIGHUP). The environment
+    variables are checked first (:func:`coverage_opt.environment.check_environment`);
+    the signals are turned into exceptions for the whole run
+    (:func:`coverage_opt.interrupts.signal_handlers`), so an interrupted command
+    leaves its earlier output as it was and no temporary file behind.
 
     Parameters
     ----------
@@ -137,26 +172,38 @@ def main(argv=None) -> int:
     int
         The exit status.
     """
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        check_outputs(args)
-        rc = args.func(args)
-    except CoverageOptError as exc:
-        print(f"coverage-opt: error: {_text(exc)}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("coverage-opt: interrupted", file=sys.stderr)
-        return 130
-    except (MemoryError, OSError) as exc:
-        print(f"coverage-opt: error: {_text(exc)}", file=sys.stderr)
-        return 1
-    except Exception as exc:  # noqa: BLE001 - last line of defence: never a traceback
-        if os.environ.get("COVERAGE_OPT_DEBUG"):
-            raise
-        print(f"coverage-opt: internal error: {type(exc).__name__}: {_text(exc)} "
-              "(set COVERAGE_OPT_DEBUG=1 for a traceback)", file=sys.stderr)
-        return 3
+    from coverage_opt.environment import check_environment, env_flag
+    from coverage_opt.interrupts import deferred_signals, exit_status, signal_handlers, signal_name
+
+    with signal_handlers():
+        try:
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            check_environment()
+            check_outputs(args)
+            rc = args.func(args)
+        except CoverageOptError as exc:
+            print(f"coverage-opt: error: {_text(exc)}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt as exc:  # SIGINT, and SIGTERM / SIGHUP (Terminated)
+            with deferred_signals():
+                print(f"coverage-opt: {signal_name(exc)}",
+                      file=sys.stderr)
+                sys.stderr.flush()
+            return exit_status(exc)
+        except (MemoryError, OSError) as exc:
+            print(f"coverage-opt: error: {_text(exc)}", file=sys.stderr)
+            return 1
+        except Exception as exc:  # noqa: BLE001 - last line of defence: never a traceback
+            try:
+                debug = env_flag("COVERAGE_OPT_DEBUG")
+            except CoverageOptError:
+                debug = False
+            if debug:
+                raise
+            print(f"coverage-opt: internal error: {type(exc).__name__}: {_text(exc)} "
+                  "(set COVERAGE_OPT_DEBUG=1 for a traceback)", file=sys.stderr)
+            return 3
     return int(rc or 0)
 
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import re
 import warnings
-from pathlib import Path
 
 import numpy as np
 
 from coverage_opt.errors import InvalidFileError
+from coverage_opt.files import read_bytes
 from problems.formats.checks import _normal_columns, _one_line
 from problems.formats.text import _NUMBER_CHARS, is_number
 
@@ -22,6 +22,21 @@ def _ply_header_end(path, data: bytes) -> int:
         raise InvalidFileError(path, "truncated PLY header (no 'end_header' line)")
     nl = data.find(b"\n", end)
     return len(data) if nl < 0 else nl + 1
+
+
+def _ascii_comments(data: bytes, offset: int) -> tuple[bytes, int]:
+    """The file with non-ASCII bytes of its ``comment`` and ``obj_info`` header lines
+    replaced by ``?`` (plyfile decodes the header as ASCII; a scanner's comment in
+    UTF-8 made every vertex unreadable), and the new end of the header."""
+    head = data[:offset]
+    if head.isascii():
+        return data, offset
+    lines = head.split(b"\n")
+    for i, line in enumerate(lines):
+        if line.lstrip().startswith((b"comment", b"obj_info")) and not line.isascii():
+            lines[i] = bytes(c if c < 128 else 63 for c in line)
+    new = b"\n".join(lines)
+    return new + data[offset:], len(new)
 
 
 def _check_ply_header(path, head: str):
@@ -61,8 +76,9 @@ def _check_ascii_ply_body(path, body: str, first_line: int, n_lines: int):
 def _load_ply(path):
     import plyfile
 
-    data = Path(path).read_bytes()
+    data = read_bytes(path)
     offset = _ply_header_end(path, data)
+    data, offset = _ascii_comments(data, offset)
     head = data[:offset].decode("latin-1")
     _check_ply_header(path, head)
     ascii_body = "format ascii" in head
