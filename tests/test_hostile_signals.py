@@ -144,6 +144,34 @@ def test_signal_during_the_cpsat_search_keeps_the_output(tmp_path, sig):
 
 
 @SIGNALS
+@pytest.mark.parametrize("when", ["worker start", "replay"])
+def test_signal_during_a_live_replay_ends_its_goal_worker(tmp_path, sig, when):
+    """``live`` replays at 33 Hz with a goal worker process beside it: a signal while
+    the worker starts (held until it is up) or during the replay (the decision thread
+    runs) ends both, and neither the run file nor the bag is written."""
+    pytest.importorskip("rosbags")
+    out = tmp_path / "X.json"
+    out.write_bytes(OLD)
+    proc = _start(["live", "--method", "st", "--frames", "0:400", "-o", out.name,
+                   "--bag-out", "B"], tmp_path)
+    _wait_for(proc, lambda: bool(_children(proc.pid)), "the goal worker process")
+    if when == "replay":
+        # the decision thread and the pool's threads beside the main one
+        _wait_for(proc, lambda: _threads(proc.pid) >= 4, "the replay's threads")
+    kids = _children(proc.pid)
+    rc, _, err = _signal(proc, sig)
+    assert rc == 128 + sig, err
+    _one_line(err, sig)
+    assert out.read_bytes() == OLD
+    assert not (tmp_path / "B").exists()
+    assert _dot_files(tmp_path) == []
+    deadline = time.monotonic() + 10
+    while any(_running(k) for k in kids) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_running(k) for k in kids)
+
+
+@SIGNALS
 def test_signal_during_the_streamed_scene_writer(tmp_path, sig):
     """SIGTERM left .X.*.npz and .X.*.normals beside the output."""
     seq = _sequence(tmp_path)

@@ -33,6 +33,7 @@ counted, so a goal change (or anything else) never makes an illegal move.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import math
 import time
 from dataclasses import dataclass, field
@@ -42,6 +43,7 @@ import numpy as np
 
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.geometry import CameraModel, Wall
+from coverage_opt.interrupts import deferred_signals
 from coverage_opt.live.frames import KEEP_FRAMES, ExpiredFrameError, LiveFrame, LiveScene
 from coverage_opt.validation import check_choice, check_int, check_number
 
@@ -354,7 +356,14 @@ class LivePlanner:
         if self._goal_job is not None:
             self._goal_job.cancel()
         if self._goal_pool is not None:
-            self._goal_pool.shutdown(wait=False, cancel_futures=True)
+            # a running solve is dropped: the worker process is ended and reaped, so
+            # nothing outlives the planner (and no semaphore is left to the tracker)
+            procs = list(getattr(self._goal_pool, "_processes", {}).values())
+            for proc in procs:
+                with contextlib.suppress(Exception):
+                    proc.terminate()
+            with deferred_signals():
+                self._goal_pool.shutdown(wait=True, cancel_futures=True)
         if self._decider is not None:
             self._decider.shutdown(wait=True, cancel_futures=True)
 
@@ -404,9 +413,12 @@ class LivePlanner:
                                                      initializer=lower_priority,
                                                      initargs=(self.goal_policy.niceness,))
             # started and warmed up (its imports done) before the first frame: a live
-            # system starts its worker before the stream does
+            # system starts its worker before the stream does. A signal meanwhile is
+            # held until the worker is up (cutting a spawn short leaves the child's
+            # traceback and the resource tracker's warnings on stderr), then raised
             t0 = time.perf_counter()
-            self._goal_pool.submit(warm_up).result(timeout=_WORKER_START_S)
+            with deferred_signals():
+                self._goal_pool.submit(warm_up).result(timeout=_WORKER_START_S)
             self.record.worker_start_s = time.perf_counter() - t0
         else:
             self._goal_pool = cf.ThreadPoolExecutor(max_workers=1,

@@ -25,8 +25,9 @@ WORKER_NICENESS = 5
 
 
 def lower_priority(niceness: int = WORKER_NICENESS) -> None:
-    """Lower this process's scheduling priority (the worker process's initializer; a
-    no-op where ``os.nice`` is missing or refused).
+    """Lower this process's scheduling priority and ignore SIGINT (the worker
+    process's initializer; the priority is left where ``os.nice`` is missing or
+    refused).
 
     Parameters
     ----------
@@ -34,7 +35,11 @@ def lower_priority(niceness: int = WORKER_NICENESS) -> None:
         How much to lower it (``os.nice``; 0: not at all).
     """
     import os
+    import signal
 
+    # Ctrl-C in a terminal reaches the whole process group: the planner, not the
+    # worker, decides what an interrupt ends (it ends the worker itself)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if niceness <= 0:
         return
     try:
