@@ -133,6 +133,7 @@ def settle(instance: Instance, selection: Any, status: SolveStatus, bound: float
     best = _best(instance)
     if best is None:
         return selection, status, bound, stats
+    stats.pop("stopped_by", None)        # the enumeration ran to the end
     stats.update(settled="enumeration", tied_points=int(tied.sum()),
                  backend_status=SolveStatus(status).value, backend_bound=bound)
     return best[0], SolveStatus.OPTIMAL, best[1], stats
