@@ -8,14 +8,14 @@ variable; it is never ignored, and never reaches an arithmetic error. An empty v
 counts as not set. The command line checks them all (:func:`check_environment`)
 before any work.
 
-=============================  ==========================================================
-``COVERAGE_OPT_MAX_READ_MB``   read limit of one file, MiB (a number > 0; default 2048)
-``COVERAGE_OPT_MEMORY_MB``     memory the instance builders may plan with, MiB (> 0)
-``COVERAGE_OPT_CONNECT_TIMEOUT`` seconds to wait for a dask scheduler (> 0; default 10)
-``COVERAGE_OPT_DEBUG``         ``1``/``true``/``yes``/``on`` or ``0``/``false``/``no``/``off``:
-                               tracebacks of internal errors
-``COVERAGE_OPT_CACHE``         folder of the RL scenario cache (not a file)
-=============================  ==========================================================
+================================  ================================================================
+``COVERAGE_OPT_MAX_READ_MB``      read limit of one file, MiB (a number > 0; default 2048)
+``COVERAGE_OPT_MEMORY_MB``        memory the instance builders may plan with, MiB (> 0)
+``COVERAGE_OPT_CONNECT_TIMEOUT``  seconds to wait for a dask scheduler (> 0; default 10)
+``COVERAGE_OPT_DEBUG``            ``1``/``true``/``yes``/``on`` or ``0``/``false``/``no``/``off``:
+                                  tracebacks of internal errors
+``COVERAGE_OPT_CACHE``            folder of the RL scenario cache (not a file)
+================================  ================================================================
 """
 
 from __future__ import annotations
