@@ -72,18 +72,22 @@ def tied_points(instance: Instance) -> np.ndarray | None:
     """
     if not _small(instance):
         return None
-    s = _sums(instance)
+    return _tied(_sums(instance))
+
+
+def _tied(s: np.ndarray) -> np.ndarray:
+    """Points whose sum in some row of ``s`` lies a hair from the threshold."""
     lo = tolerance.THRESHOLD - tolerance.BACKEND_SUM_TOL
     hi = tolerance.THRESHOLD + tolerance.SUM_ROUND_TOL
     return np.asarray(((s >= lo) & (s < hi)).any(axis=0))
 
 
-def _best(instance: Instance) -> tuple[np.ndarray, float] | None:
+def _best(instance: Instance, sums: np.ndarray) -> tuple[np.ndarray, float] | None:
     """The optimum over every selection by the paper's B (the highest objective, ties
     within the tie tolerance to the lowest cost, then the first), or None when no
-    selection keeps the budget and the conflicts."""
+    selection keeps the budget and the conflicts (``sums``: :func:`_sums`)."""
     shape = (instance.n_candidates,) * instance.n_cameras
-    covered = tolerance.covered(_sums(instance))
+    covered = tolerance.covered(sums)
     obj = covered @ instance.weights
     idx = np.indices(shape).reshape(instance.n_cameras, -1)            # (N_C, n_sel)
     cost = instance.motion_cost[np.arange(instance.n_cameras)[:, None], idx].sum(axis=0)
@@ -127,10 +131,13 @@ def settle(instance: Instance, selection: Any, status: SolveStatus, bound: float
     stats = dict(stats)
     if instance.semantics != "binary" or not instance.n_points:
         return selection, status, bound, stats
-    tied = tied_points(instance)
-    if tied is None or not tied.any():
+    if not _small(instance):
         return selection, status, bound, stats
-    best = _best(instance)
+    sums = _sums(instance)          # every selection's sums, once for both steps
+    tied = _tied(sums)
+    if not tied.any():
+        return selection, status, bound, stats
+    best = _best(instance, sums)
     if best is None:
         return selection, status, bound, stats
     stats.pop("stopped_by", None)        # the enumeration ran to the end
