@@ -4,7 +4,7 @@
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-EXTRAS ?= dev,plot,dask,rl,cpsat,sb3,ros
+EXTRAS ?= dev,plot,dask,rl,cpsat,sb3,ros,formats
 
 .PHONY: demo test test-fast test-all bench lint clean docs
 
