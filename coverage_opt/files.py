@@ -27,6 +27,7 @@ import contextlib
 import errno
 import hashlib
 import os
+import re
 import stat
 import tempfile
 from collections.abc import Callable, Collection, Iterable, Iterator
@@ -42,7 +43,7 @@ if TYPE_CHECKING:
 
 __all__ = ["atomic_path", "atomic_write", "read_bytes", "check_output", "read_limit",
            "MAX_READ_BYTES", "output_target", "load_npz", "require_folder", "temp_prefix",
-           "sibling_temp", "write_error", "remove_quietly", "NAME_MAX"]
+           "sibling_temp", "write_error", "remove_quietly", "NAME_MAX", "natural_key"]
 
 #: Default size limit of a file read by coverage-opt (bytes): 2 GiB.
 MAX_READ_BYTES = 2 << 30
@@ -574,3 +575,26 @@ def load_npz(path: str | os.PathLike[str], keys: Collection[str], *,
         raise InvalidFileError(path, f"not a readable .npz ({type(exc).__name__}: "
                                      f"{str(exc).splitlines()[0] if str(exc) else 'corrupt'})"
                                ) from None
+
+
+def natural_key(name: str) -> list[tuple[int, int, str]]:
+    """Sort key that orders the digit runs of a name by value (``f2`` before ``f10``).
+
+    Parameters
+    ----------
+    name : str
+        A file name.
+
+    Returns
+    -------
+    list of tuple
+        One ``(0, value, text)`` per digit run and one ``(1, 0, lowercase text)`` per
+        other run, in order.
+
+    Examples
+    --------
+    >>> sorted(["f10.ply", "F2.ply", "f1.ply"], key=natural_key)
+    ['f1.ply', 'F2.ply', 'f10.ply']
+    """
+    return [(0, int(t), t) if t.isdecimal() else (1, 0, t.lower())
+            for t in re.split(r"(\d+)", name) if t]

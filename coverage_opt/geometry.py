@@ -1,4 +1,4 @@
-"""Poses, rotations, quaternions, the breathing abdominal wall and the camera cone.
+"""Poses, rotations, quaternions, the breathing abdominal wall and the camera models.
 
 Conventions (see the documentation's conventions page): millimetres and radians;
 world Z points up out of the patient. A pose is the 5-vector ``(x, y, z, Q_X, Q_Y)``; ``z`` is not free but the
@@ -8,7 +8,8 @@ wall's height above ``(x, y)`` at the current frame. Arrays of poses have shape
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -24,6 +25,8 @@ __all__ = [
     "FRAME_RATE_HZ",
     "Wall",
     "CameraModel",
+    "PinholeCamera",
+    "image_axes",
     "rotation_matrix",
     "optical_axis",
     "quaternion",
@@ -153,16 +156,24 @@ class Wall:
 class CameraModel:
     """A camera's view cone: half-angle ``fov_half`` and depth range [near, far].
 
-    ``d_col`` is the distance below which two cameras collide.
+    The paper's camera and the default of every command. ``d_col`` is the distance
+    below which two cameras collide. :class:`PinholeCamera` is the variant with an
+    image: fx, fy, cx, cy, width and height.
 
     Parameters
     ----------
     fov_half : float
         Half-angle of the view cone, in radians, in (0, pi/2).
     near, far : float
-        Depth range of what the camera sees, in mm, ``0 <= near < far``.
+        Depth range of what the camera sees, in mm, ``0 <= near < far``: the distance
+        ``|p - c|`` from the camera.
     d_col : float
         Collision distance between two cameras, in mm, ``>= 0``.
+
+    Attributes
+    ----------
+    model : str
+        ``"cone"`` (``"pinhole"`` for :class:`PinholeCamera`).
 
     Examples
     --------
@@ -175,6 +186,8 @@ class CameraModel:
     coverage_opt.errors.InvalidParameterError: need 0 <= near < far, got near=700.0, far=600.0
     """
 
+    model: ClassVar[str] = "cone"
+
     fov_half: float = np.deg2rad(35.0)
     near: float = 10.0
     far: float = 600.0
@@ -185,11 +198,196 @@ class CameraModel:
             raise InvalidParameterError(
                 f"fov_half must be in (0, pi/2) radians, got {self.fov_half!r}"
             )
+        self._check_range()
+
+    def _check_range(self) -> None:
         if not (0 <= self.near < self.far):
             raise InvalidParameterError(
                 f"need 0 <= near < far, got near={self.near!r}, far={self.far!r}"
             )
         check_number(self.d_col, "d_col", min=0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PinholeCamera(CameraModel):
+    """A pinhole camera with an image: visible = inside the image and the depth range.
+
+    The image is ``width x height`` pixels; a point at ``(x, y, z)`` in the camera's
+    optical frame (:func:`image_axes`: ``+z`` along the view axis, ``+x`` right, ``+y``
+    down) projects to ``u = cx + fx x / z``, ``v = cy + fy y / z`` in pixels, with the
+    centre of the top-left pixel at ``(0, 0)`` (OpenCV's and ROS's convention), so the
+    image spans ``[-0.5, width - 0.5] x [-0.5, height - 0.5]``. A point is visible
+    when it projects inside that rectangle, its depth ``z`` lies in ``[near, far]``
+    (the depth along the view axis, as a depth camera measures it, where the cone
+    measures the distance), and it faces the camera; the reconstructability R (glare
+    and incidence terms) is the cone's. Distortion is not modelled.
+
+    ``fov_half`` is derived: the half-angle of the narrowest cone around the view axis
+    that holds the whole image (to its farthest corner); drawings use it, visibility
+    does not.
+
+    Parameters
+    ----------
+    fx, fy : float
+        Focal lengths in pixels, > 0.
+    cx, cy : float
+        Principal point in pixels (finite).
+    width, height : int
+        Image size in pixels, >= 1.
+    near, far : float
+        Depth range along the view axis, in mm, ``0 <= near < far`` (default 10, 600).
+    d_col : float
+        Collision distance between two cameras, in mm (default 15).
+
+    Examples
+    --------
+    A 1280 x 720 image with a focal length of 512 pixels spans about 51 degrees either
+    side horizontally:
+
+    >>> cam = PinholeCamera(fx=512.0, fy=512.0, cx=639.5, cy=359.5, width=1280, height=720)
+    >>> round(float(np.rad2deg(np.arctan(640 / 512))), 1), cam.model
+    (51.3, 'pinhole')
+    >>> PinholeCamera(fx=0.0, fy=1.0, cx=0.0, cy=0.0, width=2, height=2)
+    Traceback (most recent call last):
+    ...
+    coverage_opt.errors.InvalidParameterError: fx must be > 0, got 0.0
+    """
+
+    model: ClassVar[str] = "pinhole"
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+    fov_half: float = field(init=False, default=0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("fx", "fy"):
+            v = getattr(self, name)
+            check_number(v, name)
+            if not v > 0:
+                raise InvalidParameterError(f"{name} must be > 0, got {v!r}")
+        for name in ("cx", "cy"):
+            check_number(getattr(self, name), name)
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+                raise InvalidParameterError(f"{name} must be an integer >= 1, got {v!r}")
+            object.__setattr__(self, name, int(v))
+        for name in ("fx", "fy", "cx", "cy"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        self._check_range()
+        lo_u, hi_u, lo_v, hi_v = self.image_bounds()
+        tx = max(abs(lo_u - self.cx), abs(hi_u - self.cx)) / self.fx
+        ty = max(abs(lo_v - self.cy), abs(hi_v - self.cy)) / self.fy
+        object.__setattr__(self, "fov_half", float(np.arctan(np.hypot(tx, ty))))
+
+    def image_bounds(self) -> tuple[float, float, float, float]:
+        """The image's extent in pixels: ``(u_min, u_max, v_min, v_max)``.
+
+        Returns
+        -------
+        tuple of float
+            ``(-0.5, width - 0.5, -0.5, height - 0.5)``.
+        """
+        return -0.5, self.width - 0.5, -0.5, self.height - 0.5
+
+    def matrix(self) -> np.ndarray:
+        """The 3 x 3 intrinsic matrix ``K``.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``.
+        """
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def project(self, points_cam: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Pixel coordinates of points in the optical frame, and whether they are seen.
+
+        Parameters
+        ----------
+        points_cam : array_like, shape (..., 3)
+            Points ``(x, y, z)`` in the optical frame (``+z`` forward), in mm.
+
+        Returns
+        -------
+        uv : numpy.ndarray, shape (..., 2)
+            Pixel coordinates (NaN behind the camera).
+        inside : numpy.ndarray of bool, shape (...)
+            Inside the image and the depth range (facing is not tested here).
+        """
+        q = np.asarray(points_cam, dtype=float)
+        x, y, z = q[..., 0], q[..., 1], q[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            u = np.where(z > 0, self.cx + self.fx * x / np.where(z > 0, z, 1.0), np.nan)
+            v = np.where(z > 0, self.cy + self.fy * y / np.where(z > 0, z, 1.0), np.nan)
+        inside = self.in_image(x, y, z) & (z >= self.near) & (z <= self.far)
+        return np.stack([u, v], axis=-1), inside
+
+    def in_image(self, x: ArrayLike, y: ArrayLike, z: ArrayLike) -> np.ndarray:
+        """Whether optical-frame points ``(x, y, z)`` project inside the image.
+
+        The test is written without a division, ``(u_min - cx) z <= fx x <= (u_max -
+        cx) z`` and the same for ``v``, with ``z > 0``; every visibility test of the
+        project uses it (in the arrays' dtype).
+
+        Parameters
+        ----------
+        x, y, z : array_like
+            Coordinates in the optical frame (broadcast together); ``z`` is the depth
+            along the view axis.
+
+        Returns
+        -------
+        numpy.ndarray of bool
+            True where the point lies in front of the camera and inside the image.
+        """
+        x, y, z = np.asarray(x), np.asarray(y), np.asarray(z)
+        ft = np.result_type(x, y, z, np.float32).type
+        lo_u, hi_u, lo_v, hi_v = self.image_bounds()
+        fx, fy = ft(self.fx), ft(self.fy)
+        u = fx * x
+        v = fy * y
+        ok: np.ndarray = ((z > 0) & (u >= ft(lo_u - self.cx) * z) & (u <= ft(hi_u - self.cx) * z)
+                          & (v >= ft(lo_v - self.cy) * z) & (v <= ft(hi_v - self.cy) * z))
+        return ok
+
+
+def image_axes(axis: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """The image's right and down directions of cameras with unit view axes ``axis``.
+
+    With ``R = R_x(-Q_Y) @ R_y(Q_X)``, a pose's camera frame has the view axis ``d = R
+    @ (0, 0, -1)``, image right ``R @ (1, 0, 0)`` and image up ``R @ (0, 1, 0)``; the
+    optical frame (``+z`` along ``d``, ``+x`` right, ``+y`` down) is ``R @ diag(1, -1,
+    -1)``. The pose has no roll, so both directions follow from ``d`` alone: right is
+    world ``+x`` made orthogonal to ``d``.
+
+    Parameters
+    ----------
+    axis : array_like, shape (..., 3)
+        Unit view axes, none along world ``x`` (``|Q_X| < pi/2``).
+
+    Returns
+    -------
+    right, down : numpy.ndarray, shape (..., 3)
+        Unit vectors: the optical frame's ``+x`` and ``+y`` in the world.
+
+    Examples
+    --------
+    >>> right, down = image_axes([0.0, 0.0, -1.0])
+    >>> right.tolist(), down.tolist()
+    ([1.0, 0.0, 0.0], [0.0, -1.0, 0.0])
+    """
+    d = np.asarray(axis, dtype=float)
+    dx, dy, dz = d[..., 0], d[..., 1], d[..., 2]
+    c = np.sqrt(np.maximum(1.0 - dx * dx, 0.0))
+    safe = np.where(c > 0, c, 1.0)
+    right = np.stack([c, -dx * dy / safe, -dx * dz / safe], axis=-1)
+    down = np.stack([np.zeros_like(dx), dz / safe, -dy / safe], axis=-1)
+    return right, down
 
 
 def rotation_matrix(qx: ArrayLike, qy: ArrayLike) -> np.ndarray:

@@ -19,7 +19,7 @@ from problems.formats import UNITS, read_cloud, resolve_units
 from problems.normals import estimate_normals
 from problems.scenes import Scene
 
-__all__ = ["cloud_scene", "check_tip_near_cloud"]
+__all__ = ["cloud_scene", "check_tip_near_cloud", "EXPLICIT_TIP_RANGE"]
 
 
 def cloud_scene(path: str | os.PathLike[str], tool_tip: ArrayLike, *, wall: Wall | None = None,
@@ -94,6 +94,8 @@ def cloud_scene(path: str | os.PathLike[str], tool_tip: ArrayLike, *, wall: Wall
                              camera=camera)
     else:
         tip = tip * UNITS[tool_tip_units]
+        check_tip_near_cloud(tip, points, unit, what="the tool tip", param="tool_tip_units",
+                             camera=camera, tip_unit=tool_tip_units)
     if normals is None:
         normals = estimate_normals(points, k=k)
     return Scene(points[None], normals[None], tip[None], np.zeros((1, 3)), np.zeros((1, 2)),
@@ -101,13 +103,21 @@ def cloud_scene(path: str | os.PathLike[str], tool_tip: ArrayLike, *, wall: Wall
                  metadata={"source": str(path), "units": unit})
 
 
+#: How many bounding-box diagonals away from its cloud a tool tip given in its own,
+#: explicit unit may lie.
+EXPLICIT_TIP_RANGE = 10.0
+
+
 def check_tip_near_cloud(tip: ArrayLike, points: ArrayLike, unit: str, *, what: str,
-                         param: str, camera: CameraModel | None = None) -> None:
+                         param: str, camera: CameraModel | None = None,
+                         tip_unit: str | None = None) -> None:
     """Refuse a tool tip that a unit mismatch has put far away from its cloud.
 
-    The tip (mm) may lie at most the diagonal of the cloud's bounding box (and at
-    least the camera's near plane) away from that box; farther, the tip and the cloud
-    are most likely in different units.
+    A tip read in the cloud's unit (``tip_unit`` None) may lie at most the diagonal
+    of the cloud's bounding box (and at least the camera's near plane) away from that
+    box; farther, the tip and the cloud are most likely in different units. A tip
+    given in its own unit (``tip_unit``) may lie up to :data:`EXPLICIT_TIP_RANGE`
+    times that far: beyond, one of the two units is wrong, and the message names both.
 
     Parameters
     ----------
@@ -124,6 +134,8 @@ def check_tip_near_cloud(tip: ArrayLike, points: ArrayLike, unit: str, *, what: 
         The parameter that gives the tip's own unit (``"tool_tip_units"``).
     camera : CameraModel, optional
         Its near plane is the smallest distance refused (default ``CameraModel()``).
+    tip_unit : {None, "mm", "m"}
+        The unit the tip was given in, when the user named it.
 
     Raises
     ------
@@ -147,8 +159,17 @@ def check_tip_near_cloud(tip: ArrayLike, points: ArrayLike, unit: str, *, what: 
     lo, hi = p.min(axis=0), p.max(axis=0)
     diag = float(np.linalg.norm(hi - lo))
     dist = float(np.linalg.norm(np.maximum(np.maximum(lo - t, t - hi), 0.0)))
+    at = ", ".join(f"{v:.6g}" for v in t)
+    if tip_unit is not None:
+        reach = EXPLICIT_TIP_RANGE * max(diag, cam.near)
+        if dist > reach:
+            raise InvalidParameterError(
+                f"{what} ({tip_unit}) lands at ({at}) mm, {dist:.3g} mm from the cloud "
+                f"({unit}), more than {EXPLICIT_TIP_RANGE:g} times the cloud's extent "
+                f"({diag:.3g} mm): the tip's unit ({tip_unit}) or the cloud's ({unit}) is "
+                "wrong")
+        return
     if dist > max(diag, cam.near):
-        at = ", ".join(f"{v:.6g}" for v in t)
         raise InvalidParameterError(
             f"{what} lands at ({at}) mm with the cloud's unit ({unit}), {dist:.3g} mm from "
             f"the cloud's bounding box, more than its diagonal ({diag:.3g} mm): the tip "

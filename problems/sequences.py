@@ -37,7 +37,11 @@ before). Without a track the tool tip of each frame is its cloud's centroid, wit
 velocity and rotation (the weights then favour the middle of the scene). A track
 read in the clouds' unit whose tip lands, in some frame, farther from that frame's
 cloud than the cloud's bounding-box diagonal is refused: the track is then most likely
-in another unit (pass ``tool_track_units``).
+in another unit (pass ``tool_track_units``); a track in its own, named unit may lie up
+to ten diagonals away (:data:`problems.clouds.EXPLICIT_TIP_RANGE`). The scene's
+metadata records the track's unit (``tool_track_units``) beside the clouds'
+(``units``), and goal and run files planned on the scene carry the clouds' unit as
+``source_units``.
 
 The wall is the default one with breathing offset 0 in every frame: the recording
 already holds the tissue's motion, and nothing in it says how the wall moved.
@@ -288,8 +292,9 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
         then a track whose tip lands farther from a frame's cloud than the cloud's
         bounding-box diagonal is refused with an
         :class:`~coverage_opt.errors.InvalidParameterError` asking for
-        ``tool_track_units``. ``"mm"`` or ``"m"``: the track's own unit, without the
-        check.
+        ``tool_track_units``. ``"mm"`` or ``"m"``: the track's own unit; a tip then
+        farther than ten times that diagonal is refused, the message naming both units.
+        The scene's metadata records it (``tool_track_units``).
     points : int, optional
         Points per frame N (>= 3); default: the first frame's count.
     seed : int
@@ -347,6 +352,9 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
     meta = {"source": "recorded sequence", "files": [str(f) for f in files],
             "units": first["unit"], "points": n_p, "seed": seed, "k": k,
             "tool_track": None if tool_track is None else str(tool_track),
+            # the track's own unit: the clouds' unless tool_track_units names another
+            "tool_track_units": None if tool_track is None else (
+                first["unit"] if tool_track_units is None else tool_track_units),
             "resampling": "uniform subset without replacement above N, all points plus "
                           "repeats drawn with replacement below N; rng([seed, frame])",
             "point_identity": False}
@@ -374,10 +382,11 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
                                           - fr["points"].min(axis=0))))
         if track is not None and tool_track is not None and done > 1:
             check_tool_motion(tool_track, done - 1, track[0], max(diags[-2:]))
-        if track is not None and tool_track_units is None:
+        if track is not None:
             check_tip_near_cloud(track[0][done - 1], fr["points"], fr["unit"],
                                  what=f"{tool_track}: frame {done - 1} of the tool track",
-                                 param="tool_track_units", camera=camera)
+                                 param="tool_track_units", camera=camera,
+                                 tip_unit=tool_track_units)
         counts.append(fr["count"])
         given.append(fr["normals_given"])
         centroids.append(fr["points"].mean(axis=0))

@@ -15,7 +15,7 @@ from coverage_opt.errors import CoverageOptError, InvalidParameterError
 from coverage_opt.files import require_folder
 from coverage_opt.geometry import XY_BOUND
 
-__all__ = ["add_scene_arg", "scene_from_args", "poses_from_arg", "emit_json",
+__all__ = ["add_scene_arg", "add_camera_arg", "camera_from_args", "scene_from_args", "poses_from_arg", "emit_json",
            "parse_vector", "positive_float", "nonneg_int", "positive_int",
            "flag_wording", "flags_in_errors"]
 
@@ -192,6 +192,63 @@ def add_scene_arg(p: argparse.ArgumentParser) -> None:
                    help="scene file (default: the built-in deforming-abdomen-v0, seed 0)")
     p.add_argument("--scene-seed", type=nonneg_int, default=0,
                    help="seed of the built-in scene when --scene is not given (default 0)")
+
+
+def add_camera_arg(p: argparse.ArgumentParser) -> None:
+    """Add ``--camera FILE``: the planner's camera (default the 35-degree cone).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The parser of a command that builds instances or scores poses.
+    """
+    p.add_argument("--camera", metavar="FILE",
+                   help="the camera model: a camera file (coverage-opt/camera@1, cone or "
+                        "pinhole), a goal or run file's camera, or pinhole intrinsics "
+                        "(Open3D intrinsic JSON, ROS CameraInfo YAML, COLMAP cameras.txt, a "
+                        "3x3 K matrix in .txt or .npy with --camera-size); default: the "
+                        "35-degree cone")
+    p.add_argument("--camera-size", metavar="WxH",
+                   help="image size in pixels for a --camera file that has none (a K matrix)")
+
+
+def camera_from_args(args):
+    """The camera of ``--camera`` (None when not given: the command's default).
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        The parsed command line, with ``camera`` and ``camera_size``.
+
+    Returns
+    -------
+    CameraModel or None
+        The camera read from the file.
+
+    Raises
+    ------
+    InvalidParameterError
+        For ``--camera-size`` without ``--camera`` or malformed.
+    InvalidFileError
+        For a camera file that cannot be read.
+    """
+    path = getattr(args, "camera", None)
+    size = getattr(args, "camera_size", None)
+    if path is None:
+        if size is not None:
+            raise InvalidParameterError("--camera-size goes with --camera")
+        return None
+    from problems.cameras import load_camera_file
+
+    wh = None
+    if size is not None:
+        m = re.fullmatch(r"([1-9][0-9]{0,5})x([1-9][0-9]{0,5})", size.strip())
+        if m is None:
+            raise InvalidParameterError(f"--camera-size must be WIDTHxHEIGHT in pixels, e.g. "
+                                        f"1280x720, got {size!r}")
+        wh = (int(m.group(1)), int(m.group(2)))
+    with flags_in_errors(flags={"size": "--camera-size"}):
+        return load_camera_file(path, size=wh)
 
 
 def scene_from_args(args):

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from coverage_opt.cli.common import (
+    add_camera_arg,
     add_scene_arg,
+    camera_from_args,
     check_frame,
     emit_json,
     flags_in_errors,
@@ -112,7 +114,9 @@ def register(sub) -> None:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--budget", type=nonneg_float, help="motion budget T_M (default 40)")
     g.add_argument("--no-budget", action="store_true", help="no motion budget")
-    p.add_argument("--fov-deg", type=positive_float, default=35.0, help="half field of view")
+    p.add_argument("--fov-deg", type=positive_float,
+                   help="half field of view of the cone camera (default 35)")
+    add_camera_arg(p)
     p.add_argument("--step", type=positive_float, default=10.0, help="lattice step (mm)")
     p.add_argument("--rot-step", type=positive_float, default=float(np.pi / 100),
                    help="lattice rotation step (rad)")
@@ -295,9 +299,14 @@ def _instance_config(args):
     from coverage_opt.geometry import CameraModel
     from problems.instances import InstanceConfig
 
+    camera = camera_from_args(args)
+    if camera is not None and args.fov_deg is not None:
+        raise InvalidParameterError("give either --camera or --fov-deg, not both")
+    if camera is None:
+        camera = CameraModel(fov_half=float(np.deg2rad(35.0 if args.fov_deg is None
+                                                       else args.fov_deg)))
     cfg = InstanceConfig(step=args.step, rot_step=args.rot_step, semantics=args.semantics,
-                         occlusion=args.occlusion,
-                         camera=CameraModel(fov_half=float(np.deg2rad(args.fov_deg))))
+                         occlusion=args.occlusion, camera=camera)
     if args.no_budget:
         cfg = replace(cfg, motion=replace(cfg.motion, budget=None))
     elif args.budget is not None:

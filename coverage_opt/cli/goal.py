@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from coverage_opt.cli.common import (
+    add_camera_arg,
     add_scene_arg,
+    camera_from_args,
     check_frame,
     emit_json,
     nonneg_float,
@@ -45,6 +47,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=nonneg_int)
     p.add_argument("--semantics", choices=["binary", "soft"], default="binary")
     p.add_argument("--quiet", action="store_true", help="no per-iteration log on stderr")
+    add_camera_arg(p)
     add_progress_arg(p)
     p.add_argument("-o", "--output", metavar="GOAL.json")
     add_global_args(p)
@@ -111,13 +114,15 @@ def cmd_goal(args) -> int:
     args : argparse.Namespace
         The parsed command line: the scene arguments, ``poses``, ``frame``,
         ``solver``, ``max_iter``, ``time_limit``, ``seed``, ``semantics``, ``quiet``,
-        ``progress``, ``output`` and the options of :func:`add_global_args`.
+        ``camera``, ``camera_size``, ``progress``, ``output`` and the options of
+        :func:`add_global_args`.
 
     Returns
     -------
     int
         The exit status, 0.
     """
+    from coverage_opt.geometry import CameraModel
     from coverage_opt.goal.dispatch import find_goal_poses
     from problems.instances import InstanceConfig
     from problems.table1 import initial_poses
@@ -135,10 +140,11 @@ def cmd_goal(args) -> int:
     _warn_collisions(scene, poses, "start", args.frame)
     log = None if args.quiet else progress_log
 
+    camera = camera_from_args(args) or CameraModel()
     if getattr(args, "global_goal", False):
-        return _cmd_global(args, scene, poses, solver, log)
+        return _cmd_global(args, scene, poses, solver, log, camera)
     res = find_goal_poses(scene, args.frame, poses, solver=solver, max_iter=args.max_iter,
-                          config=InstanceConfig(semantics=args.semantics),
+                          config=InstanceConfig(semantics=args.semantics, camera=camera),
                           time_limit=args.time_limit, seed=args.seed,
                           progress=want_progress(args), log=log)
     _write_goal(res, args.output)
@@ -158,16 +164,18 @@ def _write_goal(res, output) -> None:
         emit_json(res.to_dict(), None)
 
 
-def _cmd_global(args, scene, poses, solver, log) -> int:
+def _cmd_global(args, scene, poses, solver, log, camera) -> int:
     from coverage_opt.goal.global_goal import find_global_goal
     from problems.global_instance import GlobalConfig
+    from problems.instances import InstanceConfig
     from solvers.registry import make_solver
 
     gsolver = make_solver(args.global_solver)
     gcfg = GlobalConfig(position_step=args.position_step, n_rot=args.n_rot,
                         rot_spacing=args.rot_spacing, reserve=args.reserve,
-                        semantics=args.semantics)
+                        semantics=args.semantics, camera=camera)
     res = find_global_goal(scene, args.frame, poses, global_config=gcfg,
+                           config=InstanceConfig(semantics=args.semantics, camera=camera),
                            global_solver=gsolver, global_time_limit=args.global_time_limit,
                            solver=solver, polish=not args.no_polish, max_iter=args.max_iter,
                            time_limit=args.time_limit, seed=args.seed,

@@ -9,7 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from coverage_opt.cli.common import (
+    add_camera_arg,
     add_scene_arg,
+    camera_from_args,
     emit_json,
     nonneg_int,
     poses_from_arg,
@@ -46,6 +48,7 @@ def register(sub) -> None:
                    help="frames to run (default: all frames of the scene)")
     p.add_argument("--policy", metavar="FILE", help="policy weights (method rl only)")
     p.add_argument("--seed", type=nonneg_int)
+    add_camera_arg(p)
     add_progress_arg(p)
     p.add_argument("-o", "--output", metavar="RUN.json")
     p.set_defaults(func=cmd_interpolate)
@@ -99,7 +102,8 @@ def cmd_interpolate(args) -> int:
     ----------
     args : argparse.Namespace
         The parsed command line: the scene arguments, ``start``, ``goal``,
-        ``method``, ``frames``, ``policy``, ``seed``, ``progress``, ``output``.
+        ``method``, ``frames``, ``policy``, ``seed``, ``progress``, ``camera``,
+        ``camera_size``, ``output``.
 
     Returns
     -------
@@ -117,12 +121,17 @@ def cmd_interpolate(args) -> int:
     if args.frames is not None:
         check_int(args.frames, "n_frames", min=1, max=scene.n_frames)
     show = want_progress(args)
+    camera = camera_from_args(args)
     if args.goal == "table1":
         goal = goal_poses(scene.wall)
     elif args.goal is None:
-        goal = _solved_goal(scene, start, args.frames, show)
+        goal = _solved_goal(scene, start, args.frames, show, camera)
     else:
         goal = poses_from_arg(args.goal, None, bound)
+        if camera is None:  # the camera the goal was planned with
+            from coverage_opt.io.export_poses import read_goal
+
+            camera = read_goal(args.goal)["camera"]
     if start.shape != goal.shape:
         raise InvalidParameterError(
             f"start poses ({args.start or 'Table 1 initial'}) have {start.shape[0]} cameras "
@@ -139,7 +148,8 @@ def cmd_interpolate(args) -> int:
                      scene.n_frames - 1)
     # the built-in scene's metadata holds its seed; a scene file's path is recorded
     run = interpolate(scene, interp, start=start, goal=goal, n_frames=args.frames,
-                      seed=args.seed, progress=show, scene_path=args.scene or None)
+                      seed=args.seed, progress=show, scene_path=args.scene or None,
+                      camera=camera)
     if not args.output:  # stdout holds the run itself, summary included
         emit_json(run.to_dict(), None)
         return 0
@@ -153,7 +163,7 @@ def cmd_interpolate(args) -> int:
     return 0
 
 
-def _solved_goal(scene, start, frames=None, progress=False):
+def _solved_goal(scene, start, frames=None, progress=False, camera=None):
     """Goal poses for the run's last frame, solved from the start poses (said on
     stderr): :func:`coverage_opt.interpolation.run.default_goal`, the default goal of
     :func:`~coverage_opt.interpolation.run.interpolate`."""
@@ -163,8 +173,8 @@ def _solved_goal(scene, start, frames=None, progress=False):
     print(f"coverage-opt: no --goal: solving goal poses for the last frame ({last}) from "
           "the start poses with hybrid (--goal table1 for the paper's poses)",
           file=sys.stderr)
-    return np.asarray(default_goal(scene, start, n_frames=frames, progress=progress).poses,
-                      dtype=float)
+    return np.asarray(default_goal(scene, start, n_frames=frames, progress=progress,
+                                   camera=camera).poses, dtype=float)
 
 
 def _warn_collisions(scene, poses, what, frame, d_col=None):

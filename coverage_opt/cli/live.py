@@ -4,9 +4,12 @@ planner at wall-clock rate (the project's conventions (docs/cli.rst); docs/guide
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 from coverage_opt.cli.common import (
+    add_camera_arg,
     add_scene_arg,
+    camera_from_args,
     nonneg_int,
     poses_from_arg,
     positive_float,
@@ -82,6 +85,7 @@ def register(sub) -> None:
     p.add_argument("--rerun", metavar="FILE.rrd",
                    help="log points, cameras, tool and VR to a Rerun recording "
                         "(needs the extra 'rerun')")
+    add_camera_arg(p)
     add_progress_arg(p)
     p.add_argument("-o", "--output", required=True, metavar="RUN.json")
     p.set_defaults(func=cmd_live, usage_error=p.error)
@@ -149,7 +153,10 @@ def cmd_live(args) -> int:
     if args.clouds is not None:
         source = cloud_frames(args.clouds, rate=args.rate, units=args.units,
                               tool_track=args.tool_track)
-        info = {"name": "live", "metadata": {"source": "clouds", "path": str(args.clouds)}}
+        meta: dict[str, Any] = {"source": "clouds", "path": str(args.clouds)}
+        if args.units in ("mm", "m"):  # the recording's unit, carried to the run file
+            meta["units"] = args.units
+        info: dict[str, Any] = {"name": "live", "metadata": meta}
         wall = None
     elif args.bag is not None:
         from coverage_opt.live.bags import bag_frames
@@ -171,6 +178,10 @@ def cmd_live(args) -> int:
 
     bound = (wall or Wall()).bound
     start = poses_from_arg(args.start, lambda: initial_poses(wall or Wall()), bound)
+
+    camera = camera_from_args(args)
+    if camera is not None:
+        opts["camera"] = camera
 
     def _on_command(frame, cmd):
         if writer is not None:

@@ -129,7 +129,8 @@ def find_goal_poses(scene: Scene, frame: int, start_poses: ArrayLike | None = No
                      solver=slv.name, objective_start=float(run.objective_start),
                      objective_goal=float(goal_obj), history=run.history,
                      converged=run.converged, best_kept=run.best_kept,
-                     wall_time_s=time.perf_counter() - t0)
+                     wall_time_s=time.perf_counter() - t0, camera=config.camera,
+                     source_units=scene.source_units)
     res.search = local_search_block(res, config)
     return res
 
@@ -159,16 +160,19 @@ def goal_from_dict(data: dict[str, Any],
     InvalidFileError
         For an object that is not a goal file or has a malformed field.
     """
-    from coverage_opt.io import goal_fields, poses_from_dict
+    from coverage_opt.io import camera_from_dict, goal_fields, poses_from_dict
+    from coverage_opt.io.poses import source_units_field
 
     poses = poses_from_dict(data, path)
     f = goal_fields(data, path)
     history = [GoalIteration(**h) for h in f["history"]]
+    camera = camera_from_dict(data["camera"], path) if "camera" in data else None
     common: dict[str, Any] = dict(
         poses=poses, start_poses=f["start_poses"], frame=f["frame"], solver=f["solver"],
         objective_start=f["objective_start"], objective_goal=f["objective"],
         history=history, converged=f["converged"], best_kept=f["best_kept"],
-        wall_time_s=f["wall_time_s"])
+        wall_time_s=f["wall_time_s"], camera=camera,
+        source_units=source_units_field(data, path))
     search = f["search"]
     if search is not None and search["method"] == "global":
         objectives = search.get("objectives")

@@ -256,7 +256,12 @@ def _refine(scene, frame, start, poses, gcfg, levels, move_time, rounds, stops):
         cand = np.array(inst.metadata["candidates"], dtype=float)
         p = cand[np.arange(inst.n_cameras), sel]
         obj = float(evaluate(inst, sel).objective)
-    return p, (pose_objective(scene, frame, p) if obj is None else obj)
+    if obj is None:  # no refinement level: the grid poses' objective, with the grid's camera
+        from problems.instances import InstanceConfig
+
+        obj = pose_objective(scene, frame, p, InstanceConfig(semantics=gcfg.semantics,
+                                                             camera=gcfg.camera))
+    return p, obj
 
 
 def _reproducible(proven: bool, sol: Any, stops: list[dict[str, Any]],
@@ -551,4 +556,5 @@ def find_global_goal(scene: Scene, frame: int, start_poses: ArrayLike | None = N
         poses=np.array(final), start_poses=start, frame=int(frame), solver=pslv.name,
         objective_start=float(obj_start), objective_goal=float(final_obj), history=history,
         converged=converged, best_kept=best_kept, wall_time_s=time.perf_counter() - t0,
-        global_poses=gposes, global_objective=float(g_obj), search=search)
+        global_poses=gposes, global_objective=float(g_obj), search=search,
+        camera=config.camera, source_units=scene.source_units)

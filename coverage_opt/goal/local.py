@@ -89,6 +89,12 @@ class GoalResult:
     search : dict, optional
         The goal file's ``search`` block (how the goal was found); None: the local
         iteration's at the default lattice (:func:`local_search_block`).
+    camera : CameraModel, optional
+        The camera the goal was planned with (the file's ``camera`` block); None: the
+        default ``CameraModel()``.
+    source_units : {"mm", "m"}
+        The unit of the recording the scene came from (the file's ``source_units``);
+        the poses are in mm whatever it is; pose exports default to it.
 
     Examples
     --------
@@ -118,6 +124,8 @@ class GoalResult:
     best_kept: bool = False
     wall_time_s: float = 0.0
     search: dict[str, Any] | None = None
+    camera: CameraModel | None = None
+    source_units: str = "mm"
 
     @property
     def iterations(self) -> int:
@@ -148,7 +156,8 @@ class GoalResult:
         Parameters
         ----------
         camera : CameraModel, optional
-            The camera model of the file's ``camera`` block (default ``CameraModel()``).
+            The camera model of the file's ``camera`` block (default: ``self.camera``,
+            else ``CameraModel()``).
 
         Returns
         -------
@@ -161,7 +170,9 @@ class GoalResult:
         extra["start_poses"] = np.asarray(self.start_poses, dtype=float).tolist()
         extra["search"] = local_search_block(self) if self.search is None else self.search
         return poses_to_dict(self.poses, frame=self.frame, solver=self.solver,
-                             objective=self.objective_goal, extra=extra, camera=camera)
+                             objective=self.objective_goal, extra=extra,
+                             camera=self.camera if camera is None else camera,
+                             source_units=self.source_units)
 
     def save(self, path: str | os.PathLike[str], *, camera: CameraModel | None = None
              ) -> None:
@@ -175,7 +186,8 @@ class GoalResult:
         path : str or Path
             The file to write (``coverage-opt/goal-poses@1``).
         camera : CameraModel, optional
-            The camera model of the file's ``camera`` block (default ``CameraModel()``).
+            The camera model of the file's ``camera`` block (default: ``self.camera``,
+            else ``CameraModel()``).
         """
         from coverage_opt.io import write_json
 

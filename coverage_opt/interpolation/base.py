@@ -230,7 +230,7 @@ def run_interpolation(interpolator: Interpolator | str, scene: Scene, start: Arr
     >>> run_interpolation("st", scene, initial_poses(), goal_poses())["vr"] == run["vr"]
     True
     """
-    from coverage_opt.io import RUN_SCHEMA
+    from coverage_opt.io import RUN_SCHEMA, camera_to_dict
 
     if isinstance(interpolator, str):
         interpolator = _named(interpolator)
@@ -308,6 +308,8 @@ def run_interpolation(interpolator: Interpolator | str, scene: Scene, start: Arr
         "start": start.tolist(),
         "goal": goal.tolist(),
         "d_m": d_m,
+        "camera": camera_to_dict(camera),
+        "source_units": getattr(scene, "source_units", "mm"),
         "scene": {"name": getattr(scene, "name", "custom"),
                   "metadata": dict(getattr(scene, "metadata", {}) or {})},
     }

@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from coverage_opt.errors import InvalidFileError, InvalidParameterError
+from coverage_opt.geometry import CameraModel
 from coverage_opt.interpolation.base import Interpolator, run_interpolation
 from coverage_opt.progress import show_progress as _want_progress
 from coverage_opt.validation import check_int
@@ -319,7 +320,8 @@ def load_run(path: str | os.PathLike[str]) -> Run:
 
 
 def default_goal(scene: Scene, start: ArrayLike | None = None, *,
-                 n_frames: int | None = None, progress: bool | None = None) -> GoalResult:
+                 n_frames: int | None = None, progress: bool | None = None,
+                 camera: CameraModel | None = None) -> GoalResult:
     """The default goal of :func:`interpolate` and ``coverage-opt interpolate``: goal
     poses for the run's last frame, solved from the start poses with hybrid.
 
@@ -334,6 +336,8 @@ def default_goal(scene: Scene, start: ArrayLike | None = None, *,
         ``n_frames - 1``.
     progress : bool, optional
         A progress bar on stderr; None: only when stderr is a terminal.
+    camera : CameraModel, optional
+        The camera model of the goal's instances (default ``CameraModel()``).
 
     Returns
     -------
@@ -342,23 +346,25 @@ def default_goal(scene: Scene, start: ArrayLike | None = None, *,
         solver="hybrid")``.
     """
     from coverage_opt.goal.dispatch import find_goal_poses
+    from problems.instances import InstanceConfig
     from problems.table1 import initial_poses
 
     n_f = scene.n_frames if n_frames is None else check_int(
         n_frames, "n_frames", min=1, max=scene.n_frames)
     poses = initial_poses(scene.wall) if start is None else start
-    return find_goal_poses(scene, n_f - 1, poses, solver="hybrid",
+    config = None if camera is None else InstanceConfig(camera=camera)
+    return find_goal_poses(scene, n_f - 1, poses, solver="hybrid", config=config,
                            progress=_want_progress(progress))
 
 
 def _goal_poses(scene: Scene, goal: Any, start: np.ndarray, n_frames: int | None,
-                progress: bool) -> np.ndarray:
+                progress: bool, camera: CameraModel | None = None) -> np.ndarray:
     from coverage_opt.goal.local import GoalResult
     from problems.table1 import goal_poses
 
     if goal is None:
         return np.asarray(default_goal(scene, start, n_frames=n_frames,
-                                       progress=progress).poses, dtype=float)
+                                       progress=progress, camera=camera).poses, dtype=float)
     if isinstance(goal, GoalResult):
         return np.asarray(goal.poses, dtype=float)
     if isinstance(goal, str):
@@ -373,7 +379,8 @@ def _goal_poses(scene: Scene, goal: Any, start: np.ndarray, n_frames: int | None
 def interpolate(scene: Scene, method: str | Interpolator, *, start: ArrayLike | None = None,
                 goal: ArrayLike | GoalResult | str | None = None, n_frames: int | None = None,
                 seed: int | None = None, progress: bool | None = None,
-                scene_path: str | os.PathLike[str] | None = None, **options: Any) -> Run:
+                scene_path: str | os.PathLike[str] | None = None,
+                camera: CameraModel | None = None, **options: Any) -> Run:
     """Move the cameras from start to goal poses, one step a frame: what
     ``coverage-opt interpolate`` does.
 
@@ -401,6 +408,11 @@ def interpolate(scene: Scene, method: str | Interpolator, *, start: ArrayLike | 
     scene_path : str or Path, optional
         The file ``scene`` was loaded from, recorded in the run (``scene.path``,
         resolved) so that ``coverage-opt plot`` and ``view`` find the scene.
+    camera : CameraModel, optional
+        The camera model the run is scored and planned with (default
+        ``CameraModel()``, the cone; a
+        :class:`~coverage_opt.geometry.PinholeCamera` for a camera with an image).
+        The default goal is solved with it too.
     **options
         Keyword arguments of the interpolator's constructor (``method`` a name only).
 
@@ -444,12 +456,13 @@ def interpolate(scene: Scene, method: str | Interpolator, *, start: ArrayLike | 
     show = _want_progress(progress)
     first = (initial_poses(scene.wall) if start is None
              else np.asarray(start, dtype=float))
-    end = _goal_poses(scene, goal, first, n_frames, show)
+    end = _goal_poses(scene, goal, first, n_frames, show, camera)
     if first.shape != end.shape:
         raise InvalidParameterError(
             f"start poses have shape {first.shape} but goal poses {end.shape}")
     data = run_interpolation(interp, scene, first, end, n_frames=n_frames, seed=seed,
-                             progress=show)
+                             progress=show,
+                             camera=CameraModel() if camera is None else camera)
     if scene_path is not None:
         data["scene"]["path"] = str(Path(scene_path).resolve())
     return Run(data)

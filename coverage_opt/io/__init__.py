@@ -6,10 +6,18 @@ renamed on success), so a failure never leaves a damaged output file. Readers ra
 
 The modules: :mod:`~coverage_opt.io.strict_json` (the JSON parser and writer, field
 checks), :mod:`~coverage_opt.io.instances`, :mod:`~coverage_opt.io.solutions` and
-:mod:`~coverage_opt.io.poses` and :mod:`~coverage_opt.io.scenes` (one file type each).
+:mod:`~coverage_opt.io.poses`, :mod:`~coverage_opt.io.cameras` and
+:mod:`~coverage_opt.io.scenes` (one file type each).
 """
 
 from coverage_opt.files import atomic_path, atomic_write
+from coverage_opt.io.cameras import (
+    CAMERA_SCHEMA,
+    camera_from_dict,
+    camera_to_dict,
+    load_camera,
+    save_camera,
+)
 from coverage_opt.io.instances import (
     INSTANCE_SCHEMA,
     instance_from_dict,
@@ -22,7 +30,6 @@ from coverage_opt.io.instances import (
 from coverage_opt.io.poses import (
     POSE_CONVENTIONS,
     POSES_SCHEMA,
-    camera_to_dict,
     goal_fields,
     goal_search,
     load_poses,
@@ -51,5 +58,5 @@ __all__ = [
     "solution_to_dict", "solution_from_dict", "save_solution", "load_solution",
     "poses_to_dict", "poses_from_dict", "save_poses", "load_poses", "POSE_CONVENTIONS",
     "camera_to_dict", "goal_search", "goal_fields", "jsonable", "SCENE_SCHEMA", "read_scene_npz",
-    "write_scene_npz",
+    "write_scene_npz", "CAMERA_SCHEMA", "camera_from_dict", "load_camera", "save_camera",
 ]

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from coverage_opt.errors import CoverageOptError, InvalidFileError
+from coverage_opt.errors import CoverageOptError, InvalidFileError, InvalidParameterError
 from coverage_opt.geometry import (
     XY_BOUND,
     CameraModel,
@@ -24,6 +24,7 @@ from coverage_opt.geometry import (
     quaternion,
     rotation_matrix,
 )
+from coverage_opt.io.cameras import camera_to_dict
 from coverage_opt.io.strict_json import (
     _array,
     _field,
@@ -35,10 +36,13 @@ from coverage_opt.io.strict_json import (
 )
 from coverage_opt.tolerance import POSE_FILE_ATOL
 
-__all__ = ["POSES_SCHEMA", "POSE_CONVENTIONS", "camera_to_dict", "poses_to_dict",
+__all__ = ["POSES_SCHEMA", "POSE_CONVENTIONS", "SOURCE_UNITS", "camera_to_dict", "poses_to_dict",
+           "source_units_field",
            "poses_from_dict", "goal_search", "goal_fields", "save_poses", "load_poses"]
 
 POSES_SCHEMA = "coverage-opt/goal-poses@1"
+#: The units a recording may come in (``source_units`` of goal and run files).
+SOURCE_UNITS = ("mm", "m")
 
 
 #: What every goal-poses file says about itself (written; checked when a file has it).
@@ -53,30 +57,11 @@ POSE_CONVENTIONS = {
 }
 
 
-def camera_to_dict(camera: CameraModel | None = None) -> dict[str, Any]:
-    """The ``camera`` block of a goal-poses file (default ``CameraModel()``).
-
-    Parameters
-    ----------
-    camera : CameraModel, optional
-        The camera to describe.
-
-    Returns
-    -------
-    dict
-        ``model`` (``"cone"``), ``fov_half_rad``, ``fov_half_deg``, ``near_mm`` and
-        ``far_mm``.
-    """
-    cam = CameraModel() if camera is None else camera
-    return {"model": "cone", "fov_half_rad": float(cam.fov_half),
-            "fov_half_deg": float(np.rad2deg(cam.fov_half)), "near_mm": float(cam.near),
-            "far_mm": float(cam.far)}
-
-
 def poses_to_dict(poses: ArrayLike, *, frame: int | None = None, solver: str | None = None,
                   objective: float | None = None, ids: Iterable[Any] | None = None,
                   extra: dict[str, Any] | None = None,
-                  camera: CameraModel | None = None) -> dict[str, Any]:
+                  camera: CameraModel | None = None,
+                  source_units: str = "mm") -> dict[str, Any]:
     """The ``coverage-opt/goal-poses@1`` object of poses (N_C, 5), with the
     ``conventions`` block and the camera model (default ``CameraModel()``).
 
@@ -96,6 +81,9 @@ def poses_to_dict(poses: ArrayLike, *, frame: int | None = None, solver: str | N
         More top-level fields, added last (they may replace the ones above).
     camera : CameraModel, optional
         The camera model of the ``camera`` block.
+    source_units : {"mm", "m"}
+        The unit of the recording the poses were planned on (``source_units``; the
+        poses themselves are in mm): what pose exports default to.
 
     Returns
     -------
@@ -103,6 +91,9 @@ def poses_to_dict(poses: ArrayLike, *, frame: int | None = None, solver: str | N
         The goal-poses object, each camera with its position, rotation, quaternion and
         camera-to-world matrix.
     """
+    if source_units not in SOURCE_UNITS:
+        raise InvalidParameterError(f"source_units must be one of {SOURCE_UNITS}, got "
+                                    f"{source_units!r}")
     p = np.asarray(poses, dtype=float)
     ids = list(range(p.shape[0])) if ids is None else list(ids)
     cams = []
@@ -115,7 +106,8 @@ def poses_to_dict(poses: ArrayLike, *, frame: int | None = None, solver: str | N
             "matrix": camera_to_world(pose).tolist(),
         })
     out: dict[str, Any] = {"schema": POSES_SCHEMA, "conventions": dict(POSE_CONVENTIONS),
-           "camera": camera_to_dict(camera), "frame": frame, "solver": solver,
+           "camera": camera_to_dict(camera), "source_units": source_units,
+           "frame": frame, "solver": solver,
            "objective": objective, "cameras": cams}
     if extra:
         out.update(extra)
@@ -330,6 +322,33 @@ def _check_pose_consistency(cam: dict[str, Any], i: int, pos: np.ndarray, rot: n
                                          f"{pos.tolist()}")
 
 
+def source_units_field(data: dict[str, Any], path: str | os.PathLike[str]) -> str:
+    """The ``source_units`` of a goal-poses or run object (``"mm"`` when absent).
+
+    Parameters
+    ----------
+    data : dict
+        The parsed file.
+    path : str or Path
+        How errors name the file.
+
+    Returns
+    -------
+    str
+        ``"mm"`` or ``"m"``.
+
+    Raises
+    ------
+    InvalidFileError
+        When the field holds anything else.
+    """
+    unit = data.get("source_units", "mm")
+    if unit not in SOURCE_UNITS:
+        raise InvalidFileError(path, f"field 'source_units' must be one of "
+                                     f"{', '.join(SOURCE_UNITS)}, got {_short(unit)}")
+    return str(unit)
+
+
 def save_poses(poses: ArrayLike, path: str | os.PathLike[str], **kw: Any) -> None:
     """Write poses (N_C, 5) as a ``coverage-opt/goal-poses@1`` file, atomically.
 
@@ -341,7 +360,7 @@ def save_poses(poses: ArrayLike, path: str | os.PathLike[str], **kw: Any) -> Non
         The file to write.
     **kw
         Keywords of :func:`poses_to_dict` (``frame``, ``solver``, ``objective``,
-        ``ids``, ``extra``, ``camera``).
+        ``ids``, ``extra``, ``camera``, ``source_units``).
 
     See Also
     --------

@@ -263,11 +263,18 @@ def load_live_run(path: str | os.PathLike[str]) -> LiveRun:
     return LiveRun(read_json(path, RUN_SCHEMA), path)
 
 
+def _source_units(scene_info: Any) -> str:
+    """The recording's unit of a run's ``scene`` block (its metadata's ``units``)."""
+    meta = scene_info.get("metadata") if isinstance(scene_info, dict) else None
+    unit = meta.get("units") if isinstance(meta, dict) else None
+    return unit if unit in ("mm", "m") else "mm"
+
+
 def _run_object(planner: LivePlanner, frames: list[LiveFrame], lags: list[float],
                 info: dict[str, Any]) -> dict[str, Any]:
     """The run@1 object of a replay, with the ``live`` block."""
     from coverage_opt.interpolation.moves import at_goal, pose_error
-    from coverage_opt.io import RUN_SCHEMA
+    from coverage_opt.io import RUN_SCHEMA, camera_to_dict
     from coverage_opt.scoring import frame_metrics
 
     cmds = planner.record.commands
@@ -321,6 +328,8 @@ def _run_object(planner: LivePlanner, frames: list[LiveFrame], lags: list[float]
         "start": planner.start.tolist(),
         "goal": goal.tolist(),
         "d_m": d_m,
+        "camera": camera_to_dict(planner.camera),
+        "source_units": _source_units(info["scene"]),
         "scene": info.pop("scene"),
         "live": {
             "deadline_s": planner.deadline_s,

@@ -39,7 +39,7 @@ def schema_names() -> list[str]:
     Examples
     --------
     >>> schema_names()[:3]
-    ['compare', 'goal-poses', 'instance']
+    ['camera', 'compare', 'goal-poses']
     """
     root = resources.files(__name__)
     return sorted(p.name[: -len(_SUFFIX)] for p in root.iterdir() if p.name.endswith(_SUFFIX))

@@ -25,7 +25,7 @@ import numpy as np
 
 from coverage_opt import tolerance
 from coverage_opt.errors import InvalidParameterError
-from coverage_opt.geometry import CameraModel, optical_axis
+from coverage_opt.geometry import CameraModel, PinholeCamera, image_axes, optical_axis
 from coverage_opt.scoring.occlusion import occlusion_mask
 from coverage_opt.validation import check_number
 
@@ -97,12 +97,15 @@ def visibility_terms(cam_pos, cam_axis, points, normals, camera: CameraModel = _
     safe = np.where(dist > 0, dist, 1.0)
     cos_g = np.einsum("mpk,mk->mp", diff, d) / safe
     cos_b = -np.einsum("mpk,pk->mp", diff, n) / safe
-    V = (
-        (cos_g >= np.cos(camera.fov_half))
-        & (cos_b > 0.0)
-        & (dist >= camera.near)
-        & (dist <= camera.far)
-    )
+    if isinstance(camera, PinholeCamera):
+        right, down = image_axes(d)
+        depth = np.einsum("mpk,mk->mp", diff, d)
+        seen = camera.in_image(np.einsum("mpk,mk->mp", diff, right),
+                               np.einsum("mpk,mk->mp", diff, down), depth)
+        seen &= (depth >= camera.near) & (depth <= camera.far)
+    else:
+        seen = (cos_g >= np.cos(camera.fov_half)) & (dist >= camera.near) & (dist <= camera.far)
+    V = seen & (cos_b > 0.0)
     R = _r_score(cos_g, cos_b)
     return V, R
 
@@ -247,16 +250,29 @@ def coverage_rows(cam_pos, cam_axis, factors: PointFactors,
     inv = np.sqrt(dist2)
     np.divide(ft(1.0), inv, out=inv, where=inv > 0)
     cos_g = c_axis @ factors.axis
+    pinhole = isinstance(camera, PinholeCamera)
+    if isinstance(camera, PinholeCamera):
+        # the depth along the axis and the image coordinates, before cos_g is scaled
+        right, down = image_axes(d)
+        c_img = np.empty((2 * m, 4), dtype=factors.dtype)
+        c_img[:m, :3], c_img[m:, :3] = right, down
+        c_img[:m, 3] = -np.einsum("mk,mk->m", c, c_img[:m, :3])
+        c_img[m:, 3] = -np.einsum("mk,mk->m", c, c_img[m:, :3])
+        xy = c_img @ factors.axis
+        keep = camera.in_image(xy[:m], xy[m:], cos_g)
+        keep &= cos_g >= ft(camera.near)
+        keep &= cos_g <= ft(camera.far)
     cos_g *= inv
     cos_b = c_norm @ factors.norm
     cos_b *= inv
     # keep = V and not specular (beta >= 0.1); R's middle case is 1
-    keep = cos_g >= ft(np.cos(camera.fov_half))
+    if not pinhole:
+        keep = cos_g >= ft(np.cos(camera.fov_half))
+        if not range_ok:
+            keep &= dist2 >= ft(camera.near**2)
+            keep &= dist2 <= ft(camera.far**2)
     keep &= cos_b > ft(0.0)
     keep &= cos_b <= ft(_COS_01)
-    if not range_ok:
-        keep &= dist2 >= ft(camera.near**2)
-        keep &= dist2 <= ft(camera.far**2)
     np.minimum(cos_b, cos_g, out=out)
     # R = 1 where both angles are within 1 rad, i.e. where the smaller cosine reaches
     # cos 1: max(out, 1) there (a kept entry is below 1, as cos_b <= cos 0.1, and

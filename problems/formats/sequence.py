@@ -4,36 +4,13 @@ from __future__ import annotations
 
 import glob
 import os
-import re
 from pathlib import Path
 
 from coverage_opt.errors import InvalidFileError
+from coverage_opt.files import natural_key
 from problems.formats.reader import CLOUD_EXTENSIONS
 
 __all__ = ["sequence_files", "natural_key"]
-
-
-def natural_key(name: str) -> list[tuple[int, int, str]]:
-    """Sort key that orders the digit runs of a name by value (``f2`` before ``f10``).
-
-    Parameters
-    ----------
-    name : str
-        A file name.
-
-    Returns
-    -------
-    list of tuple
-        One ``(0, value, text)`` per digit run and one ``(1, 0, lowercase text)`` per
-        other run, in order.
-
-    Examples
-    --------
-    >>> sorted(["f10.ply", "F2.ply", "f1.ply"], key=natural_key)
-    ['f1.ply', 'F2.ply', 'f10.ply']
-    """
-    return [(0, int(t), t) if t.isdecimal() else (1, 0, t.lower())
-            for t in re.split(r"(\d+)", name) if t]
 
 
 def sequence_files(clouds) -> list[Path]:

@@ -103,6 +103,17 @@ class Scene:
         """Number of points per frame N_P."""
         return int(self.points.shape[1])
 
+    @property
+    def source_units(self) -> str:
+        """The unit of the recording the scene was read from: ``"mm"`` or ``"m"``.
+
+        The arrays are in millimetres whatever it is; the goal and run files carry it,
+        and pose exports default to it. A built-in or hand-made scene is ``"mm"``; a
+        recorded one says so in ``metadata["units"]``.
+        """
+        unit = (self.metadata or {}).get("units", "mm")
+        return unit if unit in ("mm", "m") else "mm"
+
     @cached_property
     def d_m(self) -> float:
         """Diagonal of the axis-aligned bounding box over all frames (mm)."""
