@@ -49,6 +49,7 @@ the poses land on the user's own cloud); ROS is always in metres.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -422,8 +423,11 @@ def ros_stamp(seconds: float) -> dict[str, int]:
     {'sec': 1, 'nanosec': 500000000}
     """
     check_number(seconds, "stamp", min=0)
-    ns = int(round(float(seconds) * 1e9))
-    return {"sec": ns // 1_000_000_000, "nanosec": ns % 1_000_000_000}
+    sec = math.floor(float(seconds))  # whole seconds first: 1.7e9 s * 1e9 overflows a double's
+    ns = round((float(seconds) - sec) * 1e9)  # integers, its fraction does not
+    if ns >= 1_000_000_000:
+        sec, ns = sec + 1, ns - 1_000_000_000
+    return {"sec": int(sec), "nanosec": int(ns)}
 
 
 def to_ros(poses: ArrayLike, ids: Sequence[Any] | None = None,
