@@ -378,7 +378,7 @@ def image_axes(axis: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     Examples
     --------
     >>> right, down = image_axes([0.0, 0.0, -1.0])
-    >>> right.tolist(), down.tolist()
+    >>> (right + 0.0).tolist(), (down + 0.0).tolist()
     ([1.0, 0.0, 0.0], [0.0, -1.0, 0.0])
     """
     d = np.asarray(axis, dtype=float)

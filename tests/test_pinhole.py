@@ -216,7 +216,7 @@ def test_commands_take_a_camera(tmp_path, small_scene, capsys):
     save_camera(HD, tmp_path / "cam.json")
     scene = ["--scene", str(tmp_path / "s.npz")]
     cam = ["--camera", str(tmp_path / "cam.json")]
-    for extra, n_seen in ((cam, None), ([], None)):
+    for extra in (cam, []):
         rc = main(["instance", *scene, "--frame", "2", *extra, "-o",
                    str(tmp_path / f"i{len(extra)}.json")])
         assert rc == 0, capsys.readouterr().err
@@ -232,6 +232,23 @@ def test_commands_take_a_camera(tmp_path, small_scene, capsys):
     assert rc == 0, capsys.readouterr().err
     run = json.loads((tmp_path / "r.json").read_text())
     assert run["camera"] == camera_to_dict(HD)
+    # the viewer and the plots check the run against the scene with the run's camera
+    rc = main(["view", str(tmp_path / "r.json"), *scene, "-o", str(tmp_path / "v.html")])
+    assert rc == 0, capsys.readouterr().err
+    from coverage_opt.viewer.data import check_run_scene
+
+    check_run_scene(run, small_scene, "r.json")
+    with pytest.raises(InvalidParameterError, match="the scene does not match the run"):
+        check_run_scene(run, small_scene, "r.json", camera=CameraModel())
+    # a sweep builds its instances with the camera too (and names it in its digest)
+    for name, extra in (("cam", cam), ("cone", [])):
+        rc = main(["sweep", *scene, "--frames", "0:2", "--solver", "greedy", "--workers", "0",
+                   *extra, "-o", str(tmp_path / f"{name}.jsonl")])
+        assert rc == 0, capsys.readouterr().err
+    rows = {n: [json.loads(x) for x in (tmp_path / f"{n}.jsonl").read_text().splitlines()]
+            for n in ("cam", "cone")}
+    assert rows["cam"][0]["sweep"] != rows["cone"][0]["sweep"]
+    assert rows["cam"][0]["objective"] != rows["cone"][0]["objective"]
     # errors: one line, non-zero
     capsys.readouterr()
     rc = main(["instance", *scene, "--frame", "2", *cam, "--fov-deg", "30"])

@@ -327,6 +327,7 @@ EXAMPLE_SCHEMAS = {
     "run.json": "run", "compare.json": "compare", "sweep-row.json": "sweep-row",
     "scene-header.json": "scene", "rl-policy-meta.json": "rl-policy",
     "rl-policy-card.json": "rl-policy-card", "train-log.json": "train-log",
+    "camera.json": "camera",
 }
 
 

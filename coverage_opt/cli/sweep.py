@@ -6,7 +6,9 @@ import sys
 
 from coverage_opt.cli.common import (
     MAX_FLAG_INT,
+    add_camera_arg,
     add_scene_arg,
+    camera_from_args,
     flags_in_errors,
     nonneg_int,
     poses_from_arg,
@@ -51,6 +53,7 @@ def register(sub) -> None:
                    help="use a running Dask scheduler, e.g. tcp://10.0.0.5:8786")
     p.add_argument("--chunk-size", type=nonneg_int, metavar="K",
                    help="tasks per worker call (default: about 8 calls per worker, <= 16)")
+    add_camera_arg(p)
     add_progress_arg(p)
     p.add_argument("-o", "--output", required=True, metavar="FILE.jsonl")
     p.set_defaults(func=cmd_sweep)
@@ -128,11 +131,17 @@ def cmd_sweep(args) -> int:
         budgets=_list(args.budgets, "--budgets", _budget) or [DEFAULT_BUDGET],
         seeds=_list(args.seeds, "--seeds", _count) or [0],
     )
+    camera = camera_from_args(args)
+    config = None
+    if camera is not None:
+        from problems.instances import InstanceConfig
+
+        config = InstanceConfig(camera=camera)
     stats: dict = {}
     with flags_in_errors("scheduler", "workers", "chunk_size", "time_limit", "poses",
                          "scene", flags={"output": "-o"}):
         rows = solve_many(tasks, scene=ref, poses=poses,
-                          time_limit=args.time_limit, workers=args.workers,
+                          time_limit=args.time_limit, config=config, workers=args.workers,
                           scheduler=args.scheduler, output=args.output,
                           progress=want_progress(args), chunk_size=args.chunk_size,
                           stats=stats)

@@ -20,7 +20,7 @@ from coverage_opt.tolerance import covered
 from coverage_opt.validation import check_int
 
 __all__ = ["RunView", "GoalView", "sample_frames", "point_terms", "cone_vertices",
-           "check_run_scene",
+           "check_run_scene", "run_camera",
            "view_data", "MAX_FRAMES", "MAX_POINTS"]
 
 #: Default cap on the frames the slider visits.
@@ -101,7 +101,28 @@ def sample_frames(n_frames: int, max_frames: int = MAX_FRAMES) -> tuple[list[int
     return frames, k
 
 
-def check_run_scene(run: dict, scene, source: str, camera: CameraModel = CameraModel(),
+def run_camera(run: dict, source: str = "<run>") -> CameraModel:
+    """The camera a run was made with: its ``camera`` block, else the default cone.
+
+    Parameters
+    ----------
+    run : dict
+        The run object.
+    source : str
+        The run's file, named in errors.
+
+    Returns
+    -------
+    CameraModel
+        The run's camera.
+    """
+    from coverage_opt.io import camera_from_dict
+
+    block = run.get("camera")
+    return CameraModel() if block is None else camera_from_dict(block, source)
+
+
+def check_run_scene(run: dict, scene, source: str, camera: CameraModel | None = None,
                     frames=None) -> None:
     """Refuse a scene that is not the one a run was made on (``plot``, ``view``).
 
@@ -117,8 +138,8 @@ def check_run_scene(run: dict, scene, source: str, camera: CameraModel = CameraM
         The scene given with the run.
     source : str
         The run's file, named in the error.
-    camera : CameraModel
-        The camera model of the run.
+    camera : CameraModel, optional
+        The camera model of the run (default: the run's own, :func:`run_camera`).
     frames : iterable of int, optional
         The frames compared (default: the first, middle and last of the run).
 
@@ -131,6 +152,7 @@ def check_run_scene(run: dict, scene, source: str, camera: CameraModel = CameraM
     n_run = min(poses_all.shape[0], len(run["reconstructed"]), scene.n_frames)
     if n_run == 0:
         return
+    camera = run_camera(run, source) if camera is None else camera
     todo = sorted({0, n_run // 2, n_run - 1}) if frames is None else frames
     for f in todo:
         _, recon = point_terms(poses_all[f], scene.points[f], scene.normals[f], camera)
@@ -242,7 +264,7 @@ def _goal_lines(poses, fov_half, length):
 
 
 def view_data(runs, scene, goals=(), *, max_frames: int = MAX_FRAMES,
-              max_points: int = MAX_POINTS, camera: CameraModel = CameraModel(),
+              max_points: int = MAX_POINTS, camera: CameraModel | None = None,
               cone_length: float = 60.0, progress: bool | None = None,
               check: bool = True) -> dict:
     """Everything the page draws, as a JSON-ready dict.
@@ -257,8 +279,9 @@ def view_data(runs, scene, goals=(), *, max_frames: int = MAX_FRAMES,
         Goal poses drawn beside the runs.
     max_frames, max_points : int
         Caps on the frames the slider visits and on the cloud points drawn.
-    camera : CameraModel
-        View cone half-angle and depth range (the runs' camera).
+    camera : CameraModel, optional
+        View cone half-angle and depth range (default: the first run's camera,
+        :func:`run_camera`; a pinhole is drawn as the narrowest cone holding its image).
     cone_length : float
         Drawn length of the view cones (mm).
     progress : bool or None
@@ -289,6 +312,8 @@ def view_data(runs, scene, goals=(), *, max_frames: int = MAX_FRAMES,
     if not runs:
         raise InvalidParameterError("nothing to view: give at least one run")
     check_int(max_points, "max_points", min=1)
+    if camera is None:
+        camera = run_camera(runs[0].run, runs[0].source or runs[0].label)
     n_f = max(int(r.run["n_frames"]) for r in runs)
     if scene.n_frames < n_f:
         raise InvalidParameterError(f"the scene has {scene.n_frames} frames but run "
