@@ -619,7 +619,7 @@ _PCD_HEAD = ("VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWI
     ("shortv.obj", "v 0 0 0\nv 1 0\nv 0 1 0\n", "line 2: a vertex needs x, y, z, got 2"),
     ("nov.obj", "f 1 2 3\n", "no vertex ('v') lines"),
     ("comp.pcd", _PCD_HEAD.replace("ascii", "binary_compressed") + "xx",
-     "'DATA binary_compressed' is not supported"),
+     "binary_compressed needs 8 bytes of sizes, the file holds 2"),
     ("wh.pcd", _PCD_HEAD.replace("WIDTH 3", "WIDTH 2") + _BODY, "WIDTH 2 x HEIGHT 1 != POINTS 3"),
     ("longa.pcd", _PCD_HEAD + _BODY + "1 1 1\n", "PCD body longer than its count"),
     ("shorta.pcd", _PCD_HEAD + "0 0 0\n", "truncated PCD body: 3 points declared, 1 found"),

@@ -1,4 +1,4 @@
-"""PCD files (PCL, Open3D): ``DATA ascii`` and ``DATA binary``."""
+"""PCD files (PCL, Open3D): ``DATA ascii``, ``DATA binary`` and ``DATA binary_compressed``."""
 
 from __future__ import annotations
 
@@ -8,8 +8,9 @@ import re
 import numpy as np
 
 from coverage_opt.errors import InvalidFileError
-from coverage_opt.files import read_bytes
+from coverage_opt.files import read_bytes, read_limit, size_text
 from problems.formats.checks import _normal_columns, _one_line
+from problems.formats.lzf import MAX_EXPANSION, lzf_decompress
 from problems.formats.text import _NUMBER_CHARS, _numbers, _rows, _uniform_width, is_number
 
 __all__ = []
@@ -90,10 +91,6 @@ def _load_pcd(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray | No
             raise InvalidFileError(path, f"PCD field {fields[i]!r} has COUNT {counts[i]}, "
                                          "expected 1")
     mode = " ".join(header["DATA"])
-    if mode == "binary_compressed":
-        raise InvalidFileError(path, "PCD 'DATA binary_compressed' is not supported; save it "
-                                     "as 'binary' or 'ascii' (e.g. pcl_convert_pcd_ascii_binary "
-                                     "or Open3D's write_point_cloud)")
     if mode == "binary":
         dtype = np.dtype([(f"f{i}", "<" + t, (c,)) if c > 1 else (f"f{i}", "<" + t)
                           for i, (t, c) in enumerate(zip(types, counts, strict=True))])
@@ -108,6 +105,8 @@ def _load_pcd(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray | No
         rec = np.frombuffer(data, dtype=dtype, count=n_points, offset=pos)
         table = np.column_stack([rec[f"f{i}"].astype(float) for i in wanted]) \
             if n_points else np.zeros((0, len(wanted)))
+    elif mode == "binary_compressed":
+        table = _compressed_table(path, data, pos, n_points, types, counts, wanted)
     elif mode == "ascii":
         rows = _rows(data[pos:].decode("latin-1"), line_no + 1)
         if len(rows) < n_points:
@@ -130,5 +129,49 @@ def _load_pcd(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray | No
                         raise InvalidFileError(path, f"line {lineno}: {v!r} is not a number")
     else:
         raise InvalidFileError(path, f"malformed PCD header: line {no['DATA']}: unknown DATA "
-                                     f"{mode!r} (expected ascii or binary)")
+                                     f"{mode!r} (expected ascii, binary or "
+                                     "binary_compressed)")
     return table[:, :3], (table[:, 3:6] if normal_cols else None)
+
+
+def _compressed_table(path: str | os.PathLike[str], data: bytes, pos: int, n_points: int,
+                      types: list[str], counts: list[int], wanted: list[int]) -> np.ndarray:
+    """The wanted columns of a ``DATA binary_compressed`` body starting at ``pos``.
+
+    The body (PCL's layout): uint32 compressed size, uint32 decompressed size, then the
+    LZF stream of the points field by field (all x, then all y, ...; each field
+    ``COUNT * SIZE`` bytes a point).
+    """
+    body = len(data) - pos
+    if body < 8:
+        raise InvalidFileError(path, f"truncated PCD body: binary_compressed needs 8 bytes "
+                                     f"of sizes, the file holds {body}")
+    packed, unpacked = (int(v) for v in np.frombuffer(data, "<u4", count=2, offset=pos))
+    widths = [np.dtype(t).itemsize * c for t, c in zip(types, counts, strict=True)]
+    need = n_points * sum(widths)
+    if unpacked != need:
+        raise InvalidFileError(path, f"the PCD body decompresses to {unpacked} bytes, but "
+                                     f"{n_points} points of {sum(widths)} bytes are {need}")
+    if body - 8 < packed:
+        raise InvalidFileError(path, f"truncated PCD body: the compressed data is {packed} "
+                                     f"bytes, the file holds {body - 8}")
+    if body - 8 > packed:
+        raise InvalidFileError(path, f"PCD body longer than its compressed size: {packed} "
+                                     f"bytes declared, {body - 8 - packed} bytes more")
+    if unpacked > MAX_EXPANSION * packed:
+        raise InvalidFileError(path, f"malformed PCD body: {packed} compressed bytes cannot "
+                                     f"decompress to {unpacked}")
+    if unpacked > read_limit():
+        raise InvalidFileError(path, f"decompresses to {size_text(unpacked)}, larger than the "
+                               f"read limit of {size_text(read_limit())} (set "
+                               "COVERAGE_OPT_MAX_READ_MB to raise it)")
+    try:
+        raw = lzf_decompress(memoryview(data)[pos + 8:pos + 8 + packed], unpacked)
+    except ValueError as exc:
+        raise InvalidFileError(path, f"malformed PCD body (LZF): {exc}") from None
+    starts = np.concatenate([[0], np.cumsum(widths)[:-1]]) * n_points
+    if not n_points:
+        return np.zeros((0, len(wanted)))
+    return np.column_stack([np.frombuffer(raw, "<" + types[i], count=n_points,
+                                          offset=int(starts[i])).astype(float)
+                            for i in wanted])
