@@ -8,6 +8,7 @@ built by :mod:`problems.sequences`.
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -15,7 +16,7 @@ from numpy.typing import ArrayLike
 from coverage_opt.errors import InvalidParameterError
 from coverage_opt.geometry import CameraModel, Wall
 from coverage_opt.validation import check_choice
-from problems.formats import UNITS, read_cloud, resolve_units
+from problems.formats import UNITS, DroppedPoints, read_cloud, resolve_units
 from problems.normals import estimate_normals
 from problems.scenes import Scene
 
@@ -24,7 +25,8 @@ __all__ = ["cloud_scene", "check_tip_near_cloud", "EXPLICIT_TIP_RANGE"]
 
 def cloud_scene(path: str | os.PathLike[str], tool_tip: ArrayLike, *, wall: Wall | None = None,
                 k: int = 16, units: str | None = None, tool_tip_units: str | None = None,
-                camera: CameraModel | None = None) -> Scene:
+                camera: CameraModel | None = None, strict: bool = False,
+                report: Callable[[DroppedPoints], object] | None = None) -> Scene:
     """A one-frame :class:`~problems.scenes.Scene` from a point-cloud file.
 
     Parameters
@@ -53,13 +55,20 @@ def cloud_scene(path: str | os.PathLike[str], tool_tip: ArrayLike, *, wall: Wall
         without the check.
     camera : CameraModel, optional
         The camera model of the unit check.
+    strict : bool
+        Refuse a point with a NaN or infinite value instead of dropping it (see
+        :func:`problems.formats.load_cloud`).
+    report : callable, optional
+        Called with a :class:`~problems.formats.DroppedPoints` when points were
+        dropped.
 
     Returns
     -------
     Scene
         F = 1, the cloud (mm) and its unit normals (given or estimated), the tool tip,
         zero tool velocity and rotation, wall offset 0, name ``"custom"``, metadata
-        ``{"source": str(path), "units": unit}``.
+        ``{"source": str(path), "units": unit, "dropped": n}`` (``n`` the points
+        dropped for NaN or infinite values).
 
     Examples
     --------
@@ -85,7 +94,10 @@ def cloud_scene(path: str | os.PathLike[str], tool_tip: ArrayLike, *, wall: Wall
     if tip.shape != (3,) or not np.all(np.isfinite(tip)):
         raise InvalidParameterError(f"tool_tip must be 3 finite numbers, got {tool_tip!r}")
     check_choice(tool_tip_units, "tool_tip_units", (None, *UNITS))
-    points, normals = read_cloud(path)
+    drops: list[DroppedPoints] = []
+    points, normals = read_cloud(path, strict=strict, report=drops.append)
+    if drops and report is not None:
+        report(drops[0])
     unit, factor = resolve_units(path, points, units, camera)
     points = points * factor
     if tool_tip_units is None:
@@ -100,7 +112,8 @@ def cloud_scene(path: str | os.PathLike[str], tool_tip: ArrayLike, *, wall: Wall
         normals = estimate_normals(points, k=k)
     return Scene(points[None], normals[None], tip[None], np.zeros((1, 3)), np.zeros((1, 2)),
                  np.zeros(1), Wall() if wall is None else wall, name="custom",
-                 metadata={"source": str(path), "units": unit})
+                 metadata={"source": str(path), "units": unit,
+                           "dropped": drops[0].dropped if drops else 0})
 
 
 #: How many bounding-box diagonals away from its cloud a tool tip given in its own,

@@ -71,6 +71,7 @@ from problems.formats import UNITS, read_cloud, read_tool_track, resolve_units, 
 from problems.normals import MIN_POINTS, estimate_normals
 
 if TYPE_CHECKING:
+    from problems.formats import DroppedPoints
     from problems.scenes import Scene
 
 __all__ = ["scene_from_clouds", "resample", "iter_frames", "check_frame_motion", "check_tool_motion",
@@ -125,12 +126,14 @@ def resample(n: int, n_points: int, seed: int, frame: int) -> np.ndarray:
 
 def iter_frames(files: Iterable[str | os.PathLike[str]], *, n_points: int | None = None,
                 units: str | None = None, seed: int = 0, k: int = 16,
-                camera: CameraModel | None = None) -> Iterator[dict]:
+                camera: CameraModel | None = None, strict: bool = False,
+                report: Callable[[DroppedPoints], object] | None = None) -> Iterator[dict]:
     """Yield each frame of a sequence, read, converted, with normals and resampled.
 
     Each item: ``points`` and ``normals`` (N, 3) in mm, ``count`` (the file's point
-    count), ``normals_given`` (bool), ``unit`` and ``file``. ``n_points`` None: the
-    first frame's count.
+    count, after dropping), ``dropped`` (the points dropped for NaN or infinite values),
+    ``normals_given`` (bool), ``unit`` and ``file``. ``n_points`` None: the first
+    frame's count.
 
     Parameters
     ----------
@@ -148,6 +151,12 @@ def iter_frames(files: Iterable[str | os.PathLike[str]], *, n_points: int | None
         Neighbourhood size of the normal estimate of a file without normals.
     camera : CameraModel, optional
         Camera model of the unit check.
+    strict : bool
+        Refuse a point with a NaN or infinite value instead of dropping it (see
+        :func:`problems.formats.load_cloud`).
+    report : callable, optional
+        Called with a :class:`~problems.formats.DroppedPoints` for each file that had
+        points dropped.
 
     Yields
     ------
@@ -159,7 +168,10 @@ def iter_frames(files: Iterable[str | os.PathLike[str]], *, n_points: int | None
     n_out = 0  # the points per frame, set on the first frame
     last: tuple[np.ndarray, float] | None = None  # the previous frame's centroid, extent
     for f, path in enumerate(files):
-        points, normals = read_cloud(path)
+        drops: list[DroppedPoints] = []
+        points, normals = read_cloud(path, strict=strict, report=drops.append)
+        if drops and report is not None:
+            report(drops[0])
         if unit is None:
             unit, factor = resolve_units(path, points, units, camera)
             n_out = points.shape[0] if n_points is None else n_points
@@ -179,7 +191,8 @@ def iter_frames(files: Iterable[str | os.PathLike[str]], *, n_points: int | None
             normals = estimate_normals(points, k=k)
         idx = resample(points.shape[0], n_out, seed, f)
         yield {"points": points[idx], "normals": normals[idx], "count": points.shape[0],
-               "normals_given": given, "unit": unit, "file": str(path)}
+               "normals_given": given, "unit": unit, "file": str(path),
+               "dropped": drops[0].dropped if drops else 0}
 
 
 def _frame_unit(path, f: int, points: np.ndarray, camera) -> tuple[str, float]:
@@ -273,7 +286,9 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
                       points: int | None = None, seed: int = 0,
                       k: int = 16, camera: CameraModel | None = None,
                       wall: Wall | None = None, output: str | os.PathLike[str] | None = None,
-                      progress: Callable[[int, int], None] | None = None) -> Scene | Path:
+                      progress: Callable[[int, int], None] | None = None,
+                      strict: bool = False,
+                      report: Callable[[DroppedPoints], object] | None = None) -> Scene | Path:
     """A scene from a recorded sequence of point clouds (module docstring).
 
     Parameters
@@ -310,6 +325,13 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
         instead of building it in memory; the file is complete only on success.
     progress : callable, optional
         Called as ``progress(done, total)`` after each frame.
+    strict : bool
+        Refuse a point with a NaN or infinite value instead of dropping it (see
+        :func:`problems.formats.load_cloud`); the scene's metadata ``dropped`` holds
+        the number of points dropped over all frames.
+    report : callable, optional
+        Called with a :class:`~problems.formats.DroppedPoints` for each file that had
+        points dropped.
 
     Returns
     -------
@@ -343,7 +365,8 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
         raise InvalidParameterError("tool_track_units goes with tool_track")
     wall = Wall() if wall is None else wall
     n_f = len(files)
-    frames = iter_frames(files, n_points=points, units=units, seed=seed, k=k, camera=camera)
+    frames = iter_frames(files, n_points=points, units=units, seed=seed, k=k, camera=camera,
+                         strict=strict, report=report)
     first = next(frames)
     n_p = first["points"].shape[0]
     factor = UNITS[first["unit"] if tool_track_units is None else tool_track_units]
@@ -359,6 +382,7 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
                           "repeats drawn with replacement below N; rng([seed, frame])",
             "point_identity": False}
     counts = []
+    dropped = []
     given = []
     centroids = []
     diags: list[float] = []
@@ -388,14 +412,17 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
                                  param="tool_track_units", camera=camera,
                                  tip_unit=tool_track_units)
         counts.append(fr["count"])
+        dropped.append(fr["dropped"])
         given.append(fr["normals_given"])
         centroids.append(fr["points"].mean(axis=0))
         if progress is not None:
             progress(done, n_f)
 
     def finish_meta() -> None:
-        """Add the per-frame point counts and where the normals came from to ``meta``."""
+        """Add the per-frame point counts, the points dropped and where the normals came
+        from to ``meta``."""
         meta["counts"] = counts
+        meta["dropped"] = sum(dropped)
         meta["normals"] = ("given" if all(given) else "estimated" if not any(given)
                            else f"given in {sum(given)} frames, estimated in the others")
 

@@ -267,7 +267,7 @@ def test_cloud_scene_estimated_and_given(tmp_path):
     np.save(tmp_path / "flat.npy", pts)
     s = cloud_scene(tmp_path / "flat.npy", (1, 2, 3))
     assert (s.n_frames, s.n_points, s.name) == (1, 50, "custom")
-    assert s.metadata == {"source": str(tmp_path / "flat.npy"), "units": "mm"}
+    assert s.metadata == {"source": str(tmp_path / "flat.npy"), "units": "mm", "dropped": 0}
     np.testing.assert_allclose(s.normals[0], np.tile([0, 0, 1.0], (50, 1)), atol=1e-12)
     np.testing.assert_array_equal(s.tool_tip, [[1, 2, 3]])
     assert not s.tool_velocity.any() and not s.tool_rotation.any() and not s.wall_offset.any()
@@ -311,7 +311,7 @@ _BODY = "0 0 0\n1 0 0\n0 1 0\n"
     (_HEAD + "0 0 0\n1 0 0\n", "truncated PLY body (element 'vertex': row 2: early end-of-file)"),
     (_HEAD + "0 0 0\n1 0\n0 1 0\n", "row 1: property 'z': early end-of-line"),
     (_HEAD + "0 0 0\n1 0 0\n0 one 0\n", "line 10: 'one' is not a number"),
-    (_HEAD + "0 0 0\n1 0 0\n0 nan 0\n", "point 2 has a NaN or infinite coordinate"),
+    (_HEAD + "0 0 0\n1 0 0\n0 nan 0\n", "only 2 of the 3 points are left after dropping those with NaN or infinite coordinates;"),
     (_HEAD.replace("vertex 3", "vertex 2") + "0 0 0\n1 0 0\n", "2 points; at least 3"),
     (_HEAD.replace("end_header", "property list float int idx\nend_header") + _BODY,
      "property 'idx': early end-of-line"),
@@ -351,9 +351,9 @@ def test_bad_npy(tmp_path):
         "frames.npy": (np.zeros((2, 5, 3)), "got (2, 5, 3)"),
         "text.npy": (np.array([["a", "b", "c"]] * 3), "real numbers"),
         "inf.npy": (np.array([[0, 0, 0], [1, 0, np.inf], [0, 1, 0.0]]),
-                    "point 1 has a NaN or infinite"),
+                    "only 2 of the 3 points are lef"),
         "nannormal.npy": (np.hstack([np.eye(3), [[0, 0, 1], [0, np.nan, 1], [0, 0, 1]]]),
-                          "normal of point 1 has a NaN"),
+                          "infinite coordinates or normals"),
         "two.npy": (np.zeros((2, 3)), "the cloud has 2 points; at least 3"),
         "none.npy": (np.zeros((0, 3)), "the cloud has 0 points"),
     }
@@ -388,8 +388,8 @@ def test_bad_npz(tmp_path, small_scene):
     ("0,0,0\n1,0,0\n1,0\n", "line 3: expected 3 columns, got 2"),
     ("x,y,z\n0,0,0\n1,0,0\n0,zero,0\n", "line 4: 'zero' is not a number"),
     ("x,y,z\n0,0,0\n1,,0\n0,1,0\n", "line 3: '' is not a number"),
-    ("x,y,z\n0,0,0\n1,0,nan\n0,1,0\n", "point 1 has a NaN or infinite"),
-    ("x,y,z\n0,0,0\n1,0,inf\n0,1,0\n", "point 1 has a NaN or infinite"),
+    ("x,y,z\n0,0,0\n1,0,nan\n0,1,0\n", "only 2 of the 3 points are lef"),
+    ("x,y,z\n0,0,0\n1,0,inf\n0,1,0\n", "only 2 of the 3 points are lef"),
     ("x,y,z,nx,ny,nz\n0,0,0,0,0,1\n1,0,0,0,0,0\n0,1,0,0,0,1\n",
      "the normal of point 1 has zero length"),
     ("x,y,z,nx,ny\n0,0,0,0,0\n1,0,0,0,0\n0,1,0,0,0\n", "missing nz"),
@@ -609,7 +609,7 @@ _PCD_HEAD = ("VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWI
     ("under1.csv", "1_000,0,0\n0,0,0\n0,1,0\n", "line 1: '1_000' is not a number"),
     ("hex.xyz", "0 0 0\n0x10 0 0\n0 1 0\n", "line 2: '0x10' is not a number"),
     ("huge.xyz", "0 0 0\n1e300 0 0\n0 1 0\n", "coordinate of magnitude 1e+300"),
-    ("over.xyz", "0 0 0\n1e400 0 0\n0 1 0\n", "point 1 has a NaN or infinite"),
+    ("over.xyz", "0 0 0\n1e400 0 0\n0 1 0\n", "only 2 of the 3 points are lef"),
     ("short.xyz", "0 0 0\n1 0\n0 1 0\n", "line 2: expected 3 columns, got 2"),
     ("two.xyz", "0 0\n1 0\n0 1\n", "line 1: expected at least 3 columns, got 2"),
     ("five.xyzn", "0 0 0 0 0\n1 0 0 0 0\n0 1 0 0 1\n", "expected 6 columns, got 5"),
@@ -627,7 +627,7 @@ _PCD_HEAD = ("VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWI
      + np.zeros((3, 3), "<f4").tobytes() + b"\0", "PCD body longer than its count"),
     ("shortb.pcd", _PCD_HEAD.replace("ascii", "binary").encode()
      + np.zeros((2, 3), "<f4").tobytes(), "the file holds 2"),
-    ("nan.pcd", _PCD_HEAD + "0 0 0\nnan nan nan\n0 1 0\n", "point 1 has a NaN or infinite"),
+    ("nan.pcd", _PCD_HEAD + "0 0 0\nnan nan nan\n0 1 0\n", "only 2 of the 3 points are lef"),
     ("junk.pcd", _PCD_HEAD + "0 0 0\n1 _1 0\n0 1 0\n", "'_1' is not a number"),
     ("nox.pcd", _PCD_HEAD.replace("x y z", "a y z") + _BODY, "no field 'x'"),
     ("type.pcd", _PCD_HEAD.replace("F F F", "F F Q") + _BODY, "unknown TYPE 'Q'"),

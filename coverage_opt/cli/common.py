@@ -251,6 +251,35 @@ def camera_from_args(args):
         return load_camera_file(path, size=wh)
 
 
+#: The extensions of cloud files, for the help texts (problems.formats.CLOUD_EXTENSIONS).
+CLOUD_EXTENSIONS_TEXT = ".ply, .pcd, .npz, .npy, .csv, .txt, .xyz, .xyzn, .pts, .obj"
+
+
+def add_strict_arg(p: argparse.ArgumentParser) -> None:
+    """Add ``--strict`` (refuse cloud points with NaN or infinite values).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The parser of a command that reads point clouds.
+    """
+    p.add_argument("--strict", action="store_true",
+                   help="refuse a cloud file with NaN or infinite points (default: drop "
+                        "them and say how many on stderr)")
+
+
+def report_dropped(dropped: object) -> None:
+    """Print what a cloud reader dropped, one line on stderr.
+
+    Parameters
+    ----------
+    dropped : problems.formats.DroppedPoints
+        Its string is the line (``FILE: dropped N of M points with NaN or infinite
+        coordinates``).
+    """
+    print(dropped, file=sys.stderr, flush=True)
+
+
 def scene_from_args(args):
     """The scene a command works on: ``--scene``'s file, else the built-in scene.
 

@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from coverage_opt.cli.common import (
+    CLOUD_EXTENSIONS_TEXT,
     add_camera_arg,
     add_scene_arg,
+    add_strict_arg,
     camera_from_args,
     check_frame,
     emit_json,
@@ -17,6 +19,7 @@ from coverage_opt.cli.common import (
     poses_from_arg,
     positive_float,
     positive_int,
+    report_dropped,
     require_output_folder,
     scene_from_args,
 )
@@ -90,11 +93,12 @@ def register(sub) -> None:
                         "count (default: the first frame's)")
     p.add_argument("--clouds", metavar="DIR_OR_GLOB",
                    help="one cloud file per frame, in natural name order (a folder or a "
-                        "quoted glob pattern)")
+                        f"quoted glob pattern; {CLOUD_EXTENSIONS_TEXT})")
     p.add_argument("--tool-track", metavar="TOOL.csv",
                    help="with --clouds: tool tip per frame, CSV frame,x,y,z[,rot_x,rot_y]")
     add_units_arg(p)
     add_tip_units_arg(p, "--tool-track-units", "the --tool-track file's x, y, z")
+    add_strict_arg(p)
     p.add_argument("-o", "--output", required=True, metavar="SCENE.npz")
     p.set_defaults(func=cmd_scene)
 
@@ -103,13 +107,14 @@ def register(sub) -> None:
     p.add_argument("--frame", type=nonneg_int, required=True, metavar="F")
     p.add_argument("--poses", metavar="POSES.json", help="default: Table 1 initial poses")
     p.add_argument("--points", metavar="FILE",
-                   help="a point cloud of your own (.ply, .pcd, .npz, .npy, .csv, .txt, .xyz, "
-                        ".xyzn, .pts, .obj) instead of a scene")
+                   help=f"a point cloud of your own ({CLOUD_EXTENSIONS_TEXT}) instead of a "
+                        "scene")
     p.add_argument("--tool-tip", metavar="X,Y,Z",
                    help="tool tip for --points, in the cloud's unit (see --units) unless "
                         "--tool-tip-units names its own")
     add_units_arg(p)
     add_tip_units_arg(p, "--tool-tip-units", "--tool-tip")
+    add_strict_arg(p)
     p.add_argument("--semantics", choices=["binary", "soft"], default="binary")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--budget", type=nonneg_float, help="motion budget T_M (default 40)")
@@ -203,7 +208,8 @@ def cmd_scene(args) -> int:
     ----------
     args : argparse.Namespace
         The parsed command line: ``name``, ``seed``, ``frames``, ``points``,
-        ``clouds``, ``tool_track``, ``units``, ``tool_track_units``, ``output``.
+        ``clouds``, ``tool_track``, ``units``, ``tool_track_units``, ``strict``,
+        ``output``.
 
     Returns
     -------
@@ -216,9 +222,9 @@ def cmd_scene(args) -> int:
     if args.clouds is not None:
         return _scene_from_clouds(args)
     if args.tool_track is not None or args.units is not None \
-            or args.tool_track_units is not None:
-        raise InvalidParameterError("--tool-track, --tool-track-units and --units go with "
-                                    "--clouds")
+            or args.tool_track_units is not None or args.strict:
+        raise InvalidParameterError("--tool-track, --tool-track-units, --units and --strict "
+                                    "go with --clouds")
     if args.frames is not None:
         check_int(args.frames, "--frames", min=1)
     if args.points is not None:
@@ -278,7 +284,8 @@ def _scene_from_clouds(args) -> int:
             out = scene_from_clouds(args.clouds, tool_track=args.tool_track, units=args.units,
                                     tool_track_units=args.tool_track_units,
                                     points=args.points, seed=args.seed, output=args.output,
-                                    progress=progress)
+                                    progress=progress, strict=args.strict,
+                                    report=lambda d: tqdm.write(str(d), file=sys.stderr))
     finally:
         bar.close()
     import json
@@ -325,7 +332,8 @@ def cmd_instance(args) -> int:
     ----------
     args : argparse.Namespace
         The parsed command line: the scene arguments, ``frame``, ``poses``,
-        ``points``, ``tool_tip``, ``units``, ``tool_tip_units``, ``semantics``, ``budget``,
+        ``points``, ``tool_tip``, ``units``, ``tool_tip_units``, ``strict``, ``semantics``,
+        ``budget``,
         ``no_budget``, ``fov_deg``, ``step``, ``rot_step``, ``occlusion``, ``output``.
 
     Returns
@@ -350,12 +358,13 @@ def cmd_instance(args) -> int:
                              phrases={"as a scene (problems.load_scene), not as a point cloud":
                                       "with --scene instead of --points"}):
             scene = cloud_scene(args.points, tip, units=args.units,
-                                tool_tip_units=args.tool_tip_units)
+                                tool_tip_units=args.tool_tip_units, strict=args.strict,
+                                report=report_dropped)
     else:
         if args.tool_tip is not None or args.units is not None \
-                or args.tool_tip_units is not None:
-            raise InvalidParameterError("--tool-tip, --tool-tip-units and --units go with "
-                                        "--points")
+                or args.tool_tip_units is not None or args.strict:
+            raise InvalidParameterError("--tool-tip, --tool-tip-units, --units and --strict go "
+                                        "with --points")
         scene = scene_from_args(args)
     check_frame(scene, args.frame, args)
     poses = poses_from_arg(args.poses, lambda: initial_poses(scene.wall), scene.wall.bound)

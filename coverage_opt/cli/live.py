@@ -9,6 +9,7 @@ from typing import Any
 from coverage_opt.cli.common import (
     add_camera_arg,
     add_scene_arg,
+    add_strict_arg,
     camera_from_args,
     nonneg_int,
     poses_from_arg,
@@ -47,6 +48,7 @@ def register(sub) -> None:
                                                              "(default: each frame's centroid)")
     p.add_argument("--units", choices=("mm", "m", "auto"),
                    help="unit of --clouds (default: mm, checked)")
+    add_strict_arg(p)
     p.add_argument("--start", metavar="POSES.json", help="start poses (default: Table 1 "
                                                          "initial poses)")
     p.add_argument("--method", default="rh", metavar="NAME",
@@ -108,7 +110,7 @@ def cmd_live(args) -> int:
 
     import numpy as np
 
-    from coverage_opt.cli.common import scene_from_args
+    from coverage_opt.cli.common import report_dropped, scene_from_args
     from coverage_opt.live.planner import GoalPolicy
     from coverage_opt.live.replay import cloud_frames, replay
     from problems.table1 import initial_poses
@@ -124,8 +126,8 @@ def cmd_live(args) -> int:
         _refuse("--bag needs --cloud-topic and --tool-topic")
     if args.bag is None and (args.cloud_topic or args.tool_topic or args.tool_frame):
         _refuse("--cloud-topic, --tool-topic and --tool-frame go with --bag")
-    if args.clouds is None and (args.tool_track or args.units):
-        _refuse("--tool-track and --units go with --clouds")
+    if args.clouds is None and (args.tool_track or args.units or args.strict):
+        _refuse("--tool-track, --units and --strict go with --clouds")
     if args.scene_out is not None and args.clouds is None and args.bag is None:
         _refuse("--scene-out goes with --clouds or --bag (a scene source is a scene already)")
     opts = {}
@@ -152,7 +154,8 @@ def cmd_live(args) -> int:
     scene = None
     if args.clouds is not None:
         source = cloud_frames(args.clouds, rate=args.rate, units=args.units,
-                              tool_track=args.tool_track)
+                              tool_track=args.tool_track, strict=args.strict,
+                              report=report_dropped)
         meta: dict[str, Any] = {"source": "clouds", "path": str(args.clouds)}
         if args.units in ("mm", "m"):  # the recording's unit, carried to the run file
             meta["units"] = args.units

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -35,6 +35,7 @@ from coverage_opt.validation import check_int, check_number
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike
 
+    from problems.formats import DroppedPoints
     from problems.scenes import Scene
 
 __all__ = ["scene_frames", "cloud_frames", "replay", "LiveRun", "load_live_run",
@@ -124,7 +125,9 @@ def scene_frames(scene: Scene, *, rate: float = DEFAULT_RATE, first: int = 0,
 
 def cloud_frames(clouds: str | os.PathLike[str], *, rate: float = DEFAULT_RATE,
                  units: str | None = None, first: int = 0, stop: int | None = None,
-                 tool_track: str | os.PathLike[str] | None = None) -> Iterator[LiveFrame]:
+                 tool_track: str | os.PathLike[str] | None = None, strict: bool = False,
+                 report: Callable[[DroppedPoints], object] | None = None,
+                 ) -> Iterator[LiveFrame]:
     """A folder (or glob) of cloud files as a stream, one file a frame, read lazily.
 
     Frames are the files in natural name order (as ``coverage-opt scene --clouds``
@@ -145,6 +148,12 @@ def cloud_frames(clouds: str | os.PathLike[str], *, rate: float = DEFAULT_RATE,
         The frames ``first .. stop - 1``.
     tool_track : path-like, optional
         A tool track CSV (``frame, x, y, z``; in the clouds' unit).
+    strict : bool
+        Refuse a point with a NaN or infinite value instead of dropping it (see
+        :func:`problems.formats.load_cloud`).
+    report : callable, optional
+        Called with a :class:`~problems.formats.DroppedPoints` for each file that had
+        points dropped.
 
     Yields
     ------
@@ -159,7 +168,7 @@ def cloud_frames(clouds: str | os.PathLike[str], *, rate: float = DEFAULT_RATE,
     factor = None
     tips = None
     for f in range(int(first), stop):
-        points, normals = read_cloud(files[f])
+        points, normals = read_cloud(files[f], strict=strict, report=report)
         if factor is None:
             _, factor = resolve_units(files[f], points, units)
             if tool_track is not None:

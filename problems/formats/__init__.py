@@ -52,11 +52,18 @@ shares), and one module per family of formats: :mod:`~problems.formats.text`,
 """
 
 from problems.formats.checks import MAX_COORDINATE, MIN_POINTS
-from problems.formats.reader import CLOUD_EXTENSIONS, UNITS, load_cloud, read_cloud, resolve_units
+from problems.formats.reader import (
+    CLOUD_EXTENSIONS,
+    UNITS,
+    DroppedPoints,
+    load_cloud,
+    read_cloud,
+    resolve_units,
+)
 from problems.formats.sequence import natural_key, sequence_files
 from problems.formats.text import is_number
 from problems.formats.tool_track import read_tool_track
 
 __all__ = ["load_cloud", "read_cloud", "resolve_units", "CLOUD_EXTENSIONS", "MIN_POINTS",
            "MAX_COORDINATE", "UNITS", "is_number", "sequence_files", "natural_key",
-           "read_tool_track"]
+           "read_tool_track", "DroppedPoints"]

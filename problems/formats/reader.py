@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -13,12 +15,13 @@ from coverage_opt.files import read_limit, size_text
 from coverage_opt.geometry import CameraModel
 from coverage_opt.validation import check_choice
 from problems.formats.arrays import _load_npy, _load_npz
-from problems.formats.checks import MIN_POINTS, _check_cloud
+from problems.formats.checks import MIN_POINTS, _check_cloud, _non_finite_what
 from problems.formats.pcd import _load_pcd
 from problems.formats.ply import _load_ply
 from problems.formats.text import _load_csv, _load_obj, _load_pts, _load_xyz, _load_xyzn
 
-__all__ = ["load_cloud", "read_cloud", "resolve_units", "CLOUD_EXTENSIONS", "UNITS", "MIN_POINTS"]
+__all__ = ["load_cloud", "read_cloud", "resolve_units", "CLOUD_EXTENSIONS", "UNITS", "MIN_POINTS",
+           "DroppedPoints"]
 
 CLOUD_EXTENSIONS = (".npz", ".npy", ".ply", ".pcd", ".csv", ".txt", ".xyz", ".xyzn", ".pts",
                     ".obj")
@@ -28,6 +31,42 @@ UNITS = {"mm": 1.0, "m": 1000.0}
 _LOADERS = {".npz": _load_npz, ".npy": _load_npy, ".ply": _load_ply, ".pcd": _load_pcd,
             ".csv": _load_csv, ".txt": _load_csv, ".xyz": _load_xyz, ".xyzn": _load_xyzn,
             ".pts": _load_pts, ".obj": _load_obj}
+
+
+class DroppedPoints(NamedTuple):
+    """What a reader dropped from a cloud file: the points with NaN or infinite values.
+
+    Its string is the one-line message the command line prints on stderr, ``FILE:
+    dropped N of M points with NaN or infinite coordinates`` (``coordinates or
+    normals`` when some point was dropped for its normal), so ``report=print`` prints
+    it as it is.
+
+    Parameters
+    ----------
+    file : str
+        The file.
+    dropped : int
+        The number of points dropped (N).
+    total : int
+        The number of points in the file (M).
+    normals : bool
+        Whether some point was dropped for a NaN or infinite normal.
+    """
+
+    file: str
+    dropped: int
+    total: int
+    normals: bool = False
+
+    def __str__(self) -> str:
+        """The one-line message (class docstring).
+
+        Returns
+        -------
+        str
+        """
+        return (f"{self.file}: dropped {self.dropped} of {self.total} points with NaN or "
+                f"infinite {_non_finite_what(self.normals)}")
 
 
 def _check_read_limit(path, size: int, ext: str) -> None:
@@ -49,13 +88,19 @@ def _check_read_limit(path, size: int, ext: str) -> None:
                                      "COVERAGE_OPT_MAX_READ_MB to raise it)")
 
 
-def read_cloud(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray | None]:
+def read_cloud(path: str | os.PathLike[str], *, strict: bool = False,
+               report: Callable[[DroppedPoints], object] | None = None,
+               ) -> tuple[np.ndarray, np.ndarray | None]:
     """Read a point-cloud file in its own units (see :func:`load_cloud`).
 
     Parameters
     ----------
     path : str or path-like
         The file; its extension (case-insensitive) picks the reader.
+    strict : bool
+        As in :func:`load_cloud`.
+    report : callable, optional
+        As in :func:`load_cloud`.
 
     Returns
     -------
@@ -93,11 +138,16 @@ def read_cloud(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray | N
         raise InvalidFileError(path, f"cannot be read ({exc.strerror or exc})") from None
     except MemoryError:
         raise InvalidFileError(path, "too large to load into memory") from None
-    return _check_cloud(path, points, normals)
+    points, normals, dropped = _check_cloud(path, points, normals, strict=strict)
+    if dropped is not None and report is not None:
+        report(DroppedPoints(str(path), *dropped))
+    return points, normals
 
 
 def load_cloud(path: str | os.PathLike[str], *, units: str | None = "mm",
-               camera: CameraModel | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+               camera: CameraModel | None = None, strict: bool = False,
+               report: Callable[[DroppedPoints], object] | None = None,
+               ) -> tuple[np.ndarray, np.ndarray | None]:
     """Read a point-cloud file (any of :data:`CLOUD_EXTENSIONS`), in millimetres.
 
     The parameters ``path``, ``units`` and ``camera`` mean the same here, in
@@ -119,11 +169,21 @@ def load_cloud(path: str | os.PathLike[str], *, units: str | None = "mm",
         :func:`~problems.sequences.scene_from_clouds` default to None (checked).
     camera : CameraModel, optional
         The camera model of the ``"auto"`` and None checks (default ``CameraModel()``).
+    strict : bool
+        False (the default): points with a NaN or infinite coordinate or normal (the
+        holes of an organised PCL cloud, the invalid pixels of a depth image projected
+        with ``project_valid_depth_only=False``) are dropped; a file left with fewer
+        than :data:`MIN_POINTS` points is an error. True: such a point is an error.
+    report : callable, optional
+        Called once, as ``report(dropped)`` with a :class:`DroppedPoints` (whose string
+        is the one-line message), when points were dropped; not called otherwise.
+        None: the drop is silent.
 
     Returns
     -------
     points : ndarray (N, 3)
-        Coordinates (mm), float64, N >= :data:`MIN_POINTS`.
+        Coordinates (mm), float64, N >= :data:`MIN_POINTS`: the file's finite points,
+        in file order.
     normals : ndarray (N, 3) or None
         The file's normals scaled to unit length, or None when it has none.
 
@@ -148,9 +208,20 @@ def load_cloud(path: str | os.PathLike[str], *, units: str | None = "mm",
     ([100.0, 0.0, 0.0], True)
     >>> load_cloud(f, units="auto")[0][1].tolist()
     [100.0, 0.0, 0.0]
+
+    A point with a NaN coordinate is dropped and reported, or refused with ``strict``:
+
+    >>> _ = open(f, "a").write("nan 0 0\\n")
+    >>> len(load_cloud(f, report=print)[0])  # doctest: +ELLIPSIS
+    /...cloud.xyz: dropped 1 of 4 points with NaN or infinite coordinates
+    3
+    >>> load_cloud(f, strict=True)  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    coverage_opt.errors.InvalidFileError: /...cloud.xyz: point 3 has a NaN or infinite coordinate (1 such points)
     """
     check_choice(units, "units", (None, "mm", "m", "auto"))
-    points, normals = read_cloud(path)
+    points, normals = read_cloud(path, strict=strict, report=report)
     _, factor = resolve_units(path, points, units, camera)
     return (points * factor if factor != 1.0 else points), normals
 
