@@ -252,7 +252,8 @@ def camera_from_args(args):
 
 
 #: The extensions of cloud files, for the help texts (problems.formats.CLOUD_EXTENSIONS).
-CLOUD_EXTENSIONS_TEXT = ".ply, .pcd, .npz, .npy, .csv, .txt, .xyz, .xyzn, .pts, .obj"
+CLOUD_EXTENSIONS_TEXT = (".ply, .pcd, .npz, .npy, .csv, .txt, .xyz, .xyzn, .xyzrgb, .pts, .obj, "
+                         ".stl, .off")
 
 
 def add_strict_arg(p: argparse.ArgumentParser) -> None:

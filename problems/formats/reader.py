@@ -16,21 +16,30 @@ from coverage_opt.geometry import CameraModel
 from coverage_opt.validation import check_choice
 from problems.formats.arrays import _load_npy, _load_npz
 from problems.formats.checks import MIN_POINTS, _check_cloud, _non_finite_what
+from problems.formats.mesh import _load_mesh
 from problems.formats.pcd import _load_pcd
 from problems.formats.ply import _load_ply
-from problems.formats.text import _load_csv, _load_obj, _load_pts, _load_xyz, _load_xyzn
+from problems.formats.text import (
+    _load_csv,
+    _load_obj,
+    _load_pts,
+    _load_xyz,
+    _load_xyzn,
+    _load_xyzrgb,
+)
 
 __all__ = ["load_cloud", "read_cloud", "resolve_units", "CLOUD_EXTENSIONS", "UNITS", "MIN_POINTS",
            "DroppedPoints"]
 
-CLOUD_EXTENSIONS = (".npz", ".npy", ".ply", ".pcd", ".csv", ".txt", ".xyz", ".xyzn", ".pts",
-                    ".obj")
+CLOUD_EXTENSIONS = (".npz", ".npy", ".ply", ".pcd", ".csv", ".txt", ".xyz", ".xyzn", ".xyzrgb",
+                    ".pts", ".obj", ".stl", ".off")
 #: Unit names and their factor to millimetres.
 UNITS = {"mm": 1.0, "m": 1000.0}
 
 _LOADERS = {".npz": _load_npz, ".npy": _load_npy, ".ply": _load_ply, ".pcd": _load_pcd,
             ".csv": _load_csv, ".txt": _load_csv, ".xyz": _load_xyz, ".xyzn": _load_xyzn,
-            ".pts": _load_pts, ".obj": _load_obj}
+            ".xyzrgb": _load_xyzrgb, ".pts": _load_pts, ".obj": _load_obj,
+            ".stl": _load_mesh, ".off": _load_mesh}
 
 
 class DroppedPoints(NamedTuple):

@@ -1,4 +1,5 @@
-"""Text tables: ``.csv``, ``.txt``, ``.xyz``, ``.xyzn``, ``.pts`` and the vertices of ``.obj``."""
+"""Text tables: ``.csv``, ``.txt``, ``.xyz``, ``.xyzn``, ``.xyzrgb``, ``.pts`` and the vertices of
+``.obj``."""
 
 from __future__ import annotations
 
@@ -163,6 +164,11 @@ def _load_xyz(path):
 
 def _load_xyzn(path):
     return _load_xyz_like(path, exact=6)
+
+
+def _load_xyzrgb(path):
+    points, _ = _load_xyz_like(path, exact=6)  # x y z r g b: the colours are skipped
+    return points, None
 
 
 def _load_pts(path):
