@@ -119,9 +119,11 @@ def resample(n: int, n_points: int, seed: int, frame: int) -> np.ndarray:
     return np.concatenate([np.arange(n), np.sort(rng.integers(0, n, n_points - n))])
 
 
-def iter_frames(files: Iterable[str | os.PathLike[str]], *, n_points: int | None = None,
+def iter_frames(files: Iterable[Any], *, n_points: int | None = None,
                 units: str | None = None, seed: int = 0, k: int = 16,
-                camera: CameraModel | None = None) -> Iterator[dict]:
+                camera: CameraModel | None = None,
+                read: Callable[[Any], tuple[np.ndarray, np.ndarray | None]] | None = None
+                ) -> Iterator[dict]:
     """Yield each frame of a sequence, read, converted, with normals and resampled.
 
     Each item: ``points`` and ``normals`` (N, 3) in mm, ``count`` (the file's point
@@ -144,6 +146,11 @@ def iter_frames(files: Iterable[str | os.PathLike[str]], *, n_points: int | None
         Neighbourhood size of the normal estimate of a file without normals.
     camera : CameraModel, optional
         Camera model of the unit check.
+    read : callable, optional
+        Reads one item of ``files`` as ``(points, normals or None)`` in the frame's
+        own unit (default :func:`problems.formats.read_cloud`, a cloud file); other
+        loaders (e.g. :func:`problems.depth.scene_from_depth`'s back-projection) pass
+        their frames through the same conversion, normals and resampling.
 
     Yields
     ------
@@ -155,7 +162,7 @@ def iter_frames(files: Iterable[str | os.PathLike[str]], *, n_points: int | None
     n_out = 0  # the points per frame, set on the first frame
     last: tuple[np.ndarray, float] | None = None  # the previous frame's centroid, extent
     for f, path in enumerate(files):
-        points, normals = read_cloud(path)
+        points, normals = (read_cloud if read is None else read)(path)
         if unit is None:
             unit, factor = resolve_units(path, points, units, camera)
             n_out = points.shape[0] if n_points is None else n_points
@@ -269,7 +276,9 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
                       points: int | None = None, seed: int = 0,
                       k: int = 16, camera: CameraModel | None = None,
                       wall: Wall | None = None, output: str | os.PathLike[str] | None = None,
-                      progress: Callable[[int, int], None] | None = None) -> Scene | Path:
+                      progress: Callable[[int, int], None] | None = None,
+                      read: Callable[[Any], tuple[np.ndarray, np.ndarray | None]] | None = None,
+                      metadata: dict[str, Any] | None = None) -> Scene | Path:
     """A scene from a recorded sequence of point clouds (module docstring).
 
     Parameters
@@ -305,6 +314,11 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
         instead of building it in memory; the file is complete only on success.
     progress : callable, optional
         Called as ``progress(done, total)`` after each frame.
+    read : callable, optional
+        A frame loader (see :func:`iter_frames`); then ``clouds`` is the list of its
+        frames, in order, each named in errors and in the metadata by ``str()``.
+    metadata : dict, optional
+        Entries added to (or replacing) the scene's metadata.
 
     Returns
     -------
@@ -324,7 +338,7 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
     """
     from problems.scenes import Scene
 
-    files = sequence_files(clouds)
+    files = sequence_files(clouds) if read is None else list(clouds)  # type: ignore[arg-type]
     if output is not None:  # a scene written into the folder of its clouds is no frame
         out = os.path.realpath(output)  # never raises on a symbolic-link loop
         files = [f for f in files if os.path.realpath(f) != out] or files
@@ -338,7 +352,8 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
         raise InvalidParameterError("tool_track_units goes with tool_track")
     wall = Wall() if wall is None else wall
     n_f = len(files)
-    frames = iter_frames(files, n_points=points, units=units, seed=seed, k=k, camera=camera)
+    frames = iter_frames(files, n_points=points, units=units, seed=seed, k=k, camera=camera,
+                         read=read)
     first = next(frames)
     n_p = first["points"].shape[0]
     factor = UNITS[first["unit"] if tool_track_units is None else tool_track_units]
@@ -349,7 +364,7 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
             "tool_track": None if tool_track is None else str(tool_track),
             "resampling": "uniform subset without replacement above N, all points plus "
                           "repeats drawn with replacement below N; rng([seed, frame])",
-            "point_identity": False}
+            "point_identity": False, **(metadata or {})}
     counts = []
     given = []
     centroids = []
