@@ -25,6 +25,8 @@ The three uses, and where each name lives:
   :class:`LiveFrame`, :func:`live_replay` (``coverage-opt live``), :func:`load_live_run`;
 - scenes, instances and files: :func:`make_scene`, :func:`load_scene`,
   :func:`save_scene`, :func:`load_cloud`, :func:`scene_from_clouds`,
+  :func:`scene_from_depth` (depth or RGB-D frames with :func:`read_intrinsics`, an
+  :class:`Intrinsics`),
   :func:`cloud_scene`, :func:`initial_poses`, :func:`table1_goal_poses` (the paper's
   Table 1 goal, not a computed one), :func:`build_instance`, :class:`InstanceConfig`,
   :func:`load_instance`, :func:`save_instance`, :func:`load_solution`,
@@ -54,6 +56,7 @@ _LAZY: dict[str, tuple[str, str]] = {
         "problems.instances": ["build_instance", "InstanceConfig"],
         "problems.formats": ["load_cloud"],
         "problems.sequences": ["scene_from_clouds"],
+        "problems.depth": ["scene_from_depth", "read_intrinsics", "Intrinsics"],
         "problems.clouds": ["cloud_scene"],
         "coverage_opt.goal": ["find_goal_poses", "load_goal", "GoalResult"],
         "coverage_opt.interpolation": ["interpolate", "load_run", "Run", "make_interpolator",
