@@ -54,6 +54,47 @@ def add_tip_units_arg(p, flag: str, what: str) -> None:
                         "lands farther from the cloud than the cloud's size)")
 
 
+#: The names of problems.depth.LAYOUTS (not imported to build the parser; a test
+#: checks that they agree).
+DEPTH_LAYOUTS = ("hamlyn", "scared", "endonerf", "stereomis")
+#: The flags that go with --depth only, and their argparse destinations.
+DEPTH_FLAGS = {"--layout": "layout", "--intrinsics": "intrinsics",
+               "--depth-scale": "depth_scale", "--rgb": "rgb", "--poses": "poses",
+               "--pose-units": "pose_units", "--masks": "masks", "--pixel-step": "pixel_step"}
+
+
+def add_depth_args(p) -> None:
+    """Add the flags of ``scene --depth`` (intrinsics, depth scale, colour, poses, layout).
+
+    Parameters
+    ----------
+    p : argparse.ArgumentParser
+        The ``scene`` command's parser.
+    """
+    p.add_argument("--layout", choices=list(DEPTH_LAYOUTS),
+                   help="with --depth: read the folder as that dataset's layout")
+    p.add_argument("--intrinsics", metavar="FILE",
+                   help="with --depth: the camera (ROS CameraInfo YAML, Open3D JSON, COLMAP "
+                        "cameras.txt, OpenCV YAML, a 3x3 K in .txt/.npy); replaces a "
+                        "layout's")
+    p.add_argument("--depth-scale", type=positive_float, metavar="S",
+                   help="with --depth: raw depth units per metre (default: the layout's, "
+                        "else 1000 for integer images, 1 for float)")
+    p.add_argument("--rgb", metavar="DIR",
+                   help="with --depth: colour frames paired by order (checked, not used)")
+    p.add_argument("--poses", metavar="FILE",
+                   help="with --depth: camera-to-world pose per frame (4x4 or 3x4 per line, "
+                        "or TUM)")
+    p.add_argument("--pose-units", choices=["mm", "m"],
+                   help="with --depth: unit of the poses' translations (default: the "
+                        "recording's)")
+    p.add_argument("--masks", metavar="DIR",
+                   help="with --depth: tool masks paired by order (non-zero pixels dropped)")
+    p.add_argument("--pixel-step", type=positive_int, metavar="S",
+                   help="with --depth: keep every S-th pixel of every S-th row (default: at "
+                        "most 65536 pixels a frame)")
+
+
 def register(sub) -> None:
     """Add the commands ``solvers``, ``solve``, ``scene`` and ``instance``.
 
@@ -86,11 +127,17 @@ def register(sub) -> None:
     p.add_argument("--points", type=nonneg_int,
                    help="points per frame; with --clouds every frame is resampled to this "
                         "count (default: the first frame's)")
-    p.add_argument("--clouds", metavar="DIR_OR_GLOB",
-                   help="one cloud file per frame, in natural name order (a folder or a "
-                        "quoted glob pattern)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--clouds", metavar="DIR_OR_GLOB",
+                     help="one cloud file per frame, in natural name order (a folder or a "
+                          "quoted glob pattern)")
+    src.add_argument("--depth", metavar="DIR",
+                     help="one depth file per frame (16-bit PNG, TIFF, NPY; natural name "
+                          "order), or with --layout the dataset's folder")
     p.add_argument("--tool-track", metavar="TOOL.csv",
-                   help="with --clouds: tool tip per frame, CSV frame,x,y,z[,rot_x,rot_y]")
+                   help="with --clouds or --depth: tool tip per frame, CSV "
+                        "frame,x,y,z[,rot_x,rot_y]")
+    add_depth_args(p)
     add_units_arg(p)
     add_tip_units_arg(p, "--tool-track-units", "the --tool-track file's x, y, z")
     p.add_argument("-o", "--output", required=True, metavar="SCENE.npz")
@@ -199,7 +246,8 @@ def cmd_scene(args) -> int:
     ----------
     args : argparse.Namespace
         The parsed command line: ``name``, ``seed``, ``frames``, ``points``,
-        ``clouds``, ``tool_track``, ``units``, ``tool_track_units``, ``output``.
+        ``clouds``, ``depth`` and its flags (:data:`DEPTH_FLAGS`), ``tool_track``,
+        ``units``, ``tool_track_units``, ``output``.
 
     Returns
     -------
@@ -209,12 +257,18 @@ def cmd_scene(args) -> int:
     from problems.scenes import make_scene, save_scene
 
     require_output_folder(args.output)
+    given = [f for f, dest in DEPTH_FLAGS.items() if getattr(args, dest) is not None]
+    if args.depth is not None:
+        return _scene_from_depth(args)
+    if given:
+        raise InvalidParameterError(f"{', '.join(given)} go{'es' if len(given) == 1 else ''} "
+                                    "with --depth")
     if args.clouds is not None:
         return _scene_from_clouds(args)
     if args.tool_track is not None or args.units is not None \
             or args.tool_track_units is not None:
         raise InvalidParameterError("--tool-track, --tool-track-units and --units go with "
-                                    "--clouds")
+                                    "--clouds (--tool-track also with --depth)")
     if args.frames is not None:
         check_int(args.frames, "--frames", min=1)
     if args.points is not None:
@@ -286,6 +340,57 @@ def _scene_from_clouds(args) -> int:
     n_f = len(meta["files"])
     print(f"scene from {n_f} cloud files ({meta['units']}, normals {meta['normals']}): "
           f"{n_f} frames x {meta['points']} points, d_M {meta['d_m']:.1f} mm -> {args.output}")
+    return 0
+
+
+def _scene_from_depth(args) -> int:
+    import json
+    import sys
+    from pathlib import Path
+
+    from tqdm import tqdm
+
+    from problems.depth import scene_from_depth
+    from problems.scenes import DEFAULT_SCENE
+
+    if args.frames is not None or args.name != DEFAULT_SCENE:
+        raise InvalidParameterError("--frames and --name apply to the built-in scene, not to "
+                                    "--depth")
+    if args.units is not None:
+        raise InvalidParameterError("--units goes with --clouds; with --depth the unit "
+                                    "follows --depth-scale (raw units per metre)")
+    if args.points is not None and args.points < 3:
+        raise InvalidParameterError("--points must be >= 3 with --depth")
+    if args.tool_track_units is not None and args.tool_track is None:
+        raise InvalidParameterError("--tool-track-units goes with --tool-track")
+    bar = tqdm(unit="frame", file=sys.stderr, disable=None, leave=False)
+
+    def progress(done, total):
+        bar.total = total
+        bar.update(1)
+
+    try:
+        with flags_in_errors("intrinsics", "depth_scale", "rgb", "poses", "pose_units",
+                             "masks", "pixel_step", "layout", "tool_track",
+                             "tool_track_units", "points", "seed"):
+            out = scene_from_depth(args.depth, layout=args.layout, intrinsics=args.intrinsics,
+                                   depth_scale=args.depth_scale, rgb=args.rgb,
+                                   poses=args.poses, pose_units=args.pose_units,
+                                   masks=args.masks, pixel_step=args.pixel_step,
+                                   tool_track=args.tool_track,
+                                   tool_track_units=args.tool_track_units, points=args.points,
+                                   seed=args.seed, output=args.output, progress=progress)
+    finally:
+        bar.close()
+    assert isinstance(out, Path)  # with output=, the file written, not a Scene
+    with np.load(out, allow_pickle=False) as z:  # only the small header is read
+        meta = json.loads(str(z["header"]))["metadata"]
+    n_f = len(meta["files"])
+    size = "x".join(map(str, meta["image_size"]))
+    print(f"scene from {n_f} {meta['kind']} frames ({size} px, step {meta['pixel_step']}, "
+          f"{meta['units']}, {sum(meta['dropped'])} pixels without depth, "
+          f"{sum(meta['masked'])} masked): {n_f} frames x {meta['points']} points, d_M "
+          f"{meta['d_m']:.1f} mm -> {args.output}")
     return 0
 
 
