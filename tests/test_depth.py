@@ -151,7 +151,9 @@ def test_intrinsics_from_a_plain_matrix(tmp_path):
     _write_k_txt(tmp_path / "k.txt")
     _write_k_txt(tmp_path / "p.txt", projection=True)  # Hamlyn's 3 x 4 form
     np.save(tmp_path / "k.npy", K.matrix())
-    for name in ("k.txt", "p.txt", "k.npy"):
+    (tmp_path / "four.txt").write_text("70 72 39.5 31.5\n")
+    (tmp_path / "k.csv").write_text("[70, 0, 39.5],\n[0, 72, 31.5],\n[0, 0, 1]\n")
+    for name in ("k.txt", "p.txt", "k.npy", "four.txt", "k.csv"):
         assert read_intrinsics(tmp_path / name) == Intrinsics(70.0, 72.0, 39.5, 31.5)
 
 

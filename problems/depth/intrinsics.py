@@ -17,8 +17,8 @@ the format from the file:
   from ``image_width``/``image_height`` or ``width``/``height`` when present.
 - ``.txt``: a COLMAP ``cameras.txt`` (``CAMERA_ID MODEL WIDTH HEIGHT PARAMS``; models
   ``PINHOLE`` fx fy cx cy, ``SIMPLE_PINHOLE`` f cx cy, ``OPENCV`` fx fy cx cy k1 k2
-  p1 p2), or a plain matrix: 9 numbers (a 3 x 3 K) or 12 (a 3 x 4 projection matrix
-  P, whose left 3 x 3 block is taken; Hamlyn's ``intrinsics.txt``).
+  p1 p2), or plain numbers: 9 (a 3 x 3 K), 12 (a 3 x 4 projection matrix P, whose
+  left 3 x 3 block is taken; Hamlyn's ``intrinsics.txt``) or 4 (``fx fy cx cy``).
 - ``.npy``: a 3 x 3 K (or 3 x 4 P).
 - ``.ini``: StereoMIS's ``StereoCalibration.ini``: the section of the left camera
   (the first section whose name contains ``left``, else the first with ``fc_x``):
@@ -312,12 +312,12 @@ def _from_text(path) -> Intrinsics:
     rows = _lines(path)
     if not rows:
         raise InvalidFileError(path, "empty intrinsics file")
-    fields = [(i, re.split(r"[\s,;]+", ln.strip("[]"))) for i, ln in rows]
-    if len(fields[0][1]) >= 2 and fields[0][1][1].isalpha() or any(
-            len(f) > 1 and f[1].upper() == f[1] and f[1].replace("_", "").isalpha()
-            for _, f in fields):
-        return _from_colmap(path, fields)
-    nums = [v for i, f in fields for v in _numbers(path, i, [x for x in f if x])]
+    fields = [(i, [x for x in re.split(r"[\s,;\[\]]+", ln) if x]) for i, ln in rows]
+    if any(len(f) > 1 and re.fullmatch(r"[A-Za-z_]+", f[1]) for _, f in fields):
+        return _from_colmap(path, fields)  # CAMERA_ID MODEL ...
+    nums = [v for i, f in fields for v in _numbers(path, i, f)]
+    if len(nums) == 4:  # one line fx fy cx cy
+        return _checked(path, *nums, None, None)
     return _from_k(path, nums)
 
 

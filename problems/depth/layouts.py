@@ -5,7 +5,7 @@ camera-to-world pose) with the intrinsics, the kind of depth (depth or pointmap)
 depth scale and the units. :func:`open_recording` builds it from a depth folder with
 explicit files, or from a dataset's folder with ``layout``; explicit files given with a
 layout replace what the layout would read. What each layout reads, its units and its
-axes: ``docs/formats/depth_layouts.rst``. Frames are paired by order: the i-th
+axes: ``docs/formats/layouts/`` (one page per layout). Frames are paired by order: the i-th
 depth file (natural name order, ``f2`` before ``f10``) with the i-th colour file, mask
 and pose.
 
