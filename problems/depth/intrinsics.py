@@ -317,7 +317,7 @@ def _from_text(path) -> Intrinsics:
         return _from_colmap(path, fields)  # CAMERA_ID MODEL ...
     nums = [v for i, f in fields for v in _numbers(path, i, f)]
     if len(nums) == 4:  # one line fx fy cx cy
-        return _checked(path, *nums, None, None)
+        return _checked(path, nums[0], nums[1], nums[2], nums[3], None, None)
     return _from_k(path, nums)
 
 

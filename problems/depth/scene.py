@@ -15,7 +15,7 @@ scene file. Per frame:
 3. **Subsample pixels** with a step s (``pixel_step``; default the smallest s that
    leaves at most :data:`MAX_PIXELS` pixels, every s-th pixel of every s-th row):
    the normal estimate costs about 14 s on the 1.3 million points of one 1280 x 1024
-   frame, 0.8 s on 52 000 (step 5). Resampling to N follows.
+   frame, 0.7 s on 52 000 (step 5). Resampling to N follows.
 4. **Back-project** (pinhole, :func:`~problems.depth.images.back_project`; a pointmap
    is already X, Y, Z) into the camera's optical frame (x right, y down, z forward).
 5. **Place** in the planner's world (Z up out of the patient, cameras above):
