@@ -263,6 +263,9 @@ def test_without_poses_the_default_endoscope_looks_down_at_the_tissue(tmp_path):
     assert s.metadata["units"] == "mm" and s.metadata["poses"] is None
     z = s.points[0, :, 2]
     assert abs(np.median(z) - TISSUE_Z) < 1.0 and 0 < z.min() and z.max() < 140
+    # the default endoscope, recorded: frame 0's optical axis points down (-Z)
+    t0 = np.array(s.metadata["endoscope_to_world"])
+    assert np.allclose(t0[:3, 2], [0, 0, -1]) and np.allclose(t0[:3, 0], [1, 0, 0])
     # the dome rises toward the cameras (+Z), and its normals face them
     assert np.all(s.normals[:, :, 2] > 0)
     top = np.argmax(s.points[0, :, 2])
@@ -315,6 +318,25 @@ def test_poses_move_every_frame_into_the_first_frames_world(tmp_path, form):
     # without the poses the tilted frames are no plane
     s0 = scene_from_depth(d, intrinsics=K, points=400)
     assert np.ptp(s0.points[2, :, 2]) > 5.0
+
+
+@pytest.mark.fast
+def test_world_replaces_the_default_endoscope(tmp_path):
+    d = tmp_path / "depth"
+    d.mkdir()
+    arr = []
+    for f in range(N_FRAMES):
+        pose, z = _tilted_plane(f)
+        np.save(d / f"{f}.npy", z)
+        arr.append(pose)
+    np.save(tmp_path / "poses.npy", np.array(arr))
+    flip = np.diag([1.0, -1.0, -1.0, 1.0])  # the poses' world, turned to face +Z
+    s = scene_from_depth(d, intrinsics=K, depth_scale=1000.0, poses=tmp_path / "poses.npy",
+                         pose_units="mm", world=flip, points=300)
+    assert np.allclose(s.points[:, :, 2], -60.0)  # the plane z = 60 of the poses' world
+    assert np.allclose(s.metadata["endoscope_to_world"], flip)
+    with pytest.raises(InvalidParameterError, match="world must be a finite 4 x 4"):
+        scene_from_depth(d, intrinsics=K, world=np.eye(3))
 
 
 @pytest.mark.fast

@@ -27,7 +27,9 @@ scene file. Per frame:
    first frame's median depth at z = :data:`TISSUE_Z` (70 mm, the middle of the
    tissue's usual [0, 140] mm). Poses thus move every frame relative to the first;
    without poses ``P_f = I``. ``world`` (a 4 x 4 in mm) replaces ``D @ inv(P_0)``
-   when the poses' world frame is already the planner's.
+   when the poses' world frame is already the planner's. The scene's metadata
+   records ``T_0`` (frame 0's optical frame to the world, mm) as
+   ``endoscope_to_world``.
 
 Units: the depth in metres is ``raw / depth_scale`` (see :mod:`problems.depth.images`);
 the scene records the recording's unit (``metadata["units"]``: the layout's, or mm
@@ -228,6 +230,7 @@ def scene_from_depth(depth: str | os.PathLike[str], *, layout: str | None = None
     dropped: list[int] = []
     masked: list[int] = []
     state: dict[str, Any] = {}
+    endoscope: list[list[float]] = []  # frame 0's optical frame to the world, filled then
 
     def camera_points(fr: DepthFrame, raw: np.ndarray) -> np.ndarray:
         """One frame's kept points in its camera's optical frame, in mm.
@@ -304,6 +307,7 @@ def scene_from_depth(depth: str | os.PathLike[str], *, layout: str | None = None
             else:
                 state["base"] = default_transform(TISSUE_Z + float(np.median(pts[:, 2]))) \
                     @ np.linalg.inv(pose)
+            endoscope.extend((state["base"] @ pose).tolist())
         t = state["base"] @ pose
         return pts @ t[:3, :3].T + t[:3, 3]
 
@@ -330,18 +334,10 @@ def scene_from_depth(depth: str | os.PathLike[str], *, layout: str | None = None
             "sources": {k: v for k, v in rec.sources.items() if v},
             "rgb": [str(f.rgb) for f in frames] if frames[0].rgb is not None else None,
             "poses": "given" if has_poses else None, "pose_units": pose_units or rec.pose_units
-            or unit, "dropped": dropped, "masked": masked,
+            or unit, "dropped": dropped, "masked": masked, "endoscope_to_world": endoscope,
             "colours": "read to check pairing and size; not used by the model"}
     out = scene_from_clouds(frames, read=read, units=unit, tool_track=tool_track,
                             tool_track_units=tool_track_units, points=points, seed=seed,
                             k=k, camera=camera, wall=wall, output=output, progress=progress,
                             metadata=meta)
-    if not isinstance(out, Path):
-        out.metadata["camera_to_world_0"] = (state["base"] @ _pose0(frames, p_unit)).tolist()
     return out
-
-
-def _pose0(frames: list[DepthFrame], p_unit: float) -> np.ndarray:
-    pose = np.eye(4) if frames[0].pose is None else frames[0].pose.copy()
-    pose[:3, 3] *= p_unit
-    return pose
