@@ -191,7 +191,7 @@ class _OpenCVLoader:
             A ``yaml.SafeLoader`` subclass.
         """
         if cls.loader is None:
-            import yaml  # type: ignore[import-untyped]
+            import yaml  # type: ignore[import-untyped, unused-ignore]
 
             class Loader(yaml.SafeLoader):
                 """SafeLoader plus OpenCV's matrix tag."""
@@ -243,7 +243,7 @@ def read_opencv_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     >>> read_opencv_yaml(f)["M1"].tolist()
     [[1.0, 2.0]]
     """
-    import yaml
+    import yaml  # type: ignore[import-untyped, unused-ignore]
 
     try:
         text = read_bytes(path).decode("utf-8-sig")
