@@ -124,10 +124,12 @@ def resample(n: int, n_points: int, seed: int, frame: int) -> np.ndarray:
     return np.concatenate([np.arange(n), np.sort(rng.integers(0, n, n_points - n))])
 
 
-def iter_frames(files: Iterable[str | os.PathLike[str]], *, n_points: int | None = None,
+def iter_frames(files: Iterable[Any], *, n_points: int | None = None,
                 units: str | None = None, seed: int = 0, k: int = 16,
                 camera: CameraModel | None = None, strict: bool = False,
-                report: Callable[[DroppedPoints], object] | None = None) -> Iterator[dict]:
+                report: Callable[[DroppedPoints], object] | None = None,
+                read: Callable[[Any], tuple[np.ndarray, np.ndarray | None]] | None = None
+                ) -> Iterator[dict]:
     """Yield each frame of a sequence, read, converted, with normals and resampled.
 
     Each item: ``points`` and ``normals`` (N, 3) in mm, ``count`` (the file's point
@@ -157,6 +159,13 @@ def iter_frames(files: Iterable[str | os.PathLike[str]], *, n_points: int | None
     report : callable, optional
         Called with a :class:`~problems.formats.DroppedPoints` for each file that had
         points dropped.
+    read : callable, optional
+        Reads one item of ``files`` as ``(points, normals or None)`` in the frame's
+        own unit (default :func:`problems.formats.read_cloud`, a cloud file); other
+        loaders (e.g. :func:`problems.depth.scene_from_depth`'s back-projection) pass
+        their frames through the same conversion, normals and resampling
+        (``strict`` and ``report`` then do not apply: such a loader drops and counts
+        what it cannot use itself).
 
     Yields
     ------
@@ -169,7 +178,10 @@ def iter_frames(files: Iterable[str | os.PathLike[str]], *, n_points: int | None
     last: tuple[np.ndarray, float] | None = None  # the previous frame's centroid, extent
     for f, path in enumerate(files):
         drops: list[DroppedPoints] = []
-        points, normals = read_cloud(path, strict=strict, report=drops.append)
+        if read is None:
+            points, normals = read_cloud(path, strict=strict, report=drops.append)
+        else:
+            points, normals = read(path)
         if drops and report is not None:
             report(drops[0])
         if unit is None:
@@ -288,7 +300,9 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
                       wall: Wall | None = None, output: str | os.PathLike[str] | None = None,
                       progress: Callable[[int, int], None] | None = None,
                       strict: bool = False,
-                      report: Callable[[DroppedPoints], object] | None = None) -> Scene | Path:
+                      report: Callable[[DroppedPoints], object] | None = None,
+                      read: Callable[[Any], tuple[np.ndarray, np.ndarray | None]] | None = None,
+                      metadata: dict[str, Any] | None = None) -> Scene | Path:
     """A scene from a recorded sequence of point clouds (module docstring).
 
     Parameters
@@ -332,6 +346,12 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
     report : callable, optional
         Called with a :class:`~problems.formats.DroppedPoints` for each file that had
         points dropped.
+    read : callable, optional
+        A frame loader (see :func:`iter_frames`); then ``clouds`` is the list of its
+        frames, in order, each named in errors and in the metadata by ``str()``.
+    metadata : dict, optional
+        Entries added to (or replacing) the scene's metadata; a loader's own per-frame
+        count of what it dropped (``dropped_per_frame``) is added into ``dropped``.
 
     Returns
     -------
@@ -351,7 +371,7 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
     """
     from problems.scenes import Scene
 
-    files = sequence_files(clouds)
+    files = sequence_files(clouds) if read is None else list(clouds)  # type: ignore[arg-type]
     if output is not None:  # a scene written into the folder of its clouds is no frame
         out = os.path.realpath(output)  # never raises on a symbolic-link loop
         files = [f for f in files if os.path.realpath(f) != out] or files
@@ -366,7 +386,7 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
     wall = Wall() if wall is None else wall
     n_f = len(files)
     frames = iter_frames(files, n_points=points, units=units, seed=seed, k=k, camera=camera,
-                         strict=strict, report=report)
+                         strict=strict, report=report, read=read)
     first = next(frames)
     n_p = first["points"].shape[0]
     factor = UNITS[first["unit"] if tool_track_units is None else tool_track_units]
@@ -380,7 +400,7 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
                 first["unit"] if tool_track_units is None else tool_track_units),
             "resampling": "uniform subset without replacement above N, all points plus "
                           "repeats drawn with replacement below N; rng([seed, frame])",
-            "point_identity": False}
+            "point_identity": False, **(metadata or {})}
     counts = []
     dropped = []
     given = []
@@ -422,7 +442,8 @@ def scene_from_clouds(clouds: str | os.PathLike[str] | Sequence[str | os.PathLik
         """Add the per-frame point counts, the points dropped and where the normals came
         from to ``meta``."""
         meta["counts"] = counts
-        meta["dropped"] = sum(dropped)
+        own = meta.get("dropped_per_frame")  # a loader's own count (e.g. depth pixels)
+        meta["dropped"] = int(sum(dropped) + (sum(own) if isinstance(own, list) else 0))
         meta["normals"] = ("given" if all(given) else "estimated" if not any(given)
                            else f"given in {sum(given)} frames, estimated in the others")
 

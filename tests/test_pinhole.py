@@ -154,8 +154,19 @@ def test_camera_file_round_trip_and_errors(tmp_path):
     o3d = pytest.importorskip("open3d")
     intr = o3d.camera.PinholeCameraIntrinsic(640, 480, 300.0, 340.0, 300.0, 250.0)
     o3d.io.write_pinhole_camera_intrinsic(str(tmp_path / "o3d.json"), intr)
-    back = load_camera(tmp_path / "o3d.json", near=50.0, far=400.0)
+    from problems.cameras import load_camera_file
+
+    back = load_camera_file(tmp_path / "o3d.json", near=50.0, far=400.0)
     assert back == ODD
+    # COLMAP (pixel centres at 0.5: cx comes back 0.5 lower), a K matrix with its size
+    (tmp_path / "cameras.txt").write_text("# camera list\n1 PINHOLE 640 480 300 340 300.5 250.5\n")
+    assert load_camera_file(tmp_path / "cameras.txt", near=50.0, far=400.0) == ODD
+    np.savetxt(tmp_path / "K.txt", ODD.matrix())
+    assert load_camera_file(tmp_path / "K.txt", size=(640, 480), near=50.0, far=400.0) == ODD
+    with pytest.raises(InvalidFileError, match="gives no image size"):
+        load_camera_file(tmp_path / "K.txt")
+    with pytest.raises(InvalidParameterError, match="differs from"):
+        load_camera_file(tmp_path / "cameras.txt", size=(320, 240))
     bad = [({"schema": "coverage-opt/camera@1", "model": "pinhole", "fx": 1.0}, "camera.width' is missing"),
            ({"schema": "coverage-opt/camera@1", "model": "pinhole", "fx": 1.0, "fy": 1.0,
              "cx": 0.0, "cy": 0.0, "width": 2.5, "height": 2}, "camera.width"),
@@ -163,7 +174,7 @@ def test_camera_file_round_trip_and_errors(tmp_path):
             "fov_half must be in"),
            ({"schema": "coverage-opt/camera@1", "model": "zoom"}, "must be 'cone' or"),
            ({"schema": "coverage-opt/instance@1"}, "no 'camera' block"),
-           ({"width": 3}, "is not a camera file")]
+           ({"schema": "x", "width": 3}, "is not a camera file")]
     for data, msg in bad:
         (tmp_path / "bad.json").write_text(json.dumps(data))
         with pytest.raises(InvalidFileError, match=msg):
@@ -261,6 +272,20 @@ def test_commands_take_a_camera(tmp_path, small_scene, capsys):
     assert rc == 1 and err.count("\n") == 1 and "camera.fx" in err
     rc = main(["goal", *scene, "--frame", "1", "--solver", "greedy", "--camera-size", "3x3"])
     assert rc == 1 and "--camera-size goes with --camera" in capsys.readouterr().err
+    # a recording's own intrinsics: a ROS CameraInfo YAML, and a bare K with its size
+    (tmp_path / "info.yaml").write_text(
+        "image_width: 1280\nimage_height: 720\ncamera_name: endoscope\ncamera_matrix:\n"
+        "  rows: 3\n  cols: 3\n  data: [512, 0, 639.5, 0, 512, 359.5, 0, 0, 1]\n"
+        "distortion_model: plumb_bob\n")
+    np.savetxt(tmp_path / "K.txt", HD.matrix())
+    for extra in (["--camera", str(tmp_path / "info.yaml")],
+                  ["--camera", str(tmp_path / "K.txt"), "--camera-size", "1280x720"]):
+        rc = main(["instance", *scene, "--frame", "2", *extra, "-o", str(tmp_path / "k.json")])
+        assert rc == 0, capsys.readouterr().err
+        assert json.loads((tmp_path / "k.json").read_text())["coverage"] == wide["coverage"]
+    rc = main(["instance", *scene, "--frame", "2", "--camera", str(tmp_path / "K.txt")])
+    err = capsys.readouterr().err
+    assert rc == 1 and err.count("\n") == 1 and "gives no image size" in err, err
 
 
 def test_exports_use_the_pinhole_intrinsics(tmp_path):

@@ -238,7 +238,7 @@ def camera_from_args(args):
         if size is not None:
             raise InvalidParameterError("--camera-size goes with --camera")
         return None
-    from problems.cameras import load_camera_file
+    from problems.cameras import NO_SIZE_HINT, load_camera_file
 
     wh = None
     if size is not None:
@@ -247,7 +247,8 @@ def camera_from_args(args):
             raise InvalidParameterError(f"--camera-size must be WIDTHxHEIGHT in pixels, e.g. "
                                         f"1280x720, got {size!r}")
         wh = (int(m.group(1)), int(m.group(2)))
-    with flags_in_errors(flags={"size": "--camera-size"}):
+    with flags_in_errors(flags={"size": "--camera-size"},
+                         phrases={NO_SIZE_HINT: "give --camera-size WxH in pixels"}):
         return load_camera_file(path, size=wh)
 
 

@@ -11,9 +11,8 @@ camera file (``coverage-opt/camera@1``, what ``--camera FILE`` reads):
 
 ``fov_half_deg`` is informative: a reader uses ``fov_half_rad``. ``d_col_mm`` may be
 left out (default 15 mm); so may ``near_mm`` and ``far_mm`` (10 and 600 mm).
-:func:`load_camera` also reads an Open3D ``PinholeCameraIntrinsic`` JSON
-(``open3d.io.write_pinhole_camera_intrinsic``: ``width``, ``height`` and a
-column-major ``intrinsic_matrix``) as a pinhole camera.
+Intrinsics files as recordings come with them (Open3D, ROS, COLMAP, OpenCV) are read by
+:func:`problems.cameras.load_camera_file`, what ``--camera`` calls.
 """
 
 from __future__ import annotations
@@ -150,30 +149,16 @@ def save_camera(camera: CameraModel, path: str | os.PathLike[str]) -> None:
     write_json(path, {"schema": CAMERA_SCHEMA, **camera_to_dict(camera)})
 
 
-def _open3d_intrinsic(data: dict[str, Any], path: str | os.PathLike[str]) -> dict[str, Any]:
-    m = data.get("intrinsic_matrix")
-    if (not isinstance(m, list) or len(m) != 9 or not all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) for v in m)):
-        raise InvalidFileError(path, "an Open3D intrinsic needs 'intrinsic_matrix', 9 numbers")
-    K = np.asarray(m, dtype=float).reshape(3, 3, order="F")  # Open3D stores column-major
-    if K[0, 1] != 0 or K[1, 0] != 0 or np.any(K[2] != [0.0, 0.0, 1.0]):
-        raise InvalidFileError(path, f"intrinsic_matrix is not a pinhole K matrix: {K.tolist()}")
-    return {"model": "pinhole", "fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2],
-            "width": data.get("width"), "height": data.get("height")}
-
-
 def load_camera(path: str | os.PathLike[str], *, near: float | None = None,
                 far: float | None = None) -> CameraModel:
-    """Read a camera: a camera file, a goal-poses or run file's ``camera`` block, or an
-    Open3D ``PinholeCameraIntrinsic`` JSON.
+    """Read a camera: a camera file, or a goal-poses or run file's ``camera`` block.
 
     Parameters
     ----------
     path : str or path-like
         The JSON file.
     near, far : float, optional
-        The depth range in mm, replacing the file's (an Open3D intrinsic has none:
-        default 10 and 600 mm).
+        The depth range in mm, replacing the file's.
 
     Returns
     -------
@@ -183,7 +168,7 @@ def load_camera(path: str | os.PathLike[str], *, near: float | None = None,
     Raises
     ------
     InvalidFileError
-        For a file that is none of these, or a camera its values do not make.
+        For a file that is neither, or a camera its values do not make.
 
     Examples
     --------
@@ -204,11 +189,9 @@ def load_camera(path: str | os.PathLike[str], *, near: float | None = None,
         if "camera" not in data:
             raise InvalidFileError(path, f"a {schema} file with no 'camera' block")
         block = data["camera"]
-    elif schema is None and "intrinsic_matrix" in data:
-        block = _open3d_intrinsic(data, path)
     else:
-        raise InvalidFileError(path, f"is not a camera file ({CAMERA_SCHEMA!r}, a goal or run "
-                                     "file's 'camera' block, or an Open3D intrinsic JSON)")
+        raise InvalidFileError(path, f"is not a camera file ({CAMERA_SCHEMA!r}, or a goal or "
+                                     "run file with a 'camera' block)")
     if not isinstance(block, dict):
         raise InvalidFileError(path, "field 'camera' must be an object")
     block = dict(block)
