@@ -469,9 +469,13 @@ def atomic_path(path: str | os.PathLike[str], suffix: str = ".tmp") -> Iterator[
         The temporary file to write to, in the folder of the target.
     """
     target = output_target(path)
-    fd, tmp = sibling_temp(target, suffix)
-    os.close(fd)
+    tmp: str | None = None
     try:
+        # a signal between creating the file and the cleanup's reach left it behind:
+        # it is held until tmp is known, then removes it below
+        with deferred_signals():
+            fd, tmp = sibling_temp(target, suffix)
+            os.close(fd)
         try:
             yield tmp
         except OSError as exc:
@@ -490,7 +494,8 @@ def atomic_path(path: str | os.PathLike[str], suffix: str = ".tmp") -> Iterator[
         except OSError as exc:
             raise write_error(path, exc) from None
     except BaseException:
-        remove_quietly(tmp)
+        if tmp is not None:
+            remove_quietly(tmp)
         raise
 
 

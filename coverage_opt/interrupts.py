@@ -28,7 +28,7 @@ from collections.abc import Callable, Iterator
 from typing import Any, TypeVar
 
 __all__ = ["Terminated", "signal_handlers", "exit_status", "call_interruptibly",
-           "HANDLED_SIGNALS", "deferred_signals"]
+           "HANDLED_SIGNALS", "deferred_signals", "received"]
 
 T = TypeVar("T")
 
@@ -117,6 +117,23 @@ def signal_name(exc: BaseException) -> str:
     if isinstance(exc, Terminated):
         return f"terminated ({signal.Signals(exc.signum).name})"
     return "interrupted (SIGINT)"
+
+
+def received() -> KeyboardInterrupt | None:
+    """The exception of the first signal handled in the current :func:`signal_handlers`
+    block, or None when none arrived.
+
+    A signal that lands inside a library's own cleanup (a ZIP file's close, NumPy's
+    reader) can come out as another error; a command that fails after a signal
+    arrived reports the signal instead (:func:`coverage_opt.cli.main`).
+
+    Returns
+    -------
+    KeyboardInterrupt or None
+        :class:`KeyboardInterrupt` for SIGINT, :class:`Terminated` for the others.
+    """
+    first = _state["first"]
+    return None if first is None else _exception(int(first))
 
 
 @contextlib.contextmanager

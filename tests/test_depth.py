@@ -235,7 +235,8 @@ def test_invalid_depth_is_dropped_and_counted(tmp_path):
         z[1, 0] = -0.01
         np.save(d / f"{f}.npy", z)
     s = scene_from_depth(d, intrinsics=K, points=300)
-    assert s.metadata["dropped_per_frame"] == [4, 4] and s.metadata["dropped"] == 8 and s.metadata["units"] == "m"
+    assert s.metadata["dropped_per_frame"] == [4, 4] and s.metadata["dropped"] == 8
+    assert s.metadata["units"] == "m"
     assert s.metadata["counts"] == [H * W - 4] * 2
     assert np.all(np.isfinite(s.points))
 

@@ -191,3 +191,68 @@ def test_nerfstudio_image_paths(tmp_path, capsys):
                    "-o", str(tmp_path / "bad.json")])
         err = capsys.readouterr().err
         assert rc == 1 and err.count("\n") == 1 and msg in err, err
+
+
+def test_a_depth_recording_exports_in_its_own_coordinates(tmp_path, capsys):
+    """Depth frames written with imageio, read with their K: the planner places them
+    under its cameras; the exports put the cameras back into the recording's own frame
+    (its first camera's optical frame), where Open3D's back-projection of the same
+    images lies."""
+    imageio = pytest.importorskip("imageio.v3")
+    o3d = pytest.importorskip("open3d")
+    from scipy.spatial import cKDTree
+
+    (tmp_path / "depth").mkdir()
+    v, u = np.mgrid[0:96, 0:128]
+    for f in range(3):
+        z = 80 - 12 * np.exp(-((u - 64) ** 2 + (v - 40) ** 2) / 900.0) + f  # mm
+        imageio.imwrite(tmp_path / "depth" / f"{f:03d}.png", np.round(z).astype(np.uint16))
+    K = [[110.0, 0, 63.5], [0, 110.0, 47.5], [0, 0, 1]]
+    np.savetxt(tmp_path / "K.txt", K)
+    s, g = tmp_path / "s.npz", tmp_path / "g.json"
+    rc = main(["scene", "--depth", str(tmp_path / "depth"), "--intrinsics",
+               str(tmp_path / "K.txt"), "--points", "800", "-o", str(s)])
+    assert rc == 0, capsys.readouterr().err
+    scene = load_scene(s)
+    S = scene.source_to_world
+    assert S is not None and scene.source_units == "mm"
+    rc = main(["goal", "--scene", str(s), "--frame", "0", "--solver", "greedy", "--quiet",
+               "-o", str(g)])
+    assert rc == 0, capsys.readouterr().err
+    assert np.allclose(json.loads(g.read_text())["source_to_world"], S)
+    for where in ("source", "world"):
+        rc = main(["export-poses", str(g), "--format", "open3d", "--coordinates", where,
+                   "-o", str(tmp_path / f"{where}.json")])
+        assert rc == 0, capsys.readouterr().err
+    src = o3d.io.read_pinhole_camera_trajectory(str(tmp_path / "source.json"))
+    wld = o3d.io.read_pinhole_camera_trajectory(str(tmp_path / "world.json"))
+    # the default is the recording's coordinates
+    rc = main(["export-poses", str(g), "--format", "open3d", "-o", str(tmp_path / "d.json")])
+    assert json.loads((tmp_path / "d.json").read_text())["coordinates"] == "source"
+    # Open3D's own back-projection of frame 0, in mm, in the first camera's frame
+    intr = o3d.camera.PinholeCameraIntrinsic(128, 96, 110.0, 110.0, 63.5, 47.5)
+    img = o3d.t.io.read_image(str(tmp_path / "depth" / "000.png")).to_legacy()
+    cloud = np.asarray(o3d.geometry.PointCloud.create_from_depth_image(
+        img, intr, depth_scale=1.0, depth_trunc=1e6).points)
+    # the scene's frame 0, taken back to the recording's coordinates, is that cloud
+    back = scene.points[0] @ np.linalg.inv(S)[:3, :3].T + np.linalg.inv(S)[:3, 3]
+    dist, _ = cKDTree(cloud).query(back)
+    assert np.max(dist) < 1e-6
+    # and each camera sees those points where it sees the scene's: same camera coordinates
+    for ps, pw in zip(src.parameters, wld.parameters):
+        es, ew = np.asarray(ps.extrinsic), np.asarray(pw.extrinsic)
+        q_src = back @ es[:3, :3].T + es[:3, 3]
+        q_wld = scene.points[0] @ ew[:3, :3].T + ew[:3, 3]
+        np.testing.assert_allclose(q_src, q_wld, atol=1e-6)
+    # ROS and nerfstudio in the same coordinates
+    rc = main(["export-poses", str(g), "--format", "ros", "-o", str(tmp_path / "ros.json")])
+    assert rc == 0
+    ros = json.loads((tmp_path / "ros.json").read_text())
+    e0 = np.asarray(src.parameters[0].extrinsic)
+    centre = -e0[:3, :3].T @ e0[:3, 3]
+    p0 = ros["poses"][0]["position"]
+    np.testing.assert_allclose([p0["x"], p0["y"], p0["z"]], centre / 1000.0, atol=1e-9)
+    # a goal on clouds has no placement to undo
+    save_poses(goal_poses(), tmp_path / "plain.json")
+    with pytest.raises(InvalidParameterError, match="coordinates='source' needs"):
+        export_poses(tmp_path / "plain.json", "ros", tmp_path / "x.json", coordinates="source")

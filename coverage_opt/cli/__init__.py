@@ -172,8 +172,20 @@ def main(argv=None) -> int:
     int
         The exit status.
     """
-    from coverage_opt.environment import check_environment, env_flag
-    from coverage_opt.interrupts import deferred_signals, exit_status, signal_handlers, signal_name
+    from coverage_opt.environment import check_environment
+    from coverage_opt.interrupts import (
+        deferred_signals,
+        exit_status,
+        received,
+        signal_handlers,
+        signal_name,
+    )
+
+    def interrupted(exc: KeyboardInterrupt) -> int:
+        with deferred_signals():
+            print(f"coverage-opt: {signal_name(exc)}", file=sys.stderr)
+            sys.stderr.flush()
+        return exit_status(exc)
 
     with signal_handlers():
         try:
@@ -182,29 +194,50 @@ def main(argv=None) -> int:
             check_environment()
             check_outputs(args)
             rc = args.func(args)
-        except CoverageOptError as exc:
-            print(f"coverage-opt: error: {_text(exc)}", file=sys.stderr)
-            return 1
         except KeyboardInterrupt as exc:  # SIGINT, and SIGTERM / SIGHUP (Terminated)
-            with deferred_signals():
-                print(f"coverage-opt: {signal_name(exc)}",
-                      file=sys.stderr)
-                sys.stderr.flush()
-            return exit_status(exc)
-        except (MemoryError, OSError) as exc:
-            print(f"coverage-opt: error: {_text(exc)}", file=sys.stderr)
-            return 1
-        except Exception as exc:  # noqa: BLE001 - last line of defence: never a traceback
-            try:
-                debug = env_flag("COVERAGE_OPT_DEBUG")
-            except CoverageOptError:
-                debug = False
-            if debug:
-                raise
-            print(f"coverage-opt: internal error: {type(exc).__name__}: {_text(exc)} "
-                  "(set COVERAGE_OPT_DEBUG=1 for a traceback)", file=sys.stderr)
-            return 3
+            return interrupted(exc)
+        except BaseException as exc:
+            # a signal that landed inside a library's cleanup can come out as another
+            # error (a ZIP file that cannot close, a reader's TypeError): the signal
+            # ended the command, and is what it reports
+            sig = received()
+            if sig is not None and not isinstance(exc, SystemExit):
+                return interrupted(sig)
+            return _failure(exc)
     return int(rc or 0)
+
+
+def _failure(exc: BaseException) -> int:
+    """The message and exit status of a command that ``exc`` ended (no signal came).
+
+    Parameters
+    ----------
+    exc : BaseException
+        What ended the command; one that is no :class:`Exception` (``SystemExit``
+        of a usage error) is raised again.
+
+    Returns
+    -------
+    int
+        1 for an error of the input or the environment, 3 for an internal fault.
+    """
+    from coverage_opt.environment import env_flag
+
+    if isinstance(exc, (CoverageOptError, MemoryError, OSError)):
+        print(f"coverage-opt: error: {_text(exc)}", file=sys.stderr)
+        return 1
+    if not isinstance(exc, Exception):
+        raise exc
+    # the last line of defence: never a traceback
+    try:
+        debug = env_flag("COVERAGE_OPT_DEBUG")
+    except CoverageOptError:
+        debug = False
+    if debug:
+        raise exc
+    print(f"coverage-opt: internal error: {type(exc).__name__}: {_text(exc)} "
+          "(set COVERAGE_OPT_DEBUG=1 for a traceback)", file=sys.stderr)
+    return 3
 
 
 def entry() -> None:

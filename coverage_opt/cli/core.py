@@ -401,8 +401,8 @@ def _scene_from_depth(args) -> int:
     n_f = len(meta["files"])
     size = "x".join(map(str, meta["image_size"]))
     print(f"scene from {n_f} {meta['kind']} frames ({size} px, step {meta['pixel_step']}, "
-          f"{meta['units']}, {sum(meta['dropped'])} pixels without depth, "
-          f"{sum(meta['masked'])} masked): {n_f} frames x {meta['points']} points, d_M "
+          f"{meta['units']}, {meta['dropped']} pixels without depth, "
+          f"{sum(meta['masked_per_frame'])} masked): {n_f} frames x {meta['points']} points, d_M "
           f"{meta['d_m']:.1f} mm -> {args.output}")
     return 0
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 from coverage_opt.cli.common import flags_in_errors, require_output_folder
 from coverage_opt.errors import InvalidParameterError
@@ -37,6 +38,10 @@ def register(sub) -> None:
     p.add_argument("--stamp", type=float, metavar="SECONDS",
                    help="ros: header.stamp in seconds (default: the goal frame's time, "
                         "frame / 33 Hz)")
+    p.add_argument("--coordinates", choices=["source", "world"],
+                   help="source: the recording's own coordinates (the default for a goal "
+                        "on a depth recording, which the planner places under its "
+                        "cameras); world: the planner's world, as the goal file holds them")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--images", metavar="DIR",
                    help="nerfstudio: a folder of one image per camera (natural name order); "
@@ -57,7 +62,8 @@ def cmd_export_poses(args) -> int:
     ----------
     args : argparse.Namespace
         The parsed command line: ``goal``, ``format``, ``image_size`` (``WxH``),
-        ``units``, ``frame_id``, ``stamp``, ``images``, ``image_template``, ``output``.
+        ``units``, ``frame_id``, ``stamp``, ``images``, ``image_template``,
+        ``coordinates``, ``output``.
 
     Returns
     -------
@@ -75,18 +81,22 @@ def cmd_export_poses(args) -> int:
         size = (int(m.group(1)), int(m.group(2)))
     require_output_folder(args.output)
     with flags_in_errors("frame_id", "stamp", "images", "image_template", "image_size",
-                         "units"):
+                         "units", "coordinates"):
         out = export_poses(args.goal, args.format, args.output, image_size=size,
                            units=args.units, frame_id=args.frame_id, stamp=args.stamp,
-                           images=args.images, image_template=args.image_template)
+                           images=args.images, image_template=args.image_template,
+                           coordinates=args.coordinates)
+    import json
+
+    where = json.loads(Path(out).read_text())["coordinates"]
     if args.format == "ros":
-        what = f" (m, frame_id {args.frame_id})"
+        what = f" (m, {where} coordinates, frame_id {args.frame_id})"
     else:
         from coverage_opt.io.export_poses import image_size_of
 
         g = read_goal(args.goal)
         w, h = image_size_of(g["camera"], size)
         unit = args.units or g["source_units"]
-        what = f" ({w}x{h} px, {g['camera'].model} camera, {unit})"
+        what = f" ({w}x{h} px, {g['camera'].model} camera, {unit}, {where} coordinates)"
     print(f"{args.format}: poses of {args.goal}{what} -> {out}")
     return 0

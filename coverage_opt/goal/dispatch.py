@@ -130,7 +130,7 @@ def find_goal_poses(scene: Scene, frame: int, start_poses: ArrayLike | None = No
                      objective_goal=float(goal_obj), history=run.history,
                      converged=run.converged, best_kept=run.best_kept,
                      wall_time_s=time.perf_counter() - t0, camera=config.camera,
-                     source_units=scene.source_units)
+                     source_units=scene.source_units, source_to_world=scene.source_to_world)
     res.search = local_search_block(res, config)
     return res
 
@@ -161,7 +161,7 @@ def goal_from_dict(data: dict[str, Any],
         For an object that is not a goal file or has a malformed field.
     """
     from coverage_opt.io import camera_from_dict, goal_fields, poses_from_dict
-    from coverage_opt.io.poses import source_units_field
+    from coverage_opt.io.poses import check_rigid, source_units_field
 
     poses = poses_from_dict(data, path)
     f = goal_fields(data, path)
@@ -172,7 +172,9 @@ def goal_from_dict(data: dict[str, Any],
         objective_start=f["objective_start"], objective_goal=f["objective"],
         history=history, converged=f["converged"], best_kept=f["best_kept"],
         wall_time_s=f["wall_time_s"], camera=camera,
-        source_units=source_units_field(data, path))
+        source_units=source_units_field(data, path),
+        source_to_world=(None if data.get("source_to_world") is None
+                         else check_rigid(data["source_to_world"], path)))
     search = f["search"]
     if search is not None and search["method"] == "global":
         objectives = search.get("objectives")

@@ -557,4 +557,5 @@ def find_global_goal(scene: Scene, frame: int, start_poses: ArrayLike | None = N
         objective_start=float(obj_start), objective_goal=float(final_obj), history=history,
         converged=converged, best_kept=best_kept, wall_time_s=time.perf_counter() - t0,
         global_poses=gposes, global_objective=float(g_obj), search=search,
-        camera=config.camera, source_units=scene.source_units)
+        camera=config.camera, source_units=scene.source_units,
+        source_to_world=scene.source_to_world)

@@ -95,6 +95,9 @@ class GoalResult:
     source_units : {"mm", "m"}
         The unit of the recording the scene came from (the file's ``source_units``);
         the poses are in mm whatever it is; pose exports default to it.
+    source_to_world : ndarray (4, 4), optional
+        The recording's own coordinates to the scene's world (the file's
+        ``source_to_world``; :attr:`problems.scenes.Scene.source_to_world`), or None.
 
     Examples
     --------
@@ -126,6 +129,7 @@ class GoalResult:
     search: dict[str, Any] | None = None
     camera: CameraModel | None = None
     source_units: str = "mm"
+    source_to_world: np.ndarray | None = None
 
     @property
     def iterations(self) -> int:
@@ -172,7 +176,8 @@ class GoalResult:
         return poses_to_dict(self.poses, frame=self.frame, solver=self.solver,
                              objective=self.objective_goal, extra=extra,
                              camera=self.camera if camera is None else camera,
-                             source_units=self.source_units)
+                             source_units=self.source_units,
+                             source_to_world=self.source_to_world)
 
     def save(self, path: str | os.PathLike[str], *, camera: CameraModel | None = None
              ) -> None:

@@ -181,6 +181,12 @@ def _named(name: str) -> Interpolator:
     return cls()
 
 
+def _source_to_world(scene: Any) -> dict[str, Any]:
+    """The run file's ``source_to_world`` entry (none when the scene has no transform)."""
+    m = getattr(scene, "source_to_world", None)
+    return {} if m is None else {"source_to_world": np.asarray(m, dtype=float).tolist()}
+
+
 def run_interpolation(interpolator: Interpolator | str, scene: Scene, start: ArrayLike,
                       goal: ArrayLike, *, n_frames: int | None = None,
                       camera: CameraModel = _DEFAULT_CAMERA, eps: float = 10.0,
@@ -310,6 +316,7 @@ def run_interpolation(interpolator: Interpolator | str, scene: Scene, start: Arr
         "d_m": d_m,
         "camera": camera_to_dict(camera),
         "source_units": getattr(scene, "source_units", "mm"),
+        **_source_to_world(scene),
         "scene": {"name": getattr(scene, "name", "custom"),
                   "metadata": dict(getattr(scene, "metadata", {}) or {})},
     }

@@ -19,6 +19,14 @@ Units: translations are written in ``units``, by default the unit of the recordi
 goal was planned on (the file's ``source_units``: metres for a recording in metres, so
 the poses land on the user's own cloud); ROS is always in metres.
 
+Coordinates: a depth recording is placed in the planner's world (its first camera
+above the tissue, :mod:`problems.depth.scene`), and its goal file records that
+placement (``source_to_world``). Its exports are then written in the recording's own
+coordinates (``coordinates="source"``, the default for such a goal: its first camera's
+optical frame, or its poses' world), where the user's data lies; ``coordinates="world"``
+keeps the planner's world. Every other goal is in its recording's coordinates already.
+Each export says which in its ``coordinates`` field.
+
 - **nerfstudio** (``transforms.json``): ``frames[*].transform_matrix`` is the goal
   file's camera-to-world matrix unchanged: nerfstudio's camera frame is OpenGL's
   (``-z`` forward, ``+y`` up, ``+x`` right), the same as ours. Intrinsics ``fl_x``,
@@ -70,7 +78,8 @@ from coverage_opt.validation import check_choice, check_int, check_number
 
 __all__ = ["FORMATS", "load_goal", "read_goal", "intrinsics", "principal_point",
            "image_size_of", "image_paths", "ros_stamp", "to_nerfstudio", "to_ros", "to_open3d",
-           "export_poses", "OPTICAL_FLIP", "DEFAULT_IMAGE_SIZE", "IMAGE_EXTENSIONS"]
+           "export_poses", "OPTICAL_FLIP", "DEFAULT_IMAGE_SIZE", "IMAGE_EXTENSIONS",
+           "COORDINATES"]
 
 FORMATS = ("nerfstudio", "ros", "open3d")
 #: Our camera frame (-z forward, +y up) to the optical frame (+z forward, +y down).
@@ -78,6 +87,8 @@ OPTICAL_FLIP = np.diag([1.0, -1.0, -1.0])
 _UNITS = {"mm": 1.0, "m": 1e-3}
 #: The image size of the cone camera's intrinsics unless asked otherwise (pixels).
 DEFAULT_IMAGE_SIZE = (1280, 720)
+#: Where exported poses may be given: the planner's world, or the recording's own.
+COORDINATES = ("source", "world")
 #: The image files a nerfstudio export's ``images`` folder is searched for.
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".exr", ".bmp")
 
@@ -126,8 +137,9 @@ def read_goal(path: str | os.PathLike[str]) -> dict[str, Any]:
     -------
     dict
         ``poses`` (N_C, 5), ``ids``, ``camera`` (:class:`CameraModel` or
-        :class:`PinholeCamera`), ``source_units`` (``"mm"`` or ``"m"``) and ``frame``
-        (the goal's frame; a run's last frame; None when unknown).
+        :class:`PinholeCamera`), ``source_units`` (``"mm"`` or ``"m"``), ``frame``
+        (the goal's frame; a run's last frame; None when unknown) and
+        ``source_to_world`` (a 4 x 4 array, or None).
 
     Raises
     ------
@@ -136,20 +148,27 @@ def read_goal(path: str | os.PathLike[str]) -> dict[str, Any]:
     """
     from coverage_opt.io import RUN_SCHEMA
     from coverage_opt.io.cameras import camera_from_dict
-    from coverage_opt.io.poses import POSES_SCHEMA, poses_from_dict, source_units_field
+    from coverage_opt.io.poses import (
+        POSES_SCHEMA,
+        check_rigid,
+        poses_from_dict,
+        source_units_field,
+    )
     from coverage_opt.io.strict_json import read_json
 
     data = read_json(path)
     cam = data.get("camera")
     camera = CameraModel() if cam is None else camera_from_dict(cam, path)
     units = source_units_field(data, path)
+    s2w = data.get("source_to_world")
+    source = None if s2w is None else check_rigid(s2w, path)
     if data.get("schema") == RUN_SCHEMA:
         last = _run_last_poses(data, path)
         n_f = data.get("n_frames")
         frame = n_f - 1 if isinstance(n_f, int) and not isinstance(n_f, bool) and n_f > 0 \
             else None
         return {"poses": last, "ids": list(range(len(last))), "camera": camera,
-                "source_units": units, "frame": frame}
+                "source_units": units, "frame": frame, "source_to_world": source}
     data = read_json(path, POSES_SCHEMA)
     poses = poses_from_dict(data, path)
     ids = [c.get("id", i) for i, c in enumerate(data["cameras"])]
@@ -157,7 +176,7 @@ def read_goal(path: str | os.PathLike[str]) -> dict[str, Any]:
     if isinstance(frame, bool) or not isinstance(frame, int) or frame < 0:
         frame = None
     return {"poses": poses, "ids": ids, "camera": camera, "source_units": units,
-            "frame": frame}
+            "frame": frame, "source_to_world": source}
 
 
 def _run_last_poses(data: dict[str, Any], path: str | os.PathLike[str]) -> np.ndarray:
@@ -286,7 +305,8 @@ def _units(units: str) -> float:
 
 def to_nerfstudio(poses: ArrayLike, camera: CameraModel, width: int, height: int,
                   ids: Sequence[Any] | None = None, units: str = "mm", *,
-                  file_paths: Sequence[str] | None = None) -> dict[str, Any]:
+                  file_paths: Sequence[str] | None = None,
+                  transform: ArrayLike | None = None) -> dict[str, Any]:
     """A nerfstudio ``transforms.json`` object (module docstring).
 
     Parameters
@@ -304,6 +324,9 @@ def to_nerfstudio(poses: ArrayLike, camera: CameraModel, width: int, height: int
     file_paths : sequence of str, optional
         Each camera's image, as nerfstudio reads it (relative to the file's folder);
         default ``images/camera_<id>.png``, with a ``note`` that they do not exist.
+    transform : array_like (4, 4), optional
+        Applied to every camera-to-world matrix first (mm): the world of the poses to
+        the coordinates written (:func:`export_poses`'s ``coordinates``).
 
     Returns
     -------
@@ -324,8 +347,9 @@ def to_nerfstudio(poses: ArrayLike, camera: CameraModel, width: int, height: int
     if file_paths is not None and len(file_paths) != len(p):
         raise InvalidParameterError(f"{len(file_paths)} image paths for {len(p)} cameras")
     frames = []
+    T = np.eye(4) if transform is None else np.asarray(transform, dtype=float)
     for n, (i, pose) in enumerate(zip(ids, p, strict=True)):
-        m = camera_to_world(pose)
+        m = T @ camera_to_world(pose)
         m[:3, 3] *= scale
         path = f"images/camera_{i}.png" if file_paths is None else str(file_paths[n])
         frames.append({"file_path": path, "transform_matrix": m.tolist(), "camera_id": i})
@@ -431,7 +455,8 @@ def ros_stamp(seconds: float) -> dict[str, int]:
 
 
 def to_ros(poses: ArrayLike, ids: Sequence[Any] | None = None,
-           frame_id: str = "world", stamp: float = 0.0) -> dict[str, Any]:
+           frame_id: str = "world", stamp: float = 0.0,
+           transform: ArrayLike | None = None) -> dict[str, Any]:
     """ROS poses of the optical frames, in metres (module docstring).
 
     Parameters
@@ -444,6 +469,9 @@ def to_ros(poses: ArrayLike, ids: Sequence[Any] | None = None,
         The ``header.frame_id`` of the pose array: the frame the poses are in.
     stamp : float
         The ``header.stamp``, in seconds.
+    transform : array_like (4, 4), optional
+        Applied to every camera-to-world matrix first (mm), as in
+        :func:`to_nerfstudio`.
 
     Returns
     -------
@@ -462,10 +490,11 @@ def to_ros(poses: ArrayLike, ids: Sequence[Any] | None = None,
     p = np.asarray(poses, dtype=float)
     ids = list(range(len(p))) if ids is None else ids
     out = []
+    T = np.eye(4) if transform is None else np.asarray(transform, dtype=float)
     for i, pose in zip(ids, p, strict=True):
-        R = rotation_matrix(pose[3], pose[4]) @ OPTICAL_FLIP
+        R = T[:3, :3] @ rotation_matrix(pose[3], pose[4]) @ OPTICAL_FLIP
         x, y, z, w = _quat_xyzw(R)
-        px, py, pz = (pose[:3] / 1000.0).tolist()
+        px, py, pz = ((T[:3, :3] @ pose[:3] + T[:3, 3]) / 1000.0).tolist()
         out.append({"id": i, "position": {"x": px, "y": py, "z": pz},
                     "orientation": {"x": x, "y": y, "z": z, "w": w}})
     return {"header": header, "units": "m",
@@ -473,7 +502,7 @@ def to_ros(poses: ArrayLike, ids: Sequence[Any] | None = None,
 
 
 def to_open3d(poses: ArrayLike, camera: CameraModel, width: int, height: int,
-              units: str = "mm") -> dict[str, Any]:
+              units: str = "mm", transform: ArrayLike | None = None) -> dict[str, Any]:
     """An Open3D ``PinholeCameraTrajectory`` object (module docstring).
 
     Parameters
@@ -486,6 +515,9 @@ def to_open3d(poses: ArrayLike, camera: CameraModel, width: int, height: int,
         Image size in pixels.
     units : {"mm", "m"}
         Unit of the translations.
+    transform : array_like (4, 4), optional
+        Applied to every camera-to-world matrix first (mm), as in
+        :func:`to_nerfstudio`.
 
     Returns
     -------
@@ -498,10 +530,11 @@ def to_open3d(poses: ArrayLike, camera: CameraModel, width: int, height: int,
     cx, cy = principal_point(camera, width, height)
     K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
     params = []
+    T = np.eye(4) if transform is None else np.asarray(transform, dtype=float)
     for pose in np.asarray(poses, dtype=float):
         c2w = np.eye(4)
-        c2w[:3, :3] = rotation_matrix(pose[3], pose[4]) @ OPTICAL_FLIP
-        c2w[:3, 3] = pose[:3] * scale
+        c2w[:3, :3] = T[:3, :3] @ rotation_matrix(pose[3], pose[4]) @ OPTICAL_FLIP
+        c2w[:3, 3] = (T[:3, :3] @ pose[:3] + T[:3, 3]) * scale
         w2c = np.eye(4)
         w2c[:3, :3] = c2w[:3, :3].T
         w2c[:3, 3] = -c2w[:3, :3].T @ c2w[:3, 3]
@@ -520,7 +553,8 @@ def export_poses(goal: str | os.PathLike[str], fmt: str, output: str | os.PathLi
                  image_size: tuple[int, int] | None = None, units: str | None = None,
                  frame_id: str = "world", stamp: float | None = None,
                  images: str | os.PathLike[str] | None = None,
-                 image_template: str | None = None) -> Path:
+                 image_template: str | None = None,
+                 coordinates: str | None = None) -> Path:
     """Write the poses of a goal-poses file in another tool's format (module docstring).
 
     Parameters
@@ -547,6 +581,12 @@ def export_poses(goal: str | os.PathLike[str], fmt: str, output: str | os.PathLi
         nerfstudio: a folder of one image per camera (:func:`image_paths`).
     image_template : str, optional
         nerfstudio: an image path pattern with the fields ``id`` and ``index``.
+    coordinates : {"source", "world"}, optional
+        ``"world"``: the planner's world, as the goal file holds the poses;
+        ``"source"``: the recording's own coordinates (the goal's
+        ``source_to_world`` undone: a depth recording's first camera, or its poses'
+        world). Default: ``"source"`` when the goal has a ``source_to_world``, else
+        ``"world"`` (the same for a scene of clouds).
 
     Returns
     -------
@@ -586,19 +626,32 @@ def export_poses(goal: str | os.PathLike[str], fmt: str, output: str | os.PathLi
         raise InvalidParameterError("images and image_template go with the nerfstudio format")
     if fmt != "ros" and (frame_id != "world" or stamp is not None):
         raise InvalidParameterError("frame_id and stamp go with the ros format")
+    if coordinates is not None:
+        check_choice(coordinates, "coordinates", COORDINATES)
     g = read_goal(goal)
     poses, ids, camera = g["poses"], g["ids"], g["camera"]
     unit = g["source_units"] if units is None else units
+    s2w = g["source_to_world"]
+    if coordinates == "source" and s2w is None:
+        raise InvalidParameterError(f"{goal}: coordinates='source' needs a goal planned on a "
+                                    "recording placed in the planner's world (a depth "
+                                    "recording); its poses are already in the recording's "
+                                    "coordinates")
+    transform = None
+    if s2w is not None and coordinates != "world":
+        transform = np.linalg.inv(s2w)
     if fmt == "ros":
         when = stamp if stamp is not None else (
             0.0 if g["frame"] is None else g["frame"] / FRAME_RATE_HZ)
-        data = to_ros(poses, ids, frame_id=frame_id, stamp=when)
+        data = to_ros(poses, ids, frame_id=frame_id, stamp=when, transform=transform)
     else:
         width, height = image_size_of(camera, image_size)
         if fmt == "nerfstudio":
             paths = image_paths(ids, output, images=images, image_template=image_template)
-            data = to_nerfstudio(poses, camera, width, height, ids, unit, file_paths=paths)
+            data = to_nerfstudio(poses, camera, width, height, ids, unit, file_paths=paths,
+                                 transform=transform)
         else:
-            data = to_open3d(poses, camera, width, height, unit)
+            data = to_open3d(poses, camera, width, height, unit, transform=transform)
+    data["coordinates"] = "world" if transform is None else "source"
     write_json(output, data)
     return Path(output)

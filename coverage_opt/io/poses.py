@@ -37,7 +37,7 @@ from coverage_opt.io.strict_json import (
 from coverage_opt.tolerance import POSE_FILE_ATOL
 
 __all__ = ["POSES_SCHEMA", "POSE_CONVENTIONS", "SOURCE_UNITS", "camera_to_dict", "poses_to_dict",
-           "source_units_field",
+           "source_units_field", "check_rigid",
            "poses_from_dict", "goal_search", "goal_fields", "save_poses", "load_poses"]
 
 POSES_SCHEMA = "coverage-opt/goal-poses@1"
@@ -61,7 +61,8 @@ def poses_to_dict(poses: ArrayLike, *, frame: int | None = None, solver: str | N
                   objective: float | None = None, ids: Iterable[Any] | None = None,
                   extra: dict[str, Any] | None = None,
                   camera: CameraModel | None = None,
-                  source_units: str = "mm") -> dict[str, Any]:
+                  source_units: str = "mm",
+                  source_to_world: ArrayLike | None = None) -> dict[str, Any]:
     """The ``coverage-opt/goal-poses@1`` object of poses (N_C, 5), with the
     ``conventions`` block and the camera model (default ``CameraModel()``).
 
@@ -84,6 +85,10 @@ def poses_to_dict(poses: ArrayLike, *, frame: int | None = None, solver: str | N
     source_units : {"mm", "m"}
         The unit of the recording the poses were planned on (``source_units``; the
         poses themselves are in mm): what pose exports default to.
+    source_to_world : array_like (4, 4), optional
+        The recording's own coordinates (mm) to the world of the poses, a rigid
+        transform (``source_to_world``; a depth recording's placement): pose exports
+        write the poses in the recording's coordinates with it.
 
     Returns
     -------
@@ -107,6 +112,8 @@ def poses_to_dict(poses: ArrayLike, *, frame: int | None = None, solver: str | N
         })
     out: dict[str, Any] = {"schema": POSES_SCHEMA, "conventions": dict(POSE_CONVENTIONS),
            "camera": camera_to_dict(camera), "source_units": source_units,
+           **({} if source_to_world is None else
+              {"source_to_world": check_rigid(source_to_world).tolist()}),
            "frame": frame, "solver": solver,
            "objective": objective, "cameras": cams}
     if extra:
@@ -347,6 +354,42 @@ def source_units_field(data: dict[str, Any], path: str | os.PathLike[str]) -> st
         raise InvalidFileError(path, f"field 'source_units' must be one of "
                                      f"{', '.join(SOURCE_UNITS)}, got {_short(unit)}")
     return str(unit)
+
+
+def check_rigid(m: ArrayLike, path: str | os.PathLike[str] | None = None) -> np.ndarray:
+    """A 4 x 4 rigid transform (rotation and translation), checked.
+
+    Parameters
+    ----------
+    m : array_like (4, 4)
+        The transform.
+    path : str or Path, optional
+        The file it came from: errors are then :class:`InvalidFileError` naming it.
+
+    Returns
+    -------
+    numpy.ndarray (4, 4)
+        ``m`` as floats.
+
+    Raises
+    ------
+    InvalidParameterError
+        (or :class:`InvalidFileError` with ``path``) when ``m`` is not finite, not 4 x
+        4, not orthonormal with determinant 1, or its last row is not ``0 0 0 1``.
+    """
+    try:
+        a = np.asarray(m, dtype=float)
+    except (TypeError, ValueError):
+        a = np.full(1, np.nan)
+    r = a[:3, :3] if a.shape == (4, 4) else np.zeros((3, 3))
+    ok = (a.shape == (4, 4) and bool(np.all(np.isfinite(a)))
+          and np.allclose(r @ r.T, np.eye(3), atol=POSE_FILE_ATOL)
+          and abs(np.linalg.det(r) - 1.0) <= POSE_FILE_ATOL
+          and np.array_equal(a[3], [0.0, 0.0, 0.0, 1.0]))
+    if not ok:
+        msg = "source_to_world must be a 4 x 4 rigid transform (a rotation and a translation)"
+        raise InvalidFileError(path, msg) if path is not None else InvalidParameterError(msg)
+    return a
 
 
 def save_poses(poses: ArrayLike, path: str | os.PathLike[str], **kw: Any) -> None:

@@ -6,10 +6,11 @@ and writes its file without knowing it: arrays by name, the wall and the header.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import zipfile
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -25,6 +26,7 @@ from coverage_opt.files import (
     write_error,
 )
 from coverage_opt.geometry import Wall
+from coverage_opt.interrupts import deferred_signals
 from coverage_opt.io.strict_json import loads_strict
 from coverage_opt.validation import is_number
 
@@ -152,11 +154,13 @@ def stream_scene_npz(path: str | os.PathLike[str], shape: tuple[int, int], frame
     hi = np.full(3, -np.inf)
     full = (int(shape[0]), int(shape[1]), 3)
     with atomic_path(output, suffix=".npz") as tmp:
-        fd, tmp_normals = sibling_temp(output, ".normals", folder=Path(tmp).parent)
+        tmp_normals: str | None = None
         try:
-            with zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as zf, \
+            with deferred_signals():  # no signal between creating it and its cleanup's reach
+                fd, tmp_normals = sibling_temp(output, ".normals", folder=Path(tmp).parent)
+            with _whole(zipfile.ZipFile, tmp, "w", zipfile.ZIP_STORED, allowZip64=True) as zf, \
                     os.fdopen(fd, "wb") as nfh:
-                with zf.open("points.npy", "w", force_zip64=True) as fh:
+                with _whole(zf.open, "points.npy", "w", force_zip64=True) as fh:
                     _npy_header(fh, full)
                     for pts, nrm in frames:
                         p = np.ascontiguousarray(pts, dtype="<f8")
@@ -164,17 +168,17 @@ def stream_scene_npz(path: str | os.PathLike[str], shape: tuple[int, int], frame
                         fh.write(p.tobytes())
                         nfh.write(np.ascontiguousarray(nrm, dtype="<f8").tobytes())
                 nfh.flush()
-                with zf.open("normals.npy", "w", force_zip64=True) as fh, \
+                with _whole(zf.open, "normals.npy", "w", force_zip64=True) as fh, \
                         open(tmp_normals, "rb") as src:
                     _npy_header(fh, full)
                     while chunk := src.read(1 << 24):
                         fh.write(chunk)
                 arrays, header = tail(float(np.linalg.norm(hi - lo)))
                 for name in ("tool_tip", "tool_velocity", "tool_rotation", "wall_offset"):
-                    with zf.open(f"{name}.npy", "w") as fh:
+                    with _whole(zf.open, f"{name}.npy", "w") as fh:
                         np.lib.format.write_array(
                             fh, np.ascontiguousarray(arrays[name], dtype="<f8"))
-                with zf.open("header.npy", "w") as fh:
+                with _whole(zf.open, "header.npy", "w") as fh:
                     np.lib.format.write_array(fh, np.array(json.dumps(header)))
         except OSError as exc:  # disk full while streaming: name the output
             if exc.filename not in (None, tmp, tmp_normals):
@@ -183,6 +187,24 @@ def stream_scene_npz(path: str | os.PathLike[str], shape: tuple[int, int], frame
         finally:
             remove_quietly(tmp_normals)
     return output
+
+
+@contextlib.contextmanager
+def _whole(make: Callable[..., Any], *args: Any, **kwargs: Any) -> Iterator[Any]:
+    """``make(*args, **kwargs)`` as a context: opened and closed with the signals held
+    back.
+
+    A zip member or archive whose open or close a signal cuts in half can be closed
+    no more (``ValueError``, and a warning when it is collected); the data written in
+    between stays interruptible.
+    """
+    with deferred_signals():
+        obj = make(*args, **kwargs)
+    try:
+        yield obj
+    finally:
+        with deferred_signals():
+            obj.close()
 
 
 def _npy_header(fh: IO[bytes], shape: Iterable[int]) -> None:

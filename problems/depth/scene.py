@@ -30,7 +30,10 @@ scene file. Per frame:
    without poses ``P_f = I``. ``world`` (a 4 x 4 in mm) replaces ``D @ inv(P_0)``
    when the poses' world frame is already the planner's. The scene's metadata
    records ``T_0`` (frame 0's optical frame to the world, mm) as
-   ``endoscope_to_world``.
+   ``endoscope_to_world``, and ``D @ inv(P_0)`` (the recording's own coordinates, its
+   poses' world or, without poses, frame 0's optical frame, to the planner's world,
+   mm) as ``source_to_world``: goal and run files carry it, and pose exports write
+   the poses in the recording's coordinates by default.
 
 Units: the depth in metres is ``raw / depth_scale`` (see :mod:`problems.depth.images`);
 the scene records the recording's unit (``metadata["units"]``: the layout's, or mm
@@ -232,6 +235,7 @@ def scene_from_depth(depth: str | os.PathLike[str], *, layout: str | None = None
     masked: list[int] = []
     state: dict[str, Any] = {}
     endoscope: list[list[float]] = []  # frame 0's optical frame to the world, filled then
+    source: list[list[float]] = []  # the recording's world (its poses') to the planner's
 
     def camera_points(fr: DepthFrame, raw: np.ndarray) -> np.ndarray:
         """One frame's kept points in its camera's optical frame, in mm.
@@ -309,6 +313,7 @@ def scene_from_depth(depth: str | os.PathLike[str], *, layout: str | None = None
                 state["base"] = default_transform(TISSUE_Z + float(np.median(pts[:, 2]))) \
                     @ np.linalg.inv(pose)
             endoscope.extend((state["base"] @ pose).tolist())
+            source.extend(state["base"].tolist())
         t = state["base"] @ pose
         return pts @ t[:3, :3].T + t[:3, 3]
 
@@ -336,7 +341,7 @@ def scene_from_depth(depth: str | os.PathLike[str], *, layout: str | None = None
             "rgb": [str(f.rgb) for f in frames] if frames[0].rgb is not None else None,
             "poses": "given" if has_poses else None, "pose_units": pose_units or rec.pose_units
             or unit, "dropped_per_frame": dropped, "masked_per_frame": masked,
-            "endoscope_to_world": endoscope,
+            "endoscope_to_world": endoscope, "source_to_world": source,
             "colours": "read to check pairing and size; not used by the model"}
     out = scene_from_clouds(frames, read=read, units=unit, tool_track=tool_track,
                             tool_track_units=tool_track_units, points=points, seed=seed,

@@ -114,6 +114,21 @@ class Scene:
         unit = (self.metadata or {}).get("units", "mm")
         return unit if unit in ("mm", "m") else "mm"
 
+    @property
+    def source_to_world(self) -> np.ndarray | None:
+        """The recording's own coordinates (mm) to the scene's world, a 4 x 4 rigid
+        transform, or None when they are the same (``metadata["source_to_world"]``).
+
+        A depth recording is placed under the planner's cameras by such a transform
+        (:mod:`problems.depth.scene`); goal and run files carry it, so that pose
+        exports can give the poses in the recording's own coordinates.
+        """
+        m = (self.metadata or {}).get("source_to_world")
+        if m is None or (isinstance(m, list) and not m):
+            return None
+        a = np.asarray(m, dtype=float)
+        return a if a.shape == (4, 4) and np.all(np.isfinite(a)) else None
+
     @cached_property
     def d_m(self) -> float:
         """Diagonal of the axis-aligned bounding box over all frames (mm)."""
