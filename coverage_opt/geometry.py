@@ -27,6 +27,7 @@ __all__ = [
     "CameraModel",
     "PinholeCamera",
     "image_axes",
+    "intrinsic_matrix",
     "rotation_matrix",
     "optical_axis",
     "quaternion",
@@ -302,7 +303,7 @@ class PinholeCamera(CameraModel):
         numpy.ndarray
             ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``.
         """
-        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+        return intrinsic_matrix(self.fx, self.fy, self.cx, self.cy)
 
     def project(self, points_cam: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Pixel coordinates of points in the optical frame, and whether they are seen.
@@ -354,6 +355,29 @@ class PinholeCamera(CameraModel):
         ok: np.ndarray = ((z > 0) & (u >= ft(lo_u - self.cx) * z) & (u <= ft(hi_u - self.cx) * z)
                           & (v >= ft(lo_v - self.cy) * z) & (v <= ft(hi_v - self.cy) * z))
         return ok
+
+
+def intrinsic_matrix(fx: float, fy: float, cx: float, cy: float) -> np.ndarray:
+    """The pinhole intrinsic matrix ``K`` (no skew).
+
+    Parameters
+    ----------
+    fx, fy : float
+        Focal lengths in pixels.
+    cx, cy : float
+        Principal point in pixels.
+
+    Returns
+    -------
+    numpy.ndarray
+        ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``.
+
+    Examples
+    --------
+    >>> intrinsic_matrix(500.0, 500.0, 319.5, 239.5)[0].tolist()
+    [500.0, 0.0, 319.5]
+    """
+    return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]], dtype=float)
 
 
 def image_axes(axis: ArrayLike) -> tuple[np.ndarray, np.ndarray]:

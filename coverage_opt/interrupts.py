@@ -185,15 +185,20 @@ def deferred_signals() -> Iterator[None]:
         return
     old = mask(signal.SIG_BLOCK, HANDLED_SIGNALS) if mask is not None else None
     _state["defer"] += 1
+    raised = True
     try:
         yield
+        raised = False
     finally:
         _state["defer"] -= 1
         if old is not None and mask is not None:
             mask(signal.SIG_SETMASK, old)  # a signal blocked meanwhile is handled here
-    if _state["defer"] == 0 and _state["pending"] is not None:
-        signum, _state["pending"] = _state["pending"], None
-        raise _exception(signum)
+        if _state["defer"] == 0 and _state["pending"] is not None:
+            # held for this block: raised now, or, when the block raises itself, dropped
+            # (received() still names it) rather than left to end a later block
+            signum, _state["pending"] = _state["pending"], None
+            if not raised:
+                raise _exception(signum)
 
 
 def call_interruptibly(fn: Callable[[], T], stop: Callable[[], object]) -> T:

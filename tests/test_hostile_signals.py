@@ -484,3 +484,32 @@ def test_a_255_byte_output_name_is_written(tmp_path, capsys):
         other = name.with_name(name.name[:-len(ext) - 1] + "y" + ext)
         assert temp_prefix(name) != temp_prefix(other)
     assert _dot_files(tmp_path) == []
+
+
+@SIGNALS
+def test_a_signal_that_comes_out_as_another_error_is_reported_as_the_signal(
+        monkeypatch, capsys, sig):
+    """A signal landing inside a library's own cleanup (zipfile's close, NumPy's reader)
+    surfaced as ValueError or TypeError: an internal error (exit 3) or a bad-file
+    message, instead of 130 / 143. Here the command receives the signal inside a block
+    that holds it back and then fails with an unrelated error, deterministically."""
+    from coverage_opt.cli import core
+    from coverage_opt.interrupts import deferred_signals
+
+    def solvers_then_fail(args):
+        with deferred_signals():
+            os.kill(os.getpid(), sig)
+            raise ValueError("Can't close the ZIP file while there is an open writing handle")
+
+    monkeypatch.setattr(core, "cmd_solvers", solvers_then_fail)
+    rc = main(["solvers"])
+    err = capsys.readouterr().err
+    assert rc == 128 + sig, err
+    _one_line(err, sig)
+    # without a signal the same error stays an internal error
+    def just_fail(args):
+        raise ValueError("a bug")
+
+    monkeypatch.setattr(core, "cmd_solvers", just_fail)
+    assert main(["solvers"]) == 3
+    assert "internal error: ValueError: a bug" in capsys.readouterr().err

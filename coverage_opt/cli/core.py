@@ -319,22 +319,10 @@ def _scene_from_clouds(args) -> int:
 
     from tqdm import tqdm
 
-    from problems.scenes import DEFAULT_SCENE
     from problems.sequences import scene_from_clouds
 
-    if args.frames is not None or args.name != DEFAULT_SCENE:
-        raise InvalidParameterError("--frames and --name apply to the built-in scene, not to "
-                                    "--clouds")
-    if args.points is not None and args.points < 3:
-        raise InvalidParameterError("--points must be >= 3 with --clouds")
-    if args.tool_track_units is not None and args.tool_track is None:
-        raise InvalidParameterError("--tool-track-units goes with --tool-track")
-    bar = tqdm(unit="frame", file=sys.stderr, disable=None, leave=False)
-
-    def progress(done, total):
-        bar.total = total
-        bar.update(1)
-
+    _check_recording_args(args, "--clouds")
+    bar, progress = _frame_bar()
     try:
         with flags_in_errors("units", "tool_track_units", "tool_track", "points", "seed"):
             out = scene_from_clouds(args.clouds, tool_track=args.tool_track, units=args.units,
@@ -356,32 +344,46 @@ def _scene_from_clouds(args) -> int:
     return 0
 
 
-def _scene_from_depth(args) -> int:
-    import json
-    import sys
-    from pathlib import Path
-
-    from tqdm import tqdm
-
-    from problems.depth import scene_from_depth
+def _check_recording_args(args, source: str) -> None:
+    """The checks ``scene --clouds`` and ``scene --depth`` share."""
     from problems.scenes import DEFAULT_SCENE
 
     if args.frames is not None or args.name != DEFAULT_SCENE:
         raise InvalidParameterError("--frames and --name apply to the built-in scene, not to "
-                                    "--depth")
-    if args.units is not None:
-        raise InvalidParameterError("--units goes with --clouds; with --depth the unit "
-                                    "follows --depth-scale (raw units per metre)")
+                                    f"{source}")
     if args.points is not None and args.points < 3:
-        raise InvalidParameterError("--points must be >= 3 with --depth")
+        raise InvalidParameterError(f"--points must be >= 3 with {source}")
     if args.tool_track_units is not None and args.tool_track is None:
         raise InvalidParameterError("--tool-track-units goes with --tool-track")
+
+
+def _frame_bar():
+    """A progress bar of frames on stderr (off when stderr is no terminal) and the
+    ``progress(done, total)`` callback that moves it."""
+    import sys
+
+    from tqdm import tqdm
+
     bar = tqdm(unit="frame", file=sys.stderr, disable=None, leave=False)
 
     def progress(done, total):
         bar.total = total
         bar.update(1)
 
+    return bar, progress
+
+
+def _scene_from_depth(args) -> int:
+    import json
+    from pathlib import Path
+
+    from problems.depth import scene_from_depth
+
+    if args.units is not None:
+        raise InvalidParameterError("--units goes with --clouds; with --depth the unit "
+                                    "follows --depth-scale (raw units per metre)")
+    _check_recording_args(args, "--depth")
+    bar, progress = _frame_bar()
     try:
         with flags_in_errors("intrinsics", "depth_scale", "rgb", "poses", "pose_units",
                              "masks", "pixel_step", "layout", "tool_track",

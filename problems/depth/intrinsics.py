@@ -48,6 +48,7 @@ import numpy as np
 
 from coverage_opt.errors import InvalidFileError
 from coverage_opt.files import read_bytes
+from coverage_opt.geometry import intrinsic_matrix
 
 __all__ = ["Intrinsics", "read_intrinsics", "read_opencv_yaml", "COLMAP_MODELS"]
 
@@ -90,7 +91,7 @@ class Intrinsics:
         numpy.ndarray
             ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``.
         """
-        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+        return intrinsic_matrix(self.fx, self.fy, self.cx, self.cy)
 
     def with_size(self, width: int, height: int) -> Intrinsics:
         """These intrinsics with the image size set.
