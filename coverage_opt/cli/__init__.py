@@ -182,6 +182,19 @@ def main(argv=None) -> int:
     )
 
     def interrupted(exc: KeyboardInterrupt) -> int:
+        """Say what signal ended the command (one line) and return its exit status.
+
+        Parameters
+        ----------
+        exc : KeyboardInterrupt
+            The signal's exception (:class:`~coverage_opt.interrupts.Terminated` for
+            SIGTERM and SIGHUP).
+
+        Returns
+        -------
+        int
+            ``128 + signal``.
+        """
         with deferred_signals():
             print(f"coverage-opt: {signal_name(exc)}", file=sys.stderr)
             sys.stderr.flush()
