@@ -30,7 +30,11 @@ The three uses, and where each name lives:
   :func:`cloud_scene`, :func:`initial_poses`, :func:`table1_goal_poses` (the paper's
   Table 1 goal, not a computed one), :func:`build_instance`, :class:`InstanceConfig`,
   :func:`load_instance`, :func:`save_instance`, :func:`load_solution`,
-  :func:`save_solution`, :func:`load_poses`, :func:`save_poses`.
+  :func:`save_solution`, :func:`load_poses`, :func:`save_poses`;
+- cameras and exports: :class:`CameraModel` (the paper's cone, the default),
+  :class:`PinholeCamera` (an image: fx, fy, cx, cy, width, height), :func:`load_camera`
+  (a camera file, a goal's camera or a recording's intrinsics, as ``--camera`` reads),
+  :func:`save_camera`, :func:`export_poses` (nerfstudio, ROS, Open3D).
 """
 
 from __future__ import annotations
@@ -46,7 +50,7 @@ _LAZY: dict[str, tuple[str, str]] = {
         "coverage_opt.model": ["Instance", "Solution", "SolveStatus", "evaluate",
                                "compare_selections"],
         "coverage_opt.errors": ["CoverageOptError"],
-        "coverage_opt.io": ["load_instance", "save_instance", "load_solution",
+        "coverage_opt.io": ["save_camera", "load_instance", "save_instance", "load_solution",
                             "save_solution", "load_poses", "save_poses"],
         "coverage_opt.api": ["solve"],
         "solvers.compare": ["compare_solvers", "Comparison"],
@@ -62,10 +66,13 @@ _LAZY: dict[str, tuple[str, str]] = {
         "coverage_opt.interpolation": ["interpolate", "load_run", "Run", "make_interpolator",
                                        "interpolator_names"],
         "coverage_opt.live": ["LivePlanner", "LiveFrame", "load_live_run"],
+        "coverage_opt.geometry": ["CameraModel", "PinholeCamera"],
+        "coverage_opt.io.export_poses": ["export_poses"],
     }.items() for name in names
 }
 _LAZY["table1_goal_poses"] = ("problems.table1", "goal_poses")
 _LAZY["live_replay"] = ("coverage_opt.live", "replay")
+_LAZY["load_camera"] = ("problems.cameras", "load_camera_file")
 
 #: The subpackages and modules reachable as attributes (``coverage_opt.goal``, ...).
 _SUBMODULES = ("api", "cli", "errors", "files", "geometry", "goal", "interpolation", "io",

@@ -24,6 +24,13 @@ def test_every_top_level_name_resolves():
     assert missing == []
 
 
+def test_every_name_the_package_docstring_lists_is_a_top_level_name():
+    import re
+
+    listed = set(re.findall(r":(?:func|class):`(\w+)`", coverage_opt.__doc__))
+    assert listed and listed <= set(coverage_opt.__all__), sorted(listed - set(coverage_opt.__all__))
+
+
 def test_subpackages_are_attributes_after_a_plain_import():
     # a fresh interpreter: nothing imported before but the package itself
     code = ("import coverage_opt\n"
