@@ -332,16 +332,21 @@ def _scene_from_clouds(args) -> int:
                                     report=lambda d: tqdm.write(str(d), file=sys.stderr))
     finally:
         bar.close()
-    import json
-    from pathlib import Path
-
-    assert isinstance(out, Path)  # with output=, the file written, not a Scene
-    with np.load(out, allow_pickle=False) as z:  # only the small header is read
-        meta = json.loads(str(z["header"]))["metadata"]
+    meta = _written_metadata(out)
     n_f = len(meta["files"])
     print(f"scene from {n_f} cloud files ({meta['units']}, normals {meta['normals']}): "
           f"{n_f} frames x {meta['points']} points, d_M {meta['d_m']:.1f} mm -> {args.output}")
     return 0
+
+
+def _written_metadata(out) -> dict:
+    """The metadata of the scene file a streamed build wrote (only its header is read)."""
+    import json
+    from pathlib import Path
+
+    assert isinstance(out, Path)  # with output=, the file written, not a Scene
+    with np.load(out, allow_pickle=False) as z:
+        return dict(json.loads(str(z["header"]))["metadata"])
 
 
 def _check_recording_args(args, source: str) -> None:
@@ -374,8 +379,6 @@ def _frame_bar():
 
 
 def _scene_from_depth(args) -> int:
-    import json
-    from pathlib import Path
 
     from problems.depth import scene_from_depth
 
@@ -397,9 +400,7 @@ def _scene_from_depth(args) -> int:
                                    seed=args.seed, output=args.output, progress=progress)
     finally:
         bar.close()
-    assert isinstance(out, Path)  # with output=, the file written, not a Scene
-    with np.load(out, allow_pickle=False) as z:  # only the small header is read
-        meta = json.loads(str(z["header"]))["metadata"]
+    meta = _written_metadata(out)
     n_f = len(meta["files"])
     size = "x".join(map(str, meta["image_size"]))
     print(f"scene from {n_f} {meta['kind']} frames ({size} px, step {meta['pixel_step']}, "
